@@ -1,0 +1,262 @@
+"""Diagnostics of aicon_node: statistics and status levels, ROS-free except :func:`to_msg`.
+
+One :class:`NodeDiagnostics` collects, per control tick, the tick time, the core's step time and the
+beliefs' variances; :meth:`NodeDiagnostics.statuses` turns them into :class:`Status` entries
+(``diagnostic_msgs/DiagnosticStatus`` semantics: OK / WARN / ERROR / STALE) for
+``/diagnostics``:
+
+* ``rate``: achieved control rate over the window vs the expected one (real-time mode only);
+* ``step time``: median and max of the core step in the window, WARN/ERROR above the bands;
+* ``inputs``: age of the newest message per topic, accepted and rejected counts (reasons from
+  :mod:`aicon_ros.nodes.inputs`), timeout state;
+* ``filter``: estimator resets after a non-finite state, and the unobservability check: a state
+  whose variance has grown at every one of the last ``window`` samples, by more than
+  ``growth`` overall, is reported as WARN ``unobservable: <estimator>.<label> variance growing``;
+  ERROR once that variance exceeds ``error_variance`` (growth without bound, e.g. acceleration
+  control without velocity measurements);
+* ``command``: published / zero / clipped / non-finite-guard counts.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+
+
+@dataclass
+class Status:
+    level: int
+    name: str
+    message: str
+    values: list[tuple[str, str]] = field(default_factory=list)
+
+
+class VarianceMonitor:
+    """Detects variances that keep growing (unobservable states).
+
+    ``sample`` is called at a low fixed rate (each diagnostics period) with the variance vector
+    of one estimator; monotone growth over the whole window and beyond ``growth`` (relative)
+    means the state is not being observed.
+    """
+
+    def __init__(self, labels: list[str], window: int = 5, growth: float = 0.2,
+                 error_variance: float = 1e4):
+        self.labels = list(labels)
+        self.window = window
+        self.growth = growth
+        self.error_variance = error_variance
+        self.history: deque[np.ndarray] = deque(maxlen=window + 1)
+
+    def sample(self, variances) -> None:
+        self.history.append(np.asarray(variances, dtype=np.float64).copy())
+
+    def reset(self) -> None:
+        self.history.clear()
+
+    def growing(self) -> list[tuple[str, float, bool]]:
+        """[(label, current variance, beyond error bound)] for every state growing unboundedly."""
+        if len(self.history) < self.window + 1:
+            return []
+        h = np.stack(self.history)  # (window+1, n)
+        out = []
+        for i, label in enumerate(self.labels):
+            col = h[:, i]
+            if not np.all(np.isfinite(col)):
+                out.append((label, float("inf"), True))
+                continue
+            monotone = bool(np.all(np.diff(col) > 0.0))
+            rel = (col[-1] - col[0]) / max(abs(col[0]), 1e-12)
+            if monotone and rel > self.growth:
+                out.append((label, float(col[-1]), bool(col[-1] > self.error_variance)))
+        return out
+
+
+class WindowStats:
+    """Rolling window of floats (tick times, step times)."""
+
+    def __init__(self, maxlen: int = 200):
+        self.values: deque[float] = deque(maxlen=maxlen)
+
+    def add(self, v: float) -> None:
+        self.values.append(float(v))
+
+    def clear(self) -> None:
+        self.values.clear()
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def median(self) -> float:
+        return float(np.median(self.values)) if self.values else float("nan")
+
+    def max(self) -> float:
+        return float(np.max(self.values)) if self.values else float("nan")
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+class NodeDiagnostics:
+    """Everything aicon_node reports on ``/diagnostics``."""
+
+    def __init__(self, prefix: str, estimator_labels: dict[str, list[str]], *,
+                 expected_rate: float | None, step_warn_s: float, step_error_s: float,
+                 rate_tolerance: float = 0.2, unobservable_window: int = 5,
+                 unobservable_growth: float = 0.2, unobservable_error_variance: float = 1e4):
+        self.prefix = prefix
+        self.expected_rate = expected_rate
+        self.step_warn_s = step_warn_s
+        self.step_error_s = step_error_s
+        self.rate_tolerance = rate_tolerance
+        self.tick_times = WindowStats()  # node clock seconds of control ticks
+        self.step_times = WindowStats()
+        self.monitors = {
+            name: VarianceMonitor(labels, unobservable_window, unobservable_growth,
+                                  unobservable_error_variance)
+            for name, labels in estimator_labels.items()
+        }
+        self.estimator_resets: dict[str, int] = {name: 0 for name in estimator_labels}
+        self.last_reset_reason = ""
+        self._resets_reported: dict[str, int] = dict(self.estimator_resets)
+        self.commands = {"published": 0, "zero": 0, "clipped": 0, "non_finite": 0}
+        self._last_variances: dict[str, np.ndarray] = {}
+        self._non_finite_reported = 0
+
+    # ---- per tick -----------------------------------------------------------------------
+
+    def on_tick(self, now_s: float, step_time_s: float | None) -> None:
+        self.tick_times.add(now_s)
+        if step_time_s is not None:
+            self.step_times.add(step_time_s)
+
+    def on_beliefs(self, variances: dict[str, np.ndarray]) -> None:
+        self._last_variances = variances
+
+    def on_estimator_reset(self, name: str, reason: str) -> None:
+        self.estimator_resets[name] = self.estimator_resets.get(name, 0) + 1
+        self.last_reset_reason = f"{name}: {reason}"
+        if name in self.monitors:
+            self.monitors[name].reset()
+
+    def on_command(self, event: str) -> None:
+        self.commands["published"] += 1
+        if event in self.commands:
+            self.commands[event] += 1
+
+    # ---- report -------------------------------------------------------------------------
+
+    def achieved_rate(self) -> float:
+        t = self.tick_times.values
+        if len(t) < 2 or t[-1] <= t[0]:
+            return float("nan")
+        return (len(t) - 1) / (t[-1] - t[0])
+
+    def statuses(self, now_s: float, inputs: dict[str, dict], watchdog_state: str) -> list[Status]:
+        """Build the status list. ``inputs``: topic -> {"age": s or None, "required": bool,
+        "counts": {reason: n}}. Called once per diagnostics period (samples the variances)."""
+        p = self.prefix
+        out = []
+
+        # rate
+        rate = self.achieved_rate()
+        lvl, msg = OK, "ok"
+        if self.expected_rate:
+            if not np.isfinite(rate):
+                lvl, msg = STALE, "no control ticks"
+            elif abs(rate - self.expected_rate) > self.rate_tolerance * self.expected_rate:
+                lvl, msg = WARN, f"rate {rate:.1f} Hz, expected {self.expected_rate:.1f} Hz"
+        out.append(Status(lvl, f"{p}: rate", msg, [
+            ("achieved_hz", _fmt(rate)),
+            ("expected_hz", _fmt(self.expected_rate) if self.expected_rate else "event-driven"),
+        ]))
+
+        # step time
+        med, mx = self.step_times.median(), self.step_times.max()
+        lvl, msg = OK, "ok"
+        if not np.isfinite(med):
+            lvl, msg = STALE, "no steps yet"
+        elif med > self.step_error_s:
+            lvl, msg = ERROR, f"step time {med * 1e3:.2f} ms above {self.step_error_s * 1e3:g} ms"
+        elif med > self.step_warn_s or mx > self.step_error_s:
+            lvl, msg = WARN, f"step time {med * 1e3:.2f} ms (max {mx * 1e3:.2f} ms) high"
+        out.append(Status(lvl, f"{p}: step time", msg, [
+            ("median_ms", _fmt(med * 1e3)), ("max_ms", _fmt(mx * 1e3)),
+            ("warn_ms", _fmt(self.step_warn_s * 1e3)), ("error_ms", _fmt(self.step_error_s * 1e3)),
+        ]))
+
+        # inputs
+        values = [("timeout_state", watchdog_state)]
+        lvl, problems = OK, []
+        for topic, info in inputs.items():
+            age = info.get("age")
+            values.append((f"{topic}.age_s", "never" if age is None else _fmt(age)))
+            for reason, n in sorted(info.get("counts", {}).items()):
+                values.append((f"{topic}.{reason}", str(n)))
+                if reason not in ("accepted", "zero_stamp") and n:
+                    problems.append(f"{topic} {reason} {n}")
+                    lvl = max(lvl, WARN)
+                if reason == "zero_stamp" and n:
+                    problems.append(f"{topic} zero stamps re-stamped {n}")
+                    lvl = max(lvl, WARN)
+            if info.get("required") and age is None:
+                problems.append(f"{topic} never received")
+                lvl = max(lvl, WARN)
+        if watchdog_state in ("stopping", "quiet"):
+            lvl = ERROR
+            problems.insert(0, f"input timeout ({watchdog_state})")
+        out.append(Status(lvl, f"{p}: inputs", "; ".join(problems) or "ok", values))
+
+        # filter health
+        lvl, problems, values = OK, [], []
+        for name, var in self._last_variances.items():
+            mon = self.monitors.get(name)
+            if mon is None:
+                continue
+            mon.sample(var)
+            for label, v in zip(mon.labels, np.asarray(var, dtype=np.float64)):
+                values.append((f"{name}.{label}.std", _fmt(float(np.sqrt(max(v, 0.0))))))
+            for label, v, beyond in mon.growing():
+                problems.append(f"unobservable: {name}.{label} variance growing ({_fmt(v)})")
+                lvl = max(lvl, ERROR if beyond else WARN)
+        for name, n in self.estimator_resets.items():
+            values.append((f"{name}.resets", str(n)))
+            new = n - self._resets_reported.get(name, 0)
+            if new:  # ERROR in the report that follows a reset; the count stays visible
+                lvl = max(lvl, ERROR)
+                problems.append(f"{name} reset to prior {new}x after non-finite state")
+            self._resets_reported[name] = n
+        if self.last_reset_reason:
+            values.append(("last_reset", self.last_reset_reason))
+        out.append(Status(lvl, f"{p}: filter", "; ".join(problems) or "ok", values))
+
+        # command guard
+        c = self.commands
+        new = c["non_finite"] - self._non_finite_reported
+        self._non_finite_reported = c["non_finite"]
+        lvl = ERROR if new else OK
+        msg = f"non-finite command replaced by zero {new}x" if new else "ok"
+        out.append(Status(lvl, f"{p}: command", msg, [(k, str(v)) for k, v in c.items()]))
+        return out
+
+
+def to_msg(statuses: list[Status], stamp, hardware_id: str):
+    """DiagnosticArray from statuses (``stamp``: builtin_interfaces/Time)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    for s in statuses:
+        st = DiagnosticStatus()
+        st.level = bytes([s.level])
+        st.name = s.name
+        st.message = s.message
+        st.hardware_id = hardware_id
+        st.values = [KeyValue(key=k, value=v) for k, v in s.values]
+        arr.status.append(st)
+    return arr

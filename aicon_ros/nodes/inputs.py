@@ -1,0 +1,465 @@
+"""Input handling of aicon_node, free of ROS: measurements -> the core's channel dict + mask.
+
+The node converts each ROS message into plain Python values and hands them to a
+:class:`MeasurementAssembler`; everything that decides whether a value is used lives here so that
+it is unit-testable without DDS.
+
+Rules (documented in docs/design.md, section "aicon_node"):
+
+* **Stamps** (per topic, :class:`StampGate`): a zero stamp is replaced by the receive time on the
+  node clock and counted (``zero_stamp``); a stamp equal to the last accepted one is a duplicate and
+  dropped (``duplicate``); a stamp older than the last accepted one is dropped (``out_of_order``).
+  After ``reset_after`` consecutive older stamps the source is taken to have restarted its clock
+  (episode reset, bag loop): the stamp is accepted, ``time_reset`` is counted and the node resets
+  the filter.
+* **Values** (per channel): non-finite -> channel invalid this step (``non_finite``); outside its
+  physical range (speed, rates, bearing beyond 2*pi, visual angle outside (0, pi]) -> invalid
+  (``out_of_range``); a message with more objects than ``max_objects`` is dropped whole
+  (``oversize``). Bearings within 2*pi are wrapped to (-pi, pi]. A rejected channel never poisons
+  the other channels of the same message.
+* **Sets**: the channels of one control tick are those with one stamp. A set is complete when
+  every required topic has delivered that stamp; optional topics contribute their newest entry not
+  newer than the tick's stamp. Every entry is used at most once.
+* **Timeout** (:class:`InputWatchdog`): no message on a required topic for ``input_timeout`` ->
+  one zero command per tick until the robot has stopped (measured speed below ``stop_speed`` or
+  ``stop_ticks`` zero commands), then silence; control resumes when all required inputs are fresh.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Topic keys (relative topic names as in docs/design.md).
+VELOCITY = "velocity"
+VISUAL = "visual_measurements"
+CAMERA = "camera_measurements"
+TARGET_VELOCITY = "target/velocity"
+TOPICS = (VELOCITY, VISUAL, CAMERA, TARGET_VELOCITY)
+
+KIND_TARGET = 0
+KIND_OBSTACLE = 1
+
+# Counter names (also the keys shown in diagnostics).
+REJECT_REASONS = (
+    "non_finite",
+    "out_of_range",
+    "oversize",
+    "out_of_order",
+    "duplicate",
+)
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """Physical plausibility bounds; anything beyond is a sensor fault, not a measurement."""
+
+    max_speed: float = 100.0  # m/s, per velocity component (robot and target)
+    max_yaw_rate: float = 100.0  # rad/s
+    max_angle_rate: float = 100.0  # rad/s, bearing / visual-angle / edge rates
+    max_objects: int = 64  # objects per visual or camera message
+
+
+@dataclass(frozen=True)
+class VisualObject:
+    """One object of a VisualMeasurementArray, as plain values."""
+
+    object_id: int
+    kind: int
+    visible: bool
+    bearing: float
+    visual_angle: float
+    bearing_rate: float
+    visual_angle_rate: float
+
+
+@dataclass(frozen=True)
+class CameraObject:
+    """One object of a CameraMeasurementArray (E5), as plain values."""
+
+    object_id: int
+    kind: int
+    visible: bool
+    right_edge: float
+    left_edge: float
+    right_edge_rate: float
+    left_edge_rate: float
+
+
+def object_prefix(kind: int, object_id: int) -> str | None:
+    """Channel prefix of an object: ``target`` (kind target, id 0) or ``obstacle{i}``."""
+    if kind == KIND_TARGET:
+        return "target" if object_id == 0 else None
+    if kind == KIND_OBSTACLE:
+        return f"obstacle{object_id}"
+    return None
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap to (-pi, pi]."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+class StampGate:
+    """Per-topic stamp rule (see module docstring). Stamps are integer nanoseconds."""
+
+    def __init__(self, reset_after: int = 5):
+        self.reset_after = reset_after
+        self.last_accepted: int | None = None
+        self._older_in_a_row = 0
+
+    def check(self, stamp_ns: int, receive_ns: int) -> tuple[int | None, str]:
+        """Return (stamp to use or None if dropped, event)."""
+        event = "ok"
+        if stamp_ns == 0:
+            stamp_ns, event = receive_ns, "zero_stamp"
+        last = self.last_accepted
+        if last is not None and stamp_ns <= last:
+            if stamp_ns == last:
+                return None, "duplicate"
+            self._older_in_a_row += 1
+            if self._older_in_a_row < self.reset_after:
+                return None, "out_of_order"
+            event = "time_reset"
+        self._older_in_a_row = 0
+        self.last_accepted = stamp_ns
+        return stamp_ns, event
+
+    def reset(self) -> None:
+        self.last_accepted = None
+        self._older_in_a_row = 0
+
+
+@dataclass
+class _Entry:
+    """Channel values parsed from one accepted message."""
+
+    values: dict[str, np.ndarray]
+    valid: dict[str, bool]
+
+
+@dataclass
+class TopicState:
+    gate: StampGate
+    counts: Counter = field(default_factory=Counter)
+    entries: dict[int, _Entry] = field(default_factory=dict)  # stamp -> entry, unconsumed
+    last_receive_ns: int | None = None  # node clock, last accepted message
+    last_stamp_ns: int | None = None
+
+
+class MeasurementAssembler:
+    """Collects measurements per topic and stamp; hands out complete channel sets.
+
+    ``channel_shapes`` is the model's channel table (name -> shape, see docs/design.md); the
+    measurement dict handed to the core always has exactly these keys and shapes, invalid channels
+    filled with zeros and masked False, so the jitted step never retraces.
+    """
+
+    def __init__(
+        self,
+        channel_shapes: dict[str, tuple[int, ...]],
+        required_topics: tuple[str, ...] = (VELOCITY, VISUAL),
+        limits: InputLimits | None = None,
+        reset_after: int = 5,
+        max_pending: int = 8,
+    ):
+        self.shapes = {k: tuple(v) for k, v in channel_shapes.items()}
+        self.required = tuple(required_topics)
+        self.limits = limits or InputLimits()
+        self.max_pending = max_pending
+        self.topics = {t: TopicState(StampGate(reset_after)) for t in TOPICS}
+        self.time_resets = 0  # the node resets the filter when this changes
+        self.last_velocity: np.ndarray | None = None  # newest valid robot velocity
+        self.last_velocity_receive_ns: int | None = None
+
+    # ---- intake -------------------------------------------------------------------------
+
+    def _accept(self, topic: str, stamp_ns: int, receive_ns: int) -> int | None:
+        ts = self.topics[topic]
+        stamp, event = ts.gate.check(int(stamp_ns), int(receive_ns))
+        if event != "ok":
+            ts.counts[event] += 1
+        if stamp is None:
+            return None
+        if event == "time_reset":
+            self.time_resets += 1
+            for other in self.topics.values():  # everything buffered belongs to the old clock
+                other.entries.clear()
+                if other is not ts:
+                    other.gate.reset()
+        ts.counts["accepted"] += 1
+        ts.last_receive_ns = int(receive_ns)
+        ts.last_stamp_ns = stamp
+        return stamp
+
+    def _store(self, topic: str, stamp: int, entry: _Entry) -> None:
+        entries = self.topics[topic].entries
+        entries[stamp] = entry
+        while len(entries) > self.max_pending:  # a topic nobody pairs with must not grow forever
+            del entries[min(entries)]
+
+    def _put(self, topic, entry, name, value, ok_range) -> None:
+        """Validate one channel value; record it in ``entry`` if it belongs to the model."""
+        if name not in self.shapes:
+            return
+        arr = np.asarray(value, dtype=np.float64).reshape(self.shapes[name])
+        counts = self.topics[topic].counts
+        if not np.all(np.isfinite(arr)):
+            counts["non_finite"] += 1
+            entry.valid[name] = False
+            return
+        if not ok_range(arr):
+            counts["out_of_range"] += 1
+            entry.valid[name] = False
+            return
+        entry.values[name] = arr
+        entry.valid[name] = True
+
+    def add_velocity(self, stamp_ns: int, receive_ns: int, vx: float, vy: float, wz: float):
+        """Robot body velocity (topic ``velocity``); returns the stamp used or None."""
+        stamp = self._accept(VELOCITY, stamp_ns, receive_ns)
+        if stamp is None:
+            return None
+        lim = self.limits
+        entry = _Entry({}, {})
+
+        def ok(a):
+            return abs(a[0]) <= lim.max_speed and abs(a[1]) <= lim.max_speed and abs(
+                a[2]) <= lim.max_yaw_rate
+
+        self._put(VELOCITY, entry, "vel", [vx, vy, wz], ok)
+        if entry.valid.get("vel"):
+            self.last_velocity = entry.values["vel"]
+            self.last_velocity_receive_ns = int(receive_ns)
+        self._store(VELOCITY, stamp, entry)
+        return stamp
+
+    def add_target_velocity(self, stamp_ns: int, receive_ns: int, vx: float, vy: float):
+        """E3: target velocity in the robot body frame (topic ``target/velocity``)."""
+        stamp = self._accept(TARGET_VELOCITY, stamp_ns, receive_ns)
+        if stamp is None:
+            return None
+        lim = self.limits
+        entry = _Entry({}, {})
+        self._put(TARGET_VELOCITY, entry, "target/vel", [vx, vy],
+                  lambda a: bool(np.all(np.abs(a) <= lim.max_speed)))
+        self._store(TARGET_VELOCITY, stamp, entry)
+        return stamp
+
+    def _objects_ok(self, topic: str, objects) -> bool:
+        if len(objects) > self.limits.max_objects:
+            self.topics[topic].counts["oversize"] += 1
+            return False
+        return True
+
+    def add_visual(self, stamp_ns: int, receive_ns: int, objects: list[VisualObject]):
+        """Visual measurements of several objects (topic ``visual_measurements``)."""
+        if not self._objects_ok(VISUAL, objects):
+            return None
+        stamp = self._accept(VISUAL, stamp_ns, receive_ns)
+        if stamp is None:
+            return None
+        lim = self.limits
+        entry = _Entry({}, {})
+        seen = set()
+        for ob in objects:
+            prefix = object_prefix(int(ob.kind), int(ob.object_id))
+            if prefix is None or prefix in seen:
+                continue
+            seen.add(prefix)
+            if not ob.visible:
+                for ch in ("theta", "phi", "theta_dot", "phi_dot"):
+                    if f"{prefix}/{ch}" in self.shapes:
+                        entry.valid[f"{prefix}/{ch}"] = False
+                continue
+            # Bearings within one extra turn are wrapped; beyond that it is garbage.
+            bearing = ob.bearing
+            if math.isfinite(bearing) and abs(bearing) <= 2 * math.pi:
+                bearing = wrap_angle(bearing)
+            self._put(VISUAL, entry, f"{prefix}/theta", bearing,
+                      lambda a: abs(float(a)) <= math.pi)
+            self._put(VISUAL, entry, f"{prefix}/phi", ob.visual_angle,
+                      lambda a: 0.0 < float(a) <= math.pi)
+            rate_ok = lambda a: abs(float(a)) <= lim.max_angle_rate  # noqa: E731
+            self._put(VISUAL, entry, f"{prefix}/theta_dot", ob.bearing_rate, rate_ok)
+            self._put(VISUAL, entry, f"{prefix}/phi_dot", ob.visual_angle_rate, rate_ok)
+        self._store(VISUAL, stamp, entry)
+        return stamp
+
+    def add_camera(self, stamp_ns: int, receive_ns: int, objects: list[CameraObject]):
+        """E5: edge bearings and rates per object (topic ``camera_measurements``)."""
+        if not self._objects_ok(CAMERA, objects):
+            return None
+        stamp = self._accept(CAMERA, stamp_ns, receive_ns)
+        if stamp is None:
+            return None
+        lim = self.limits
+        entry = _Entry({}, {})
+        seen = set()
+        for ob in objects:
+            prefix = object_prefix(int(ob.kind), int(ob.object_id))
+            if prefix is None or prefix in seen:
+                continue
+            seen.add(prefix)
+            if not ob.visible:
+                for ch in ("edges", "edges_dot"):
+                    if f"{prefix}/{ch}" in self.shapes:
+                        entry.valid[f"{prefix}/{ch}"] = False
+                continue
+            self._put(CAMERA, entry, f"{prefix}/edges", [ob.right_edge, ob.left_edge],
+                      lambda a: bool(np.all(np.abs(a) <= 2 * math.pi)))
+            self._put(CAMERA, entry, f"{prefix}/edges_dot",
+                      [ob.right_edge_rate, ob.left_edge_rate],
+                      lambda a: bool(np.all(np.abs(a) <= lim.max_angle_rate)))
+        self._store(CAMERA, stamp, entry)
+        return stamp
+
+    # ---- sets ---------------------------------------------------------------------------
+
+    def complete_stamp(self) -> int | None:
+        """Newest stamp that every required topic has delivered and nobody consumed yet."""
+        common = None
+        for t in self.required:
+            stamps = set(self.topics[t].entries)
+            common = stamps if common is None else common & stamps
+            if not common:
+                return None
+        return max(common) if common else None
+
+    def pending_stamp(self) -> int | None:
+        """Oldest unconsumed stamp on any required topic (a set that may still complete)."""
+        stamps = [s for t in self.required for s in self.topics[t].entries]
+        return min(stamps) if stamps else None
+
+    def take(self, stamp: int | None = None):
+        """Build (measurements, mask, answered_stamp) from the newest entry <= ``stamp`` per topic.
+
+        ``stamp=None`` takes the newest entries (timer-driven ticks). Entries up to the answered
+        stamp are consumed. answered_stamp is None when nothing new was available.
+        """
+        meas = {k: np.zeros(s) for k, s in self.shapes.items()}
+        mask = {k: False for k in self.shapes}
+        answered = None
+        for ts in self.topics.values():
+            usable = [s for s in ts.entries if stamp is None or s <= stamp]
+            if not usable:
+                continue
+            s = max(usable)
+            entry = ts.entries[s]
+            for name, ok in entry.valid.items():
+                if ok:
+                    meas[name] = entry.values[name]
+                    mask[name] = True
+            answered = s if answered is None else max(answered, s)
+        cut = answered if stamp is None else stamp
+        if cut is not None:
+            for ts in self.topics.values():
+                for s in [s for s in ts.entries if s <= cut]:
+                    del ts.entries[s]
+        return meas, mask, answered
+
+    # ---- bookkeeping --------------------------------------------------------------------
+
+    def oldest_required_receive_ns(self) -> int | None:
+        """Receive time of the stalest required topic (None until every one has delivered)."""
+        times = [self.topics[t].last_receive_ns for t in self.required]
+        if any(t is None for t in times):
+            return None
+        return min(times)
+
+    def reject_counts(self) -> dict[str, dict[str, int]]:
+        return {t: dict(ts.counts) for t, ts in self.topics.items() if ts.counts}
+
+
+class InputWatchdog:
+    """Input timeout state machine, evaluated once per control tick.
+
+    States: ``waiting`` (no complete data yet: silent), ``active`` (control), ``stopping``
+    (inputs stale: zero commands), ``quiet`` (stopped: silent). :meth:`tick` returns what the tick
+    must do: ``"control"``, ``"zero"`` or ``"silent"``.
+    """
+
+    def __init__(self, timeout_s: float, stop_speed: float = 0.01, stop_ticks: int = 10):
+        self.timeout_ns = int(timeout_s * 1e9)
+        self.stop_speed = stop_speed
+        self.stop_ticks = stop_ticks
+        self.state = "waiting"
+        self.zero_ticks = 0
+        self.timeouts = 0  # how many times the inputs went stale
+        self._stopping_since_ns: int | None = None
+
+    def is_stale(self, now_ns: int, oldest_receive_ns: int | None) -> bool:
+        return oldest_receive_ns is None or now_ns - oldest_receive_ns > self.timeout_ns
+
+    def tick(self, now_ns: int, oldest_receive_ns: int | None,
+             velocity: np.ndarray | None = None, velocity_receive_ns: int | None = None) -> str:
+        """Advance the state machine; ``velocity`` is the newest measured robot velocity."""
+        if not self.is_stale(now_ns, oldest_receive_ns):
+            self.state = "active"
+            self.zero_ticks = 0
+            return "control"
+        if self.state == "waiting" or self.state == "quiet":
+            return "silent"
+        if self.state == "active":
+            self.state = "stopping"
+            self.timeouts += 1
+            self.zero_ticks = 0
+            self._stopping_since_ns = now_ns
+        # stopping: stopped once a velocity measured after the stop began is ~0, or after N ticks
+        measured_stop = (
+            velocity is not None
+            and velocity_receive_ns is not None
+            and self._stopping_since_ns is not None
+            and velocity_receive_ns > self._stopping_since_ns
+            and float(np.linalg.norm(velocity[:2])) < self.stop_speed
+            and abs(float(velocity[2])) < self.stop_speed
+        )
+        if measured_stop or self.zero_ticks >= self.stop_ticks:
+            self.state = "quiet"
+            return "silent"
+        self.zero_ticks += 1
+        return "zero"
+
+
+@dataclass(frozen=True)
+class CommandLimits:
+    """Limits the node enforces on every command, whatever the core computed."""
+
+    max_speed: float = 8.0  # m/s, norm of (vx, vy)
+    max_yaw_rate: float = 3.0  # rad/s
+    max_accel: float = 4.0  # m/s^2, norm of (ax, ay) (E1)
+    max_yaw_accel: float = 3.0  # rad/s^2 (E1)
+    max_wheel_speed: float = 8.0  # m/s per wheel (E2)
+
+
+def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v * (limit / n) if n > limit else v
+
+
+def safe_command(action, kind: str, limits: CommandLimits) -> tuple[np.ndarray, str]:
+    """Final guard before publishing: returns (command, event).
+
+    ``kind`` is ``velocity`` ([vx, vy, wz]), ``accel`` ([ax, ay, alpha]) or ``wheels``
+    ([v_left, v_right]). Any non-finite entry -> all zeros, event ``non_finite``; otherwise the
+    command is clipped to the limits (event ``clipped`` if that changed it, else ``ok``).
+    """
+    a = np.asarray(action, dtype=np.float64).ravel()
+    n = {"velocity": 3, "accel": 3, "wheels": 2}[kind]
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        return np.zeros(n), "non_finite"
+    if kind == "wheels":
+        out = np.clip(a, -limits.max_wheel_speed, limits.max_wheel_speed)
+    else:
+        lin, rot = (limits.max_speed, limits.max_yaw_rate) if kind == "velocity" else (
+            limits.max_accel, limits.max_yaw_accel)
+        out = np.concatenate([_clip_norm(a[:2], lin), np.clip(a[2:], -rot, rot)])
+    # Tolerate float round-off of the core's own (differentiable) projection.
+    changed = not np.allclose(out, a, rtol=1e-9, atol=1e-12)
+    return out, ("clipped" if changed else "ok")

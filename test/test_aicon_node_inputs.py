@@ -1,0 +1,197 @@
+"""aicon_node input rules without ROS: stamps, value rejection, sets, timeout, command guard."""
+
+import math
+
+import numpy as np
+import pytest
+
+from aicon_ros.nodes.inputs import (
+    CAMERA,
+    VELOCITY,
+    VISUAL,
+    CameraObject,
+    CommandLimits,
+    InputWatchdog,
+    MeasurementAssembler,
+    StampGate,
+    VisualObject,
+    safe_command,
+    wrap_angle,
+)
+
+BASE = {
+    "vel": (3,),
+    "target/theta": (),
+    "target/phi": (),
+    "target/theta_dot": (),
+    "target/phi_dot": (),
+}
+MS = 1_000_000
+
+
+def target(bearing=0.3, phi=0.1, bdot=0.01, pdot=0.002, visible=True, oid=0, kind=0):
+    return VisualObject(oid, kind, visible, bearing, phi, bdot, pdot)
+
+
+def test_stamp_gate_rules():
+    g = StampGate(reset_after=3)
+    assert g.check(100, 1) == (100, "ok")
+    assert g.check(100, 2) == (None, "duplicate")
+    assert g.check(50, 3) == (None, "out_of_order")
+    assert g.check(0, 200) == (200, "zero_stamp")  # re-stamped with receive time
+    assert g.check(150, 4) == (None, "out_of_order")
+    assert g.check(160, 5) == (None, "out_of_order")
+    # third consecutive older stamp: the source restarted its clock
+    assert g.check(10, 6) == (10, "time_reset")
+    assert g.check(20, 7) == (20, "ok")
+
+
+def test_complete_set_and_channels():
+    a = MeasurementAssembler(BASE)
+    a.add_velocity(50 * MS, 1, 1.0, -0.5, 0.2)
+    assert a.complete_stamp() is None  # visual missing
+    a.add_visual(50 * MS, 2, [target()])
+    assert a.complete_stamp() == 50 * MS
+    meas, mask, stamp = a.take(a.complete_stamp())
+    assert stamp == 50 * MS
+    assert all(mask.values())
+    np.testing.assert_allclose(meas["vel"], [1.0, -0.5, 0.2])
+    assert meas["target/theta"].shape == () and float(meas["target/theta"]) == pytest.approx(0.3)
+    # consumed: nothing left, next take answers nothing
+    assert a.complete_stamp() is None
+    meas, mask, stamp = a.take()
+    assert stamp is None and not any(mask.values())
+    assert set(meas) == set(BASE) and meas["vel"].shape == (3,)
+
+
+def test_bad_values_are_masked_per_channel_and_counted():
+    a = MeasurementAssembler(BASE)
+    a.add_velocity(MS, 1, float("nan"), 0.0, 0.0)
+    a.add_visual(MS, 1, [target(bearing=float("inf"), phi=0.1, bdot=1e9, pdot=0.0)])
+    meas, mask, _ = a.take(MS)
+    assert not mask["vel"] and not mask["target/theta"] and not mask["target/theta_dot"]
+    assert mask["target/phi"] and mask["target/phi_dot"]  # the good channels survive
+    assert all(np.all(np.isfinite(v)) for v in meas.values())
+    counts = a.reject_counts()
+    assert counts[VELOCITY]["non_finite"] == 1
+    assert counts[VISUAL]["non_finite"] == 1
+    assert counts[VISUAL]["out_of_range"] == 1
+    # huge velocity, non-positive visual angle
+    a.add_velocity(2 * MS, 1, 1e6, 0.0, 0.0)
+    a.add_visual(2 * MS, 1, [target(phi=-0.1)])
+    _, mask, _ = a.take(2 * MS)
+    assert not mask["vel"] and not mask["target/phi"] and mask["target/theta"]
+    assert a.reject_counts()[VELOCITY]["out_of_range"] == 1
+
+
+def test_bearing_wrap_and_garbage():
+    a = MeasurementAssembler(BASE)
+    a.add_velocity(MS, 1, 0, 0, 0)
+    a.add_visual(MS, 1, [target(bearing=math.pi + 0.1)])
+    meas, mask, _ = a.take(MS)
+    assert mask["target/theta"]
+    assert float(meas["target/theta"]) == pytest.approx(-math.pi + 0.1)
+    a.add_velocity(2 * MS, 1, 0, 0, 0)
+    a.add_visual(2 * MS, 1, [target(bearing=50.0)])
+    _, mask, _ = a.take(2 * MS)
+    assert not mask["target/theta"]
+    assert wrap_angle(math.pi) == pytest.approx(math.pi)
+    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
+
+
+def test_invisible_and_foreign_objects():
+    shapes = dict(BASE, **{"obstacle0/theta": (), "obstacle0/phi": ()})
+    a = MeasurementAssembler(shapes)
+    a.add_velocity(MS, 1, 0, 0, 0)
+    a.add_visual(MS, 1, [
+        target(visible=False),
+        target(oid=7),  # a second "target" id: not in the model
+        target(kind=1, oid=0, bearing=-0.5),
+        target(kind=1, oid=3),  # obstacle the model does not have
+    ])
+    meas, mask, _ = a.take(MS)
+    assert not mask["target/theta"] and not mask["target/phi"]
+    assert mask["obstacle0/theta"] and float(meas["obstacle0/theta"]) == pytest.approx(-0.5)
+
+
+def test_oversize_message_dropped():
+    a = MeasurementAssembler(BASE)
+    assert a.add_visual(MS, 1, [target(oid=i, kind=1) for i in range(1000)]) is None
+    assert a.reject_counts()[VISUAL]["oversize"] == 1
+    assert a.topics[VISUAL].last_receive_ns is None  # does not count as fresh data
+
+
+def test_out_of_order_dropped_and_time_reset():
+    a = MeasurementAssembler(BASE, reset_after=2)
+    a.add_velocity(100 * MS, 1, 1, 0, 0)
+    a.add_visual(100 * MS, 1, [target()])
+    a.take(a.complete_stamp())
+    assert a.add_velocity(60 * MS, 2, 1, 0, 0) is None
+    assert a.reject_counts()[VELOCITY]["out_of_order"] == 1
+    assert a.time_resets == 0
+    # the sim reset its clock: the second old stamp in a row is accepted as a new time base
+    assert a.add_velocity(5 * MS, 3, 1, 0, 0) == 5 * MS
+    assert a.time_resets == 1
+    # the other topics follow the new time base without being dropped
+    assert a.add_visual(5 * MS, 3, [target()]) == 5 * MS
+    assert a.complete_stamp() == 5 * MS
+
+
+def test_optional_topics_and_partial_sets():
+    shapes = dict(BASE, **{"target/vel": (2,)})
+    a = MeasurementAssembler(shapes)
+    a.add_target_velocity(40 * MS, 1, 0.5, 0.0)
+    a.add_velocity(50 * MS, 1, 1, 0, 0)
+    assert a.pending_stamp() == 50 * MS
+    a.add_visual(50 * MS, 1, [target()])
+    a.add_target_velocity(60 * MS, 1, 9.0, 0.0)  # newer than the tick: kept for later
+    meas, mask, stamp = a.take(a.complete_stamp())
+    assert stamp == 50 * MS and mask["target/vel"]
+    np.testing.assert_allclose(meas["target/vel"], [0.5, 0.0])
+    # partial set (visual never came): taking it uses what is there
+    a.add_velocity(100 * MS, 2, 2, 0, 0)
+    meas, mask, stamp = a.take(a.pending_stamp())
+    assert stamp == 100 * MS and mask["vel"] and not mask["target/theta"]
+    assert mask["target/vel"] and meas["target/vel"][0] == 9.0
+
+
+def test_camera_channels():
+    shapes = {"vel": (3,), "target/edges": (2,), "target/edges_dot": (2,)}
+    a = MeasurementAssembler(shapes, required_topics=(VELOCITY, CAMERA))
+    a.add_velocity(MS, 1, 0, 0, 0)
+    a.add_camera(MS, 1, [CameraObject(0, 0, True, -0.05, 0.05, 0.0, float("nan"))])
+    meas, mask, _ = a.take(a.complete_stamp())
+    assert mask["target/edges"] and not mask["target/edges_dot"]
+    np.testing.assert_allclose(meas["target/edges"], [-0.05, 0.05])
+
+
+def test_watchdog_stops_goes_quiet_and_resumes():
+    w = InputWatchdog(timeout_s=0.2, stop_speed=0.01, stop_ticks=3)
+    s = 1_000_000_000
+    assert w.tick(0, None) == "silent"  # nothing ever received
+    assert w.tick(1 * s, 1 * s) == "control"
+    # stale, velocity unknown: zero for stop_ticks ticks, then silence
+    acts = [w.tick(2 * s + i, 1 * s) for i in range(6)]
+    assert acts == ["zero", "zero", "zero", "silent", "silent", "silent"]
+    assert w.state == "quiet" and w.timeouts == 1
+    assert w.tick(3 * s, 3 * s) == "control"  # data is back
+    # stale again, but velocity still arrives and shows the robot stopped
+    assert w.tick(4 * s, 3 * s, np.array([1.0, 0, 0]), 4 * s - 1) == "zero"  # old velocity
+    assert w.tick(4 * s + 1, 3 * s, np.array([1.0, 0, 0]), 4 * s + 1) == "zero"  # moving
+    assert w.tick(4 * s + 2, 3 * s, np.zeros(3), 4 * s + 2) == "silent"  # stopped
+    assert w.timeouts == 2
+
+
+def test_safe_command():
+    lim = CommandLimits(max_speed=8.0, max_yaw_rate=3.0, max_wheel_speed=2.0)
+    cmd, ev = safe_command([1.0, 2.0, 0.5], "velocity", lim)
+    assert ev == "ok" and np.allclose(cmd, [1.0, 2.0, 0.5])
+    cmd, ev = safe_command([30.0, 40.0, -9.0], "velocity", lim)
+    assert ev == "clipped" and np.allclose(cmd, [4.8, 6.4, -3.0])
+    for bad in ([np.nan, 0, 0], [0, np.inf, 0], [1.0, 2.0]):
+        cmd, ev = safe_command(bad, "velocity", lim)
+        assert ev == "non_finite" and np.array_equal(cmd, np.zeros(3))
+    cmd, ev = safe_command([5.0, -1.0], "wheels", lim)
+    assert ev == "clipped" and np.allclose(cmd, [2.0, -1.0])
+    cmd, ev = safe_command([10.0, 0.0, 10.0], "accel", lim)
+    assert ev == "clipped" and np.allclose(cmd, [4.0, 0.0, 3.0])
