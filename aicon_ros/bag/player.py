@@ -1,0 +1,182 @@
+"""`aicon-bag play`: publish a bag's messages with the recorded timing.
+
+Messages are published still serialized (raw bytes, `Publisher.publish(bytes)`), each at
+`wall_start + (log_time − bag_start − offset) / rate`; rate 0 publishes as fast as possible.
+`/clock` is published from bag time (at a fixed wall rate, and just before each message so a
+`use_sim_time` subscriber never sees a message stamped ahead of its clock); a `/clock` topic
+recorded in the bag is then not replayed. Publisher QoS = the first offered profile recorded.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from rosbags.interfaces import QosDurability, QosReliability
+
+from .reader import open_reader, select_topics
+from .recorder import import_message_class
+
+
+def parse_remaps(items) -> dict[str, str]:
+    remaps = {}
+    for item in items:
+        if ':=' not in item:
+            raise ValueError(f'remap {item!r}: expected FROM:=TO')
+        src, dst = item.split(':=', 1)
+        remaps['/' + src.lstrip('/')] = dst if dst.startswith('/') else '/' + dst
+    return remaps
+
+
+def _qos_profile(offered):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    depth = 1000
+    reliability = ReliabilityPolicy.RELIABLE
+    durability = DurabilityPolicy.VOLATILE
+    if offered:
+        q = offered[0]
+        if q.reliability == QosReliability.BEST_EFFORT:
+            reliability = ReliabilityPolicy.BEST_EFFORT
+        if q.durability == QosDurability.TRANSIENT_LOCAL:
+            durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
+                      durability=durability)
+
+
+class Player:
+    """Publishes one bag through `node` (an rclpy Node); `run()` blocks until done."""
+
+    def __init__(self, node, bag, *, rate=1.0, start_offset=0.0, loop=False, topics=None,
+                 regex=None, remaps=None, clock_hz=100.0, wait_for_subscribers=0.0):
+        if rate < 0 or rate != rate:
+            raise ValueError(f'rate must be >= 0, got {rate}')
+        if start_offset < 0:
+            raise ValueError(f'start offset must be >= 0, got {start_offset}')
+        self.node = node
+        self.bag = bag
+        self.rate = rate
+        self.start_offset_ns = int(start_offset * 1e9)
+        self.loop = loop
+        self.remaps = remaps or {}
+        self.clock_hz = clock_hz
+        self.wait_for_subscribers = wait_for_subscribers
+        self.published: dict[str, int] = {}
+        self._reader = open_reader(bag)
+        self._reader.open()
+        names = [c.topic for c in self._reader.connections]
+        chosen = set(select_topics(names, topics or (), regex))
+        if clock_hz > 0:
+            chosen.discard('/clock')
+        self._conns = []
+        self._pubs = {}
+        for conn in self._reader.connections:
+            if conn.topic not in chosen:
+                continue
+            try:
+                cls = import_message_class(conn.msgtype)
+            except (ImportError, AttributeError):
+                node.get_logger().warning(f'skipping {conn.topic}: {conn.msgtype} not installed')
+                continue
+            out = self.remaps.get('/' + conn.topic.lstrip('/'), conn.topic)
+            key = (out, conn.msgtype)
+            if key not in self._pubs:
+                qos = _qos_profile(getattr(conn.ext, 'offered_qos_profiles', []))
+                self._pubs[key] = node.create_publisher(cls, out, qos)
+                self.published[out] = 0
+            self._conns.append((conn, key))
+        self._clock_pub = None
+        if clock_hz > 0:
+            from rosgraph_msgs.msg import Clock
+
+            self._clock_pub = node.create_publisher(Clock, '/clock', 10)
+            self._clock_cls = Clock
+        self.bag_start_ns = self._reader.start_time
+
+    def close(self) -> None:
+        self._reader.close()
+
+    def _publish_clock(self, bag_ns: int) -> None:
+        msg = self._clock_cls()
+        msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
+        self._clock_pub.publish(msg)
+
+    def _wait_subscribers(self) -> None:
+        deadline = time.monotonic() + self.wait_for_subscribers
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() > 0 for p in self._pubs.values()):
+                return
+            time.sleep(0.01)
+
+    def run(self, ok=lambda: True) -> dict[str, int]:
+        """Publish (loops if asked) while `ok()`; returns messages published per topic."""
+        import rclpy
+
+        if self.wait_for_subscribers > 0:
+            self._wait_subscribers()
+        conns = [c for c, _ in self._conns]
+        key_of = {c.id: k for c, k in self._conns}
+        first_ns = self.bag_start_ns + self.start_offset_ns
+        clock_period = 1.0 / self.clock_hz if self.clock_hz > 0 else None
+        while True:
+            wall0 = time.monotonic()
+            last_clock_wall = -1e9
+            last_clock_ns = None
+            for conn, stamp, raw in self._reader.messages(connections=conns, start=first_ns):
+                if not (ok() and rclpy.ok()):
+                    return self.published
+                if self.rate > 0:
+                    due = wall0 + (stamp - first_ns) / 1e9 / self.rate
+                    while True:
+                        now = time.monotonic()
+                        if clock_period is not None and now - last_clock_wall >= clock_period:
+                            self._publish_clock(first_ns + (now - wall0) * self.rate * 1e9)
+                            last_clock_wall = now
+                        if now >= due:
+                            break
+                        time.sleep(min(due - now, clock_period or 0.05))
+                if self._clock_pub is not None and stamp != last_clock_ns:
+                    self._publish_clock(stamp)
+                    last_clock_ns = stamp
+                key = key_of[conn.id]
+                self._pubs[key].publish(bytes(raw))
+                self.published[key[0]] += 1
+            if not self.loop:
+                return self.published
+
+
+def main(args, ros_args: list[str]) -> int:
+    """Entry from `aicon-bag play`."""
+    import rclpy
+    from rclpy.node import Node
+
+    try:
+        remaps = parse_remaps(args.remap)
+    except ValueError as exc:
+        print(f'aicon-bag play: error: {exc}', file=sys.stderr)
+        return 1
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node = Node('aicon_bag_player')
+    player = None
+    code = 0
+    try:
+        player = Player(node, args.bag, rate=args.rate, start_offset=args.start_offset,
+                        loop=args.loop, topics=args.topics, regex=args.regex, remaps=remaps,
+                        clock_hz=0.0 if args.no_clock else args.clock,
+                        wait_for_subscribers=args.wait_for_subscribers)
+        counts = player.run()
+        # Let reliable late joiners and the DDS queues drain before the participant goes.
+        time.sleep(0.2)
+        print('published ' + ', '.join(f'{t}: {n}' for t, n in sorted(counts.items())))
+    except KeyboardInterrupt:
+        code = 0
+    except Exception as exc:  # noqa: BLE001 - report cleanly
+        if rclpy.ok():
+            print(f'aicon-bag play: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+            code = 1
+    finally:
+        if player is not None:
+            player.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
