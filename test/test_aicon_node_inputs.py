@@ -10,7 +10,6 @@ from aicon_ros.nodes.inputs import (
     VELOCITY,
     VISUAL,
     CameraObject,
-    CommandLimits,
     InputWatchdog,
     MeasurementAssembler,
     StampGate,
@@ -183,15 +182,16 @@ def test_watchdog_stops_goes_quiet_and_resumes():
 
 
 def test_safe_command():
-    lim = CommandLimits(max_speed=8.0, max_yaw_rate=3.0, max_wheel_speed=2.0)
-    cmd, ev = safe_command([1.0, 2.0, 0.5], "velocity", lim)
+    vel = [((0, 1), 8.0), ((2,), 3.0)]
+    cmd, ev = safe_command([1.0, 2.0, 0.5], 3, vel)
     assert ev == "ok" and np.allclose(cmd, [1.0, 2.0, 0.5])
-    cmd, ev = safe_command([30.0, 40.0, -9.0], "velocity", lim)
+    cmd, ev = safe_command([30.0, 40.0, -9.0], 3, vel)
     assert ev == "clipped" and np.allclose(cmd, [4.8, 6.4, -3.0])
     for bad in ([np.nan, 0, 0], [0, np.inf, 0], [1.0, 2.0]):
-        cmd, ev = safe_command(bad, "velocity", lim)
+        cmd, ev = safe_command(bad, 3, vel)
         assert ev == "non_finite" and np.array_equal(cmd, np.zeros(3))
-    cmd, ev = safe_command([5.0, -1.0], "wheels", lim)
+    wheels = [((0,), 2.0), ((1,), 2.0)]
+    cmd, ev = safe_command([5.0, -1.0], 2, wheels)
     assert ev == "clipped" and np.allclose(cmd, [2.0, -1.0])
-    cmd, ev = safe_command([10.0, 0.0, 10.0], "accel", lim)
-    assert ev == "clipped" and np.allclose(cmd, [4.0, 0.0, 3.0])
+    cmd, ev = safe_command([1.0, 1.0], 2, [((0,), float("nan"))])
+    assert ev == "non_finite" and np.array_equal(cmd, np.zeros(2))

@@ -427,39 +427,25 @@ class InputWatchdog:
         return "zero"
 
 
-@dataclass(frozen=True)
-class CommandLimits:
-    """Limits the node enforces on every command, whatever the core computed."""
-
-    max_speed: float = 8.0  # m/s, norm of (vx, vy)
-    max_yaw_rate: float = 3.0  # rad/s
-    max_accel: float = 4.0  # m/s^2, norm of (ax, ay) (E1)
-    max_yaw_accel: float = 3.0  # rad/s^2 (E1)
-    max_wheel_speed: float = 8.0  # m/s per wheel (E2)
-
-
-def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(v))
-    return v * (limit / n) if n > limit else v
-
-
-def safe_command(action, kind: str, limits: CommandLimits) -> tuple[np.ndarray, str]:
+def safe_command(action, n: int, limit_groups) -> tuple[np.ndarray, str]:
     """Final guard before publishing: returns (command, event).
 
-    ``kind`` is ``velocity`` ([vx, vy, wz]), ``accel`` ([ax, ay, alpha]) or ``wheels``
-    ([v_left, v_right]). Any non-finite entry -> all zeros, event ``non_finite``; otherwise the
-    command is clipped to the limits (event ``clipped`` if that changed it, else ``ok``).
+    ``limit_groups``: [(indices, limit)] as in the model's action limits; a group of several
+    components is bounded in norm (xy speed), a single component in magnitude (yaw rate).
+    Anything non-finite or of the wrong size -> all zeros, event ``non_finite``; otherwise the
+    command is clipped (event ``clipped`` if that changed it beyond round-off, else ``ok``).
     """
     a = np.asarray(action, dtype=np.float64).ravel()
-    n = {"velocity": 3, "accel": 3, "wheels": 2}[kind]
     if a.shape != (n,) or not np.all(np.isfinite(a)):
         return np.zeros(n), "non_finite"
-    if kind == "wheels":
-        out = np.clip(a, -limits.max_wheel_speed, limits.max_wheel_speed)
-    else:
-        lin, rot = (limits.max_speed, limits.max_yaw_rate) if kind == "velocity" else (
-            limits.max_accel, limits.max_yaw_accel)
-        out = np.concatenate([_clip_norm(a[:2], lin), np.clip(a[2:], -rot, rot)])
-    # Tolerate float round-off of the core's own (differentiable) projection.
+    out = a.copy()
+    for indices, limit in limit_groups:
+        idx = list(indices)
+        norm = float(np.linalg.norm(out[idx]))
+        if not math.isfinite(limit) or limit < 0:
+            return np.zeros(n), "non_finite"
+        if norm > limit:
+            out[idx] *= limit / norm
+    # The core projects too; tolerate its float round-off.
     changed = not np.allclose(out, a, rtol=1e-9, atol=1e-12)
     return out, ("clipped" if changed else "ok")

@@ -1,0 +1,510 @@
+"""aicon_node: the AICON core as a ROS 2 controller node (console script ``aicon-node``).
+
+Topics (relative names, docs/design.md): subscribes ``velocity``, ``visual_measurements`` and,
+when the model uses them, ``camera_measurements`` (E5) and ``target/velocity`` (E3), with sensor
+QoS by default; publishes the command on ``cmd_vel`` (TwistStamped, or Twist with
+``stamped:=false``), ``wheel_cmd`` (differential-drive models) or ``cmd_accel`` (acceleration
+models), plus ``aicon/beliefs``, ``aicon/status`` and ``/diagnostics``.
+
+A control tick runs when the measurement set of one stamp is complete (``trigger:=measurements``,
+the default; this is what lock-step simulation needs and gives the lowest latency; a set missing a
+topic runs after ``partial_set_timeout``), or on a timer on the node clock
+(``trigger:=timer``, follows ``use_sim_time``). Every command carries the stamp of the
+measurement set it answers (sim_node's lock-step relies on it); a tick with no new measurement is
+stamped with the node clock.
+
+Start-up compiles the core step and runs it on dummy data in the constructor, before any
+subscription or timer exists, so the first command never waits for a compile (optionally from
+JAX's persistent compilation cache, ``jax_cache_dir``).
+
+Safety: inputs follow the rules of :mod:`aicon_ros.nodes.inputs`; an estimator whose state
+became non-finite is reset to its prior by the core and reported as ERROR; the command is
+checked once more before publishing (:func:`aicon_ros.nodes.inputs.safe_command`): a non-finite
+command is never published (zero instead, counted, ERROR), and limits are enforced again.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+from aicon_ros.nodes import inputs as inp
+from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
+from aicon_ros.nodes.params import (
+    MODEL_PREFIX,
+    NODE_PARAM_BY_NAME,
+    NODE_PARAMS,
+    descriptor,
+    model_descriptor,
+    model_param_default,
+    safe_model_keys,
+    validate,
+    validate_model_param,
+    validate_node_set,
+)
+
+# Which command message a model's action maps to, by its action labels.
+ACTION_KINDS = {
+    ("vx", "vy", "wz"): "velocity",
+    ("ax", "ay", "alpha"): "accel",
+    ("v_left", "v_right"): "wheels",
+}
+
+
+def action_kind(labels) -> str:
+    labels = tuple(labels)
+    if labels in ACTION_KINDS:
+        return ACTION_KINDS[labels]
+    if len(labels) == 2 and "left" in labels[0] and "right" in labels[1]:
+        return "wheels"
+    if len(labels) == 3 and all(lbl.startswith(("a", "d")) for lbl in labels):
+        return "accel"
+    raise ValueError(f"no command message for action labels {labels}")
+
+
+def required_topics_for(channels) -> tuple[str, ...]:
+    """Topics a complete measurement set needs, from the model's channel names."""
+    topics = []
+    names = list(channels)
+    if "vel" in names:
+        topics.append(inp.VELOCITY)
+    if any(n.split("/")[-1] in ("theta", "phi", "theta_dot", "phi_dot") for n in names):
+        topics.append(inp.VISUAL)
+    if any(n.split("/")[-1] in ("edges", "edges_dot") for n in names):
+        topics.append(inp.CAMERA)
+    if "target/vel" in names:
+        topics.append(inp.TARGET_VELOCITY)
+    return tuple(topics)
+
+
+def stamp_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def enable_compilation_cache(path: str) -> str | None:
+    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir."""
+    if not path:
+        return None
+    import jax
+
+    path = os.path.expanduser(path)
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path
+
+
+def dummy_measurements(model):
+    """Plausible, finite measurements and an all-valid mask (numpy, the runtime's dtypes)."""
+    meas = {}
+    for ch, n in model.channels.items():
+        shape = () if n == 1 else (n,)
+        meas[ch] = np.full(shape, 0.1, dtype=np.float64)
+    return meas, {ch: np.bool_(True) for ch in model.channels}
+
+
+def make_node(**node_kwargs):
+    """Build the node (imports rclpy). Raises ValueError on invalid start-up parameters."""
+    import jax
+    from aicon_msgs.msg import (
+        AiconStatus,
+        CameraMeasurementArray,
+        EstimatorBelief,
+        EstimatorBeliefArray,
+        VisualMeasurementArray,
+        WheelCommandStamped,
+    )
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from aicon_ros.core import load_model
+
+    class _AiconNode(Node):
+        def __init__(self):
+            super().__init__("aicon_node", **node_kwargs)
+            t_start = time.perf_counter()
+            self.p = {}
+            for spec in NODE_PARAMS:
+                value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+                reason = validate(spec, value)
+                if reason:
+                    raise ValueError(reason)
+                self.p[spec.name] = value
+            reason = validate_node_set(self.p)
+            if reason:
+                raise ValueError(reason)
+
+            # ---- model and its params ---------------------------------------------------
+            self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
+            self.model = load_model(self.p["model"])
+            m = self.model
+            self.kind = action_kind(m.action_labels)
+            self.n_action = len(m.action_labels)
+            self.safe_keys = safe_model_keys(m)
+            defaults = m.default_params()
+            overrides = {}
+            for key in sorted(defaults):
+                value = self.declare_parameter(
+                    MODEL_PREFIX + key, model_param_default(defaults[key]),
+                    model_descriptor(key, key in self.safe_keys)).value
+                arr, reason = validate_model_param(m, defaults, key, value)
+                if reason:
+                    raise ValueError(reason)
+                overrides[key] = arr
+            self.params = m.default_params(**overrides)
+            self._params_np = {k: np.asarray(v) for k, v in self.params.items()}
+            self._limit_params = [(tuple(lim.indices), lim.param) for lim in m.spec.limits]
+
+            # ---- compile + warm up before anything can trigger a tick ---------------------
+            step = m.step_with_contributions if self.p["contributions"] else m.step
+            self._step = step
+            state = m.init_state(self.params)
+            meas, mask = dummy_measurements(m)
+            for _ in range(2):
+                out = step(state, meas, mask, self.params)
+                jax.block_until_ready(out)
+                self._host(out)
+            self.traces_after_warmup = m.trace_count
+            self.state = m.init_state(self.params)
+            self.warmup_s = time.perf_counter() - t_start
+
+            # ---- input handling ------------------------------------------------------------
+            channel_shapes = {ch: (() if n == 1 else (n,)) for ch, n in m.channels.items()}
+            req = [t for t in self.p["required_inputs"] if t]
+            self.required = tuple(req) if req else required_topics_for(m.channels)
+            for t in self.required:
+                if t not in inp.TOPICS:
+                    raise ValueError(f"required_inputs: unknown topic {t!r}, known {inp.TOPICS}")
+            limits = inp.InputLimits(self.p["max_input_speed"], self.p["max_input_yaw_rate"],
+                                     self.p["max_input_angle_rate"], self.p["max_objects"])
+            self.assembler = inp.MeasurementAssembler(
+                channel_shapes, self.required, limits, self.p["reset_after_out_of_order"])
+            self._time_resets = 0
+            self.watchdog = inp.InputWatchdog(
+                self.p["input_timeout"], self.p["stop_speed"], self.p["stop_ticks"])
+            self.diag = NodeDiagnostics(
+                self.get_name(), {e: list(lbl) for e, lbl in m.labels.items()},
+                expected_rate=self.p["rate"] if self.p["trigger"] == "timer" else None,
+                step_warn_s=self.p["step_time_warn"], step_error_s=self.p["step_time_error"],
+                unobservable_window=self.p["unobservable_window"],
+                unobservable_growth=self.p["unobservable_growth"],
+                unobservable_error_variance=self.p["unobservable_error_variance"])
+            self.ticks = 0
+
+            # ---- publishers ------------------------------------------------------------------
+            cmd_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+            if self.kind == "velocity":
+                cmd_type = TwistStamped if self.p["stamped"] else Twist
+                self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", cmd_qos)
+            elif self.kind == "wheels":
+                self.cmd_pub = self.create_publisher(WheelCommandStamped, "wheel_cmd", cmd_qos)
+            else:
+                self.cmd_pub = self.create_publisher(AccelStamped, "cmd_accel", cmd_qos)
+            self._twist_types = (TwistStamped, Twist, WheelCommandStamped, AccelStamped)
+            self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
+            self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
+            self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self._msg_types = (EstimatorBelief, EstimatorBeliefArray, AiconStatus)
+
+            # ---- subscriptions -----------------------------------------------------------------
+            rel = (ReliabilityPolicy.BEST_EFFORT if self.p["qos_reliability"] == "best_effort"
+                   else ReliabilityPolicy.RELIABLE)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"],
+                             reliability=rel)
+            self.subs = [self.create_subscription(TwistStamped, "velocity", self._on_velocity, qos)]
+            if inp.VISUAL in self.required or any("/" in ch for ch in m.channels):
+                self.subs.append(self.create_subscription(
+                    VisualMeasurementArray, "visual_measurements", self._on_visual, qos))
+            if inp.CAMERA in self.required:
+                self.subs.append(self.create_subscription(
+                    CameraMeasurementArray, "camera_measurements", self._on_camera, qos))
+            if "target/vel" in m.channels:
+                self.subs.append(self.create_subscription(
+                    TwistStamped, "target/velocity", self._on_target_velocity, qos))
+
+            # ---- timers ----------------------------------------------------------------------
+            self.tick_timer = self.create_timer(1.0 / self.p["rate"], self._on_timer)
+            self.diag_timer = self.create_timer(self.p["diagnostics_period"], self._on_diag)
+            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.partial_timer = self.create_timer(
+                max(self.p["partial_set_timeout"], 1e-3), self._on_partial, clock=self._steady)
+            self.partial_timer.cancel()
+            self._partial_stamp = None
+
+            self.add_on_set_parameters_callback(self._on_set_parameters)
+            self.add_post_set_parameters_callback(self._post_set_parameters)
+            cache = f", compilation cache {self.cache_dir}" if self.cache_dir else ""
+            self.get_logger().info(
+                f"model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
+                f"inputs {list(self.required)}; compiled and warmed up in "
+                f"{self.warmup_s:.2f} s{cache}")
+
+        # ---- helpers -------------------------------------------------------------------------
+        @staticmethod
+        def _host(tree):
+            return jax.device_get(tree)
+
+        def _now_ns(self) -> int:
+            return self.get_clock().now().nanoseconds
+
+        def _stamp_msg(self, ns: int):
+            from builtin_interfaces.msg import Time
+
+            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+        def _limit_groups(self):
+            return [(idx, float(self._params_np[key])) for idx, key in self._limit_params]
+
+        # ---- inputs --------------------------------------------------------------------------
+        def _on_velocity(self, msg):
+            t = msg.twist
+            self.assembler.add_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
+                                        t.linear.x, t.linear.y, t.angular.z)
+            self._after_input()
+
+        def _on_target_velocity(self, msg):
+            t = msg.twist
+            self.assembler.add_target_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
+                                               t.linear.x, t.linear.y)
+            self._after_input()
+
+        def _on_visual(self, msg):
+            objs = [inp.VisualObject(m.object_id, m.kind, m.visible, m.bearing, m.visual_angle,
+                                     m.bearing_rate, m.visual_angle_rate)
+                    for m in msg.measurements]
+            self.assembler.add_visual(stamp_ns(msg.header.stamp), self._now_ns(), objs)
+            self._after_input()
+
+        def _on_camera(self, msg):
+            objs = [inp.CameraObject(m.object_id, m.kind, m.visible, m.right_edge, m.left_edge,
+                                     m.right_edge_rate, m.left_edge_rate)
+                    for m in msg.measurements]
+            self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(), objs)
+            self._after_input()
+
+        def _after_input(self):
+            if self.assembler.time_resets != self._time_resets:
+                self._time_resets = self.assembler.time_resets
+                self.get_logger().warning("input stamps jumped back: source restarted its clock;"
+                                          " filter reset to the prior")
+                self.state = self.model.init_state(self.params)
+            if self.p["trigger"] != "measurements":
+                return
+            stamp = self.assembler.complete_stamp()
+            if stamp is not None:
+                self.partial_timer.cancel()
+                self._partial_stamp = None
+                self._control_tick(stamp)
+            pending = self.assembler.pending_stamp()
+            if pending is not None and pending != self._partial_stamp:
+                self._partial_stamp = pending
+                self.partial_timer.reset()
+
+        def _on_partial(self):
+            self.partial_timer.cancel()
+            pending = self.assembler.pending_stamp()
+            if pending is None:
+                self._partial_stamp = None
+                return
+            if pending != self._partial_stamp:  # a newer partial set: give it its full wait
+                self._partial_stamp = pending
+                self.partial_timer.reset()
+                return
+            self._partial_stamp = None
+            self._control_tick(pending)
+
+        # ---- ticks -----------------------------------------------------------------------
+        def _watchdog(self) -> str:
+            a = self.assembler
+            return self.watchdog.tick(self._now_ns(), a.oldest_required_receive_ns(),
+                                      a.last_velocity, a.last_velocity_receive_ns)
+
+        def _on_timer(self):
+            decision = self._watchdog()
+            if decision == "zero":
+                self._publish_zero()
+            elif decision == "control" and self.p["trigger"] == "timer":
+                self._control_tick(None)
+
+        def _publish_zero(self):
+            self.state = self.state._replace(action=np.zeros(self.n_action))
+            self._publish_command(np.zeros(self.n_action), self._now_ns(), "zero")
+
+        def _control_tick(self, stamp):
+            was = self.watchdog.state
+            decision = self._watchdog()
+            if decision != "control":
+                # the set is older than input_timeout: drop it, the timer handles stopping
+                self.assembler.take(stamp)
+                return
+            if was in ("stopping", "quiet"):
+                self.get_logger().info("inputs back: control resumes")
+                self.state = self.state._replace(action=np.zeros(self.n_action))
+            meas, mask, answered = self.assembler.take(stamp)
+            t0 = time.perf_counter()
+            state, action, info = self._step(self.state, meas, mask, self.params)
+            action, info = self._host((action, info))
+            step_time = time.perf_counter() - t0
+            cmd, event = inp.safe_command(action, self.n_action, self._limit_groups())
+            if event == "non_finite":
+                self.get_logger().error("core produced a non-finite command: publishing zero",
+                                        throttle_duration_sec=1.0)
+                state = state._replace(action=np.zeros(self.n_action))
+            elif event == "clipped":
+                state = state._replace(action=cmd)
+            self.state = state
+            out_stamp = answered if answered is not None else self._now_ns()
+            self._publish_command(cmd, out_stamp, event)
+            self.ticks += 1
+            self.diag.on_tick(self._now_ns() * 1e-9, step_time)
+            reset = np.asarray(info["reset"])
+            for name, r in zip(self.model.estimator_names, reset):
+                if r:
+                    self.diag.on_estimator_reset(name, "non-finite state")
+                    self.get_logger().error(f"estimator {name!r} state non-finite: reset to prior",
+                                            throttle_duration_sec=1.0)
+            if self.p["publish_beliefs"] or self.diag.monitors:
+                beliefs = self._host(state.beliefs)
+                self.diag.on_beliefs({n: np.diag(b.cov) for n, b in beliefs.items()})
+                if self.p["publish_beliefs"]:
+                    self._publish_beliefs(beliefs, out_stamp)
+            if self.p["publish_status"]:
+                self._publish_status(cmd, info, step_time, out_stamp)
+
+        # ---- outputs ---------------------------------------------------------------------
+        def _publish_command(self, cmd, ns, event):
+            TS, T, W, A = self._twist_types
+            stamp = self._stamp_msg(ns)
+            frame = self.p["frame_id"]
+            if self.kind == "velocity":
+                if self.p["stamped"]:
+                    msg = TS()
+                    msg.header.stamp, msg.header.frame_id = stamp, frame
+                    tw = msg.twist
+                else:
+                    msg = tw = T()
+                tw.linear.x, tw.linear.y, tw.angular.z = (float(x) for x in cmd)
+            elif self.kind == "wheels":
+                msg = W()
+                msg.header.stamp, msg.header.frame_id = stamp, frame
+                msg.left_velocity, msg.right_velocity = (float(x) for x in cmd)
+            else:
+                msg = A()
+                msg.header.stamp, msg.header.frame_id = stamp, frame
+                msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z = (
+                    float(x) for x in cmd)
+            self.cmd_pub.publish(msg)
+            self.diag.on_command(event)
+
+        def _publish_beliefs(self, beliefs, ns):
+            EB, EBA, _ = self._msg_types
+            arr = EBA()
+            arr.header.stamp = self._stamp_msg(ns)
+            arr.header.frame_id = self.p["frame_id"]
+            for name in self.model.estimator_names:
+                b = beliefs[name]
+                eb = EB()
+                eb.header = arr.header
+                eb.name = name
+                eb.labels = list(self.model.labels[name])
+                eb.mean = np.asarray(b.mean, dtype=np.float64).tolist()
+                eb.covariance = np.asarray(b.cov, dtype=np.float64).ravel().tolist()
+                arr.beliefs.append(eb)
+            self.beliefs_pub.publish(arr)
+
+        def _publish_status(self, cmd, info, step_time, ns):
+            _, _, AS = self._msg_types
+            msg = AS()
+            msg.header.stamp = self._stamp_msg(ns)
+            msg.model = self.model.name
+            msg.goal = float(info["goal"])
+            msg.goal_term_names = list(self.model.goal_names)
+            msg.goal_terms = [float(info["goal_terms"][g]) for g in self.model.goal_names]
+            msg.action_labels = list(self.model.action_labels)
+            msg.action = [float(x) for x in cmd]
+            msg.action_gradient = [float(x) for x in np.asarray(info["action_gradient"])]
+            if "contributions" in info:
+                msg.contribution_names = list(self.model.interconnection_names)
+                msg.contributions = np.asarray(info["contributions"]).ravel().tolist()
+            msg.step_time = float(step_time)
+            self.status_pub.publish(msg)
+
+        def _on_diag(self):
+            now = self._now_ns()
+            inputs = {}
+            for topic, ts in self.assembler.topics.items():
+                if topic not in self.required and not ts.counts:
+                    continue
+                age = None if ts.last_receive_ns is None else (now - ts.last_receive_ns) * 1e-9
+                inputs[topic] = {"age": age, "required": topic in self.required,
+                                 "counts": dict(ts.counts)}
+            statuses = self.diag.statuses(now * 1e-9, inputs, self.watchdog.state)
+            if self.model.trace_count != self.traces_after_warmup:
+                statuses[1].level = max(statuses[1].level, 1)
+                statuses[1].message += "; the step was recompiled after warm-up"
+            self.diag_pub.publish(to_msg(statuses, self._stamp_msg(now), self.get_name()))
+
+        # ---- parameters ------------------------------------------------------------------
+        def _on_set_parameters(self, params):
+            merged = dict(self.p)
+            for prm in params:
+                name, value = prm.name, prm.value
+                if name in NODE_PARAM_BY_NAME:
+                    reason = validate(NODE_PARAM_BY_NAME[name], value)
+                    if reason:
+                        return SetParametersResult(successful=False, reason=reason)
+                    merged[name] = value
+                elif name.startswith(MODEL_PREFIX):
+                    key = name[len(MODEL_PREFIX):]
+                    if key not in self.safe_keys:
+                        return SetParametersResult(
+                            successful=False, reason=f"{name} is read-only (set at start-up)")
+                    _, reason = validate_model_param(self.model, self._params_np, key, value)
+                    if reason:
+                        return SetParametersResult(successful=False, reason=reason)
+            reason = validate_node_set(merged)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            return SetParametersResult(successful=True)
+
+        def _post_set_parameters(self, params):
+            import jax.numpy as jnp
+
+            new_params = dict(self.params)
+            for prm in params:
+                name, value = prm.name, prm.value
+                if name in NODE_PARAM_BY_NAME:
+                    self.p[name] = value
+                elif name.startswith(MODEL_PREFIX):
+                    key = name[len(MODEL_PREFIX):]
+                    arr, _ = validate_model_param(self.model, self._params_np, key, value)
+                    new_params[key] = jnp.asarray(arr)  # same shape and dtype: no retrace
+                    self._params_np[key] = np.asarray(arr)
+            self.params = new_params
+            w = self.watchdog
+            w.timeout_ns = int(self.p["input_timeout"] * 1e9)
+            w.stop_speed, w.stop_ticks = self.p["stop_speed"], self.p["stop_ticks"]
+            self.diag.step_warn_s = self.p["step_time_warn"]
+            self.diag.step_error_s = self.p["step_time_error"]
+            self.get_logger().info("parameters changed: " + ", ".join(
+                f"{prm.name}={prm.value}" for prm in params))
+
+    return _AiconNode()
+
+
+def main(args: list[str] | None = None) -> int:
+    from aicon_ros.rosutil import run_node
+
+    return run_node(make_node, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

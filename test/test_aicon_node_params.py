@@ -1,0 +1,65 @@
+"""aicon_node parameter rules without ROS: types, ranges, choices, model params."""
+
+import numpy as np
+import pytest
+
+from aicon_ros.core import load_model
+from aicon_ros.nodes.params import (
+    NODE_PARAM_BY_NAME,
+    NODE_PARAMS,
+    safe_model_keys,
+    validate,
+    validate_model_param,
+    validate_node_set,
+)
+
+
+def test_every_param_is_documented_and_its_default_valid():
+    for spec in NODE_PARAMS:
+        assert len(spec.description) > 10, spec.name
+        assert validate(spec, spec.default) is None, spec.name
+
+
+@pytest.mark.parametrize("name,value,reason", [
+    ("input_timeout", -1.0, "below the minimum"),
+    ("input_timeout", float("nan"), "finite"),
+    ("input_timeout", "fast", "number"),
+    ("rate", 1e9, "above the maximum"),
+    ("stop_ticks", 2.5, "integer"),
+    ("stop_ticks", True, "integer"),
+    ("trigger", "sometimes", "not one of"),
+    ("stamped", 1, "bool"),
+    ("required_inputs", [1, 2], "list of strings"),
+])
+def test_rejections_carry_a_reason(name, value, reason):
+    assert reason in validate(NODE_PARAM_BY_NAME[name], value)
+
+
+def test_ints_are_numbers_for_float_params():
+    assert validate(NODE_PARAM_BY_NAME["input_timeout"], 2) is None
+
+
+def test_cross_rule():
+    assert validate_node_set({"step_time_warn": 0.01, "step_time_error": 0.005})
+    assert validate_node_set({"step_time_warn": 0.001, "step_time_error": 0.005}) is None
+
+
+def test_model_params():
+    model = load_model("base")
+    params = model.default_params()
+    safe = safe_model_keys(model)
+    assert {"d_desired", "gain", "leak", "v_max", "omega_max"} <= safe
+    assert "dt" not in safe and "sigma_theta" not in safe
+    arr, reason = validate_model_param(model, params, "d_desired", 7)
+    assert reason is None and arr.shape == () and float(arr) == 7.0
+    arr, reason = validate_model_param(model, params, "gain", [0.2, 0.2, 1.0])
+    assert reason is None and np.allclose(arr, [0.2, 0.2, 1.0])
+    for key, value, why in [
+        ("gain", [1.0, 2.0], "expected 3"),
+        ("v_max", -1.0, "must be > 0"),
+        ("v_max", float("inf"), "not finite"),
+        ("d_desired", "ten", "numeric"),
+        ("nonsense", 1.0, "no parameter"),
+    ]:
+        arr, reason = validate_model_param(model, params, key, value)
+        assert arr is None and why in reason, (key, reason)
