@@ -249,9 +249,9 @@ def default_params(actuation="velocity", n_obstacles=0):
             position=jnp.zeros(2),
             size_times=_f([0.0]),
             size_values=_f([1.0]),
-            seg_times=_f([0.0]),
-            seg_vel=jnp.zeros((1, 2)),
-            seg_frame=jnp.zeros(1, dtype=jnp.int32),
+            seg_times=_f([0.0] + [jnp.inf] * (PAD_ROWS - 1)),  # one resting segment, padded
+            seg_vel=jnp.zeros((PAD_ROWS, 2)),
+            seg_frame=jnp.zeros(PAD_ROWS, dtype=jnp.int32),
             random_heading=jnp.asarray(False),
             osc_amplitude=_f(0.0),
             osc_frequency=_f(0.0),
@@ -266,7 +266,8 @@ def default_params(actuation="velocity", n_obstacles=0):
         vel_sensor=default_sensor(3, abs_std=0.01),
         visual_sensor=default_sensor(4, abs_std=[0.02, 0.0, 0.0, 0.0],
                                      rel_std=[0.0, 0.02, 0.02, 0.02]),
-        camera_sensor=default_sensor(4, abs_std=0.02, rel_std=[0.0, 0.0, 0.02, 0.02],
+        camera_sensor=default_sensor(4, abs_std=[0.02, 0.02, 0.0, 0.0],
+                                     rel_std=[0.0, 0.0, 0.02, 0.02],
                                      enabled=False),
         target_vel_sensor=default_sensor(2, abs_std=0.05, enabled=False),
         disturbances=DisturbanceParams(

@@ -1,0 +1,5 @@
+# Target manipulation: a small target (motion parallax is the more informative regularity).
+extends: base.yaml
+description: target radius 0.3 m
+target:
+  radius: 0.3
