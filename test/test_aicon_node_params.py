@@ -57,9 +57,30 @@ def test_model_params():
     for key, value, why in [
         ("gain", [1.0, 2.0], "expected 3"),
         ("v_max", -1.0, "must be > 0"),
-        ("v_max", float("inf"), "not finite"),
+        ("v_max", float("inf"), "finite"),
+        ("d_desired", 0.0, "> 0"),
+        ("leak", 1.5, "[0, 1]"),
+        ("gain", [0.1, -0.1, 1.0], ">= 0"),
         ("d_desired", "ten", "numeric"),
         ("nonsense", 1.0, "no parameter"),
     ]:
         arr, reason = validate_model_param(model, params, key, value)
         assert arr is None and why in reason, (key, reason)
+
+
+def test_yaml_has_every_key_commented_with_the_declared_default():
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(__file__).resolve().parents[1] / "config" / "aicon_node.yaml"
+    text = path.read_text().splitlines()
+    values = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+    for spec in NODE_PARAMS:
+        assert values[spec.name] == spec.default, spec.name
+        i = next(k for k, line in enumerate(text) if line.strip().startswith(f"{spec.name}:"))
+        assert text[i - 1].strip().startswith("#"), f"{spec.name} has no comment"
+    model = load_model("base")
+    for key, value in values["model_params"].items():
+        assert key in model.default_params()
+        assert validate_model_param(model, model.default_params(), key, value)[1] is None

@@ -164,6 +164,15 @@ def validate_model_param(model, params: dict, key: str, value) -> tuple[object, 
     if arr.size != old.size:
         return None, f"{MODEL_PREFIX}{key}: {arr.size} values, expected {old.size}"
     arr = arr.reshape(old.shape)
+    if not np.all(np.isfinite(arr)):
+        return None, f"{MODEL_PREFIX}{key} must be finite"
+    # Rules of the runtime-safe keys the core does not check itself.
+    if "desired" in key and np.any(arr <= 0):
+        return None, f"{MODEL_PREFIX}{key} must be > 0"
+    if key == "leak" and not np.all((arr >= 0) & (arr <= 1)):
+        return None, f"{MODEL_PREFIX}leak must be in [0, 1]"
+    if (key == "gain" or key.startswith("w_")) and np.any(arr < 0):
+        return None, f"{MODEL_PREFIX}{key} must be >= 0"
     candidate = dict(params)
     candidate[key] = arr
     try:

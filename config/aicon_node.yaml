@@ -1,0 +1,76 @@
+# aicon_node parameters (a ROS 2 params file):
+#   aicon-node --ros-args --params-file config/aicon_node.yaml
+# The node declares every key with type, description and range (`ros2 param describe`).
+# (read-only): fixed at start-up; the others may change at runtime (ros2 param set, or the
+# SetParameters service); invalid values are rejected with a reason and the old value stays.
+/**:
+  ros__parameters:
+    # AICON model: a name from config/models/ (base, no_r3, no_r4, extensions) or a path to a model
+    # YAML. (read-only)
+    model: base
+    # what starts a control tick: 'measurements' (a complete measurement set with one stamp; lock-
+    # step and lowest latency) or 'timer' (fixed rate on the node clock). (read-only)
+    trigger: measurements
+    # Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise. Range [0.1, 1000].
+    # (read-only)
+    rate: 20.0
+    # s (wall clock): how long a measurement set may wait for its missing topics before the tick
+    # runs with what arrived. Range [0, 10].
+    partial_set_timeout: 0.05
+    # topics a complete set needs; [''] derives them from the model's channels. (read-only)
+    required_inputs: [""]
+    # s on the node clock without a required input -> zero commands until stopped, then silence.
+    # Range [0.01, 3600].
+    input_timeout: 0.5
+    # m/s and rad/s: measured speed below which the robot counts as stopped. Range [0, 100].
+    stop_speed: 0.05
+    # zero commands sent at most before going quiet on input timeout. Range [1, 100000].
+    stop_ticks: 10
+    # publish cmd_vel as TwistStamped (true) or Twist (false). (read-only)
+    stamped: true
+    # frame_id of published commands.
+    frame_id: base_link
+    # measurement subscriptions: 'best_effort' (sensor data) or 'reliable'. (read-only)
+    qos_reliability: best_effort
+    # measurement subscription queue depth. Range [1, 1000]. (read-only)
+    qos_depth: 5
+    # publish aicon/beliefs every tick.
+    publish_beliefs: true
+    # publish aicon/status every tick.
+    publish_status: true
+    # compute per-regularity gradient contributions (slower step) for aicon/status. (read-only)
+    contributions: false
+    # JAX persistent compilation cache directory; '' disables it. (read-only)
+    jax_cache_dir: "~/.cache/aicon_ros/jax"
+    # s on the node clock between /diagnostics messages. Range [0.05, 3600]. (read-only)
+    diagnostics_period: 1.0
+    # s: median core step time above which diagnostics WARN. Range [1e-06, 10].
+    step_time_warn: 0.005
+    # s: median core step time above which diagnostics ERROR. Range [1e-06, 10].
+    step_time_error: 0.025
+    # diagnostics periods of uninterrupted variance growth before a state is reported unobservable.
+    # Range [2, 1000]. (read-only)
+    unobservable_window: 5
+    # relative variance growth over the window that counts. Range [0, 1e+06]. (read-only)
+    unobservable_growth: 0.2
+    # variance of a growing state at which WARN becomes ERROR. Range [1e-12, 1e+300]. (read-only)
+    unobservable_error_variance: 10000.0
+    # m/s: |velocity component| above this is rejected as a sensor fault. Range [0, 1e+06]. (read-
+    # only)
+    max_input_speed: 100.0
+    # rad/s: |yaw rate| above this is rejected. Range [0, 1e+06]. (read-only)
+    max_input_yaw_rate: 100.0
+    # rad/s: |bearing/visual-angle rate| above this is rejected. Range [0, 1e+06]. (read-only)
+    max_input_angle_rate: 100.0
+    # objects per visual message; larger messages are dropped. Range [1, 100000]. (read-only)
+    max_objects: 64
+    # consecutive older stamps after which the source counts as restarted (filter reset). Range [1,
+    # 100000]. (read-only)
+    reset_after_out_of_order: 5
+    # Core model parameters: every entry of config/models/<model>.yaml `params` is declared as
+    # model_params.<name> with the model file's value as default. Runtime-safe (no recompile):
+    # d_desired, the goal weights, gain, leak, saturation_knee and the action limits (v_max,
+    # omega_max, ...); the others (dt, noise, priors) are read-only.
+    model_params:
+      # m: desired distance d* to the target (aicon-run sets it from the scenario).
+      d_desired: 10.0
