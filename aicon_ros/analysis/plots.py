@@ -1,0 +1,116 @@
+"""PNG figures (matplotlib, Agg backend: no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .runs import Run  # noqa: E402
+
+
+def plot_run(run: Run, path: Path) -> Path:
+    """One run: distance, errors, σ_d, action, per-regularity gradient contributions."""
+    fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+    ax = axes[0]
+    if run.t_gt.size:
+        ax.plot(run.t_gt, run.d_true, 'k', label='d true')
+    if run.t_est.size:
+        ax.plot(run.t_est, run.d_hat, 'C0', label='d̂')
+        ax.fill_between(run.t_est, run.d_hat - 2 * run.sigma_d, run.d_hat + 2 * run.sigma_d,
+                        color='C0', alpha=0.2, label='d̂ ± 2σ')
+    ax.axhline(run.d_star, color='C3', ls='--', label='d*')
+    ax.set_ylabel('distance [m]')
+    ax.legend(loc='upper right', fontsize=8)
+    ax.set_title(run.name)
+
+    ax = axes[1]
+    if run.t_gt.size:
+        ax.plot(run.t_gt, run.task_error, 'C3', label='|d_true − d*|')
+    if run.t_est.size:
+        ax.plot(run.t_est, run.estimation_error, 'C0', label='|d̂ − d_true|')
+    ax.set_ylabel('error [m]')
+    _log_if_positive(ax)
+    ax.legend(loc='upper right', fontsize=8)
+
+    ax = axes[2]
+    if run.t_est.size:
+        ax.plot(run.t_est, run.sigma_d, 'C2')
+    ax.set_ylabel('σ_d [m]')
+    _log_if_positive(ax)
+
+    ax = axes[3]
+    for i in range(run.action.shape[1] if run.action.ndim == 2 else 0):
+        label = run.action_labels[i] if i < len(run.action_labels) else f'a{i}'
+        ax.plot(run.t_act, run.action[:, i], label=label)
+    ax.set_ylabel('action')
+    if run.action.size:
+        ax.legend(loc='upper right', fontsize=8)
+
+    ax = axes[4]
+    norms = run.contribution_norms
+    for r, name in enumerate(run.contribution_names):
+        ax.plot(run.t_act, norms[:, r], label=name)
+    ax.set_ylabel('|gradient contribution|')
+    _log_if_positive(ax)
+    if run.contribution_names:
+        ax.legend(loc='upper right', fontsize=8)
+    else:
+        ax.text(0.5, 0.5, 'no contributions recorded', transform=ax.transAxes, ha='center')
+    axes[-1].set_xlabel('time [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_bands(grid: np.ndarray, bands: dict[str, tuple], n_runs: int, path: Path,
+               confidence: float = 0.99) -> Path:
+    """Across runs: mean with its confidence band per quantity (as in the paper's figures)."""
+    fig, axes = plt.subplots(len(bands), 1, figsize=(8, 2.6 * len(bands)), sharex=True,
+                             squeeze=False)
+    for ax, (label, (mean, half, _)) in zip(axes[:, 0], bands.items(), strict=True):
+        ax.plot(grid, mean, 'C0')
+        ok = np.isfinite(half)
+        ax.fill_between(grid, np.where(ok, mean - half, np.nan), np.where(ok, mean + half, np.nan),
+                        color='C0', alpha=0.25)
+        ax.set_ylabel(label)
+        _log_if_positive(ax)
+    axes[0, 0].set_title(f'mean over {n_runs} runs, {confidence:.0%} confidence band')
+    axes[-1, 0].set_xlabel('time [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_refilter(result, path: Path) -> Path:
+    """Recorded vs re-filtered distance estimate and their errors."""
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    t = result.t
+    axes[0].plot(t, result.d_true, 'k', label='d true')
+    axes[0].plot(t, result.d_recorded, 'C0', label=f'recorded ({result.recorded_model})')
+    axes[0].plot(t, result.d_refiltered, 'C1--', label=f're-filtered ({result.model})')
+    axes[0].set_ylabel('distance [m]')
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, np.abs(result.d_recorded - result.d_true), 'C0', label='recorded')
+    axes[1].plot(t, np.abs(result.d_refiltered - result.d_true), 'C1--', label='re-filtered')
+    axes[1].set_ylabel('|d̂ − d_true| [m]')
+    _log_if_positive(axes[1])
+    axes[1].legend(fontsize=8)
+    axes[1].set_xlabel('time [s]')
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _log_if_positive(ax) -> None:
+    values = [np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()]
+    values = [v[np.isfinite(v)] for v in values]
+    if values and all(v.size and np.all(v > 0) for v in values):
+        ax.set_yscale('log')

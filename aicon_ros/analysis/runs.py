@@ -1,0 +1,221 @@
+"""One run's time series from a bag, and its per-run metrics.
+
+Sources (topic names relative, optionally under a namespace; docs/design.md):
+- `ground_truth/robot`, `ground_truth/target` (nav_msgs/Odometry, frame world):
+  d_true = |p_target − p_robot| (planar, centre to centre);
+- `aicon/beliefs`: d̂ and σ_d from the entry labelled "d" of the target estimator;
+- `aicon/status`: the issued action, its labels and the per-regularity contributions
+  (rows of len(action) per regularity; their norm over time is plotted);
+- `episode_end` (std_msgs/UInt64): a bag with several episodes is split at these times.
+Times are log times (= header stamps: simulated time under use_sim_time), in seconds from the
+start of the run. Pure numpy, no ROS.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from aicon_ros.bag.reader import iter_messages
+
+GT_ROBOT = 'ground_truth/robot'
+GT_TARGET = 'ground_truth/target'
+BELIEFS = 'aicon/beliefs'
+STATUS = 'aicon/status'
+EPISODE_END = 'episode_end'
+DEFAULT_D_STAR = 10.0  # paper testbed; the bag's custom_data 'd_star' overrides it
+
+
+@dataclass
+class Run:
+    name: str
+    d_star: float
+    t_gt: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s
+    d_true: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_est: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    d_hat: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sigma_d: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_act: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    action: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    action_labels: tuple = ()
+    contribution_names: tuple = ()
+    contributions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (T, R, A)
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t0_ns: int = 0
+
+    # -- derived series ---------------------------------------------------------------------
+    @property
+    def task_error(self) -> np.ndarray:
+        """|d_true − d*| at the ground-truth times."""
+        return np.abs(self.d_true - self.d_star)
+
+    @property
+    def d_true_at_est(self) -> np.ndarray:
+        if self.t_gt.size < 2 or self.t_est.size == 0:
+            return np.full(self.t_est.shape, np.nan)
+        return np.interp(self.t_est, self.t_gt, self.d_true, left=np.nan, right=np.nan)
+
+    @property
+    def estimation_error(self) -> np.ndarray:
+        """|d̂ − d_true| at the belief times."""
+        return np.abs(self.d_hat - self.d_true_at_est)
+
+    @property
+    def action_norm(self) -> np.ndarray:
+        return np.linalg.norm(self.action, axis=1) if self.action.size else np.zeros(0)
+
+    @property
+    def contribution_norms(self) -> np.ndarray:
+        """(T, R): |∂g/∂a contribution| of each regularity per step."""
+        if self.contributions.size == 0:
+            return np.zeros((self.t_act.size, 0))
+        return np.linalg.norm(self.contributions, axis=2)
+
+    def metrics(self, settle_s: float) -> dict[str, float]:
+        """Per-run scalars; 'settled' means the mean over t ≥ settle_s."""
+
+        def mean_after(t, x):
+            sel = (t >= settle_s) & np.isfinite(x)
+            return float(np.mean(x[sel])) if np.any(sel) else math.nan
+
+        def last(x):
+            x = x[np.isfinite(x)] if x.size else x
+            return float(x[-1]) if x.size else math.nan
+
+        est_err = self.estimation_error
+        return {
+            'duration_s': float(max(self.t_gt[-1] if self.t_gt.size else 0.0,
+                                    self.t_est[-1] if self.t_est.size else 0.0)),
+            'steps': int(self.t_est.size),
+            'task_error_settled': mean_after(self.t_gt, self.task_error),
+            'task_error_final': last(self.task_error),
+            'estimation_error_settled': mean_after(self.t_est, est_err),
+            'estimation_error_mean': float(np.nanmean(est_err)) if est_err.size and np.any(
+                np.isfinite(est_err)) else math.nan,
+            'sigma_d_settled': mean_after(self.t_est, self.sigma_d),
+            'sigma_d_final': last(self.sigma_d),
+            'action_norm_mean': float(np.mean(self.action_norm)) if self.t_act.size else math.nan,
+        }
+
+
+def _topic_key(topic: str, namespace: str) -> str | None:
+    bare = topic.lstrip('/')
+    ns = namespace.strip('/')
+    if ns:
+        if not bare.startswith(ns + '/'):
+            return None
+        bare = bare[len(ns) + 1:]
+    return bare
+
+
+def _target_d(belief_array, estimator: str, label: str) -> tuple[float, float] | None:
+    for b in belief_array.beliefs:
+        if b.name != estimator:
+            continue
+        labels = list(b.labels)
+        if label not in labels:
+            return None
+        i = labels.index(label)
+        n = len(labels)
+        cov = np.asarray(b.covariance, dtype=float)
+        var = float(cov[i * n + i]) if cov.size == n * n else math.nan
+        return float(b.mean[i]), math.sqrt(var) if var >= 0 else math.nan
+    return None
+
+
+def bag_custom_data(path: str | os.PathLike[str]) -> dict:
+    meta = Path(path) / 'metadata.yaml'
+    if not meta.exists():
+        return {}
+    from ruamel.yaml import YAML
+
+    info = YAML(typ='safe').load(meta.read_text(encoding='utf8'))
+    return info['rosbag2_bagfile_information'].get('custom_data') or {}
+
+
+def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, namespace: str = '',
+              estimator: str = 'target', label: str = 'd') -> list[Run]:
+    """Runs of one bag (one per episode when it has `episode_end` messages)."""
+    path = Path(path)
+    if d_star is None:
+        d_star = float(bag_custom_data(path).get('d_star', DEFAULT_D_STAR))
+    wanted = {GT_ROBOT, GT_TARGET, BELIEFS, STATUS, EPISODE_END}
+    series: dict[str, list] = {k: [] for k in wanted}
+    ns = namespace.strip('/')
+    topics = [('/' + ns + '/' if ns else '/') + k for k in wanted]
+    for topic, _, stamp, msg in iter_messages(path, topics):
+        key = _topic_key(topic, namespace)
+        if key in series:
+            series[key].append((stamp, msg))
+    ends = [stamp for stamp, _ in series[EPISODE_END]]
+    bounds = _episode_bounds(series, ends)
+    runs = []
+    for k, (lo, hi) in enumerate(bounds):
+        name = path.name if len(bounds) == 1 else f'{path.name}#{k}'
+        run = _build_run(name, d_star, {key: [(s, m) for s, m in v if lo <= s < hi]
+                                        for key, v in series.items()}, estimator, label)
+        if run.t_gt.size or run.t_est.size:
+            runs.append(run)
+    return runs
+
+
+def _episode_bounds(series, ends: list[int]) -> list[tuple[int, int]]:
+    if not ends:
+        return [(-(2**63), 2**63)]
+    edges = [-(2**63)] + [e + 1 for e in sorted(ends)] + [2**63]
+    return list(zip(edges[:-1], edges[1:], strict=True))
+
+
+def _build_run(name, d_star, series, estimator, label) -> Run:
+    stamps = [s for v in series.values() for s, _ in v]
+    t0 = min(stamps) if stamps else 0
+    run = Run(name=name, d_star=d_star, t0_ns=t0)
+
+    def sec(s):
+        return (s - t0) / 1e9
+
+    robot = {s: m.pose.pose.position for s, m in series[GT_ROBOT]}
+    target = {s: m.pose.pose.position for s, m in series[GT_TARGET]}
+    common = sorted(set(robot) & set(target))
+    if common:
+        run.t_gt = np.array([sec(s) for s in common])
+        run.d_true = np.array([math.hypot(target[s].x - robot[s].x, target[s].y - robot[s].y)
+                               for s in common])
+    elif robot and target:  # different stamps: target interpolated onto robot times
+        ts_r = np.array(sorted(robot))
+        ts_t = np.array(sorted(target))
+        tx = np.interp(ts_r, ts_t, [target[s].x for s in ts_t])
+        ty = np.interp(ts_r, ts_t, [target[s].y for s in ts_t])
+        run.t_gt = (ts_r - t0) / 1e9
+        run.d_true = np.hypot(tx - [robot[s].x for s in ts_r], ty - [robot[s].y for s in ts_r])
+
+    est = [(s, _target_d(m, estimator, label)) for s, m in series[BELIEFS]]
+    est = [(s, v) for s, v in est if v is not None]
+    if est:
+        run.t_est = np.array([sec(s) for s, _ in est])
+        run.d_hat = np.array([v[0] for _, v in est])
+        run.sigma_d = np.array([v[1] for _, v in est])
+
+    status = series[STATUS]
+    if status:
+        n_a = max(len(m.action) for _, m in status)
+        first = status[-1][1]
+        run.action_labels = tuple(first.action_labels)
+        run.contribution_names = tuple(first.contribution_names)
+        n_r = len(run.contribution_names)
+        run.t_act = np.array([sec(s) for s, _ in status])
+        run.action = np.full((len(status), n_a), np.nan)
+        run.contributions = np.full((len(status), n_r, n_a), np.nan)
+        run.goal = np.array([m.goal for _, m in status], dtype=float)
+        for k, (_, m) in enumerate(status):
+            a = np.asarray(m.action, dtype=float)
+            run.action[k, :a.size] = a
+            c = np.asarray(m.contributions, dtype=float)
+            same = tuple(m.contribution_names) == run.contribution_names
+            if n_r and same and c.size == n_r * a.size:
+                run.contributions[k, :, :a.size] = c.reshape(n_r, a.size)
+    return run

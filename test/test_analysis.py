@@ -1,0 +1,128 @@
+"""aicon-analyze on synthetic bags (written with rosbags; no ROS)."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+from bagutil import STEP_NS, synthetic_run
+from scipy import stats as sps
+
+from aicon_ros.analysis import cli
+from aicon_ros.analysis.report import analyze
+from aicon_ros.analysis.runs import load_runs
+from aicon_ros.analysis.stats import mean_band, resample, scalar_band, t_quantile
+from aicon_ros.bag.typestore import build_typestore
+from aicon_ros.bag.writer import write_messages
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp('runs')
+    out = []
+    for seed in range(3):
+        msgs, truth = synthetic_run(60, seed=seed, d0=20.0 + seed, estimate_bias=0.3 * (seed + 1))
+        path = write_messages(root / f'run{seed}', msgs, custom_data={'d_star': '10.0'})
+        out.append((path, truth))
+    return out
+
+
+def test_run_series_match_what_was_written(bags):
+    path, truth = bags[1]
+    (run,) = load_runs(path)
+    assert run.name == 'run1' and run.d_star == 10.0
+    np.testing.assert_allclose(run.d_true, truth['d_true'], rtol=1e-12)
+    np.testing.assert_allclose(run.d_hat, truth['d_hat'], rtol=1e-12)
+    np.testing.assert_allclose(run.sigma_d, truth['sigma_d'], rtol=1e-12)
+    np.testing.assert_allclose(run.estimation_error, np.abs(truth['d_hat'] - truth['d_true']),
+                               atol=1e-12)
+    np.testing.assert_allclose(run.task_error, np.abs(truth['d_true'] - 10.0), atol=1e-12)
+    np.testing.assert_allclose(np.diff(run.t_est), STEP_NS / 1e9)
+    assert run.action_labels == ('vx', 'vy', 'wz')
+    assert run.contribution_names == ('R3', 'R4')
+    norms = run.contribution_norms
+    np.testing.assert_allclose(norms[:, 0], 0.1 * np.arange(60), atol=1e-12)
+    np.testing.assert_allclose(norms[:, 1], 0.2)
+    m = run.metrics(settle_s=1.0)
+    sel = run.t_gt >= 1.0
+    assert m['task_error_settled'] == pytest.approx(np.mean(np.abs(truth['d_true'][sel] - 10)))
+    assert m['steps'] == 60
+    assert m['sigma_d_final'] == pytest.approx(truth['sigma_d'][-1])
+
+
+def test_d_star_from_argument_overrides_bag(bags):
+    (run,) = load_runs(bags[0][0], d_star=12.0)
+    assert run.d_star == 12.0
+    assert run.task_error[0] == pytest.approx(abs(20.0 - 12.0))
+
+
+def test_bands_are_student_t_intervals(bags, tmp_path):
+    result = analyze([p for p, _ in bags], tmp_path / 'out', settle_s=1.0)
+    assert len(result.runs) == 3 and not result.failed
+    # across-run scalar band against scipy directly
+    vals = np.array([m['task_error_settled'] for m in result.metrics])
+    mean, half, n = result.across['task_error_settled']
+    assert n == 3 and mean == pytest.approx(vals.mean())
+    assert half == pytest.approx(sps.t.ppf(0.995, 2) * vals.std(ddof=1) / math.sqrt(3))
+    # time band: at t = 0.5 s all three runs exist; compare with the hand-computed interval
+    label = 'estimation error |d̂ − d_true| [m]'
+    m_t, h_t, n_t = result.bands[label]
+    k = int(np.argmin(np.abs(result.grid - 0.5)))
+    errs = np.array([abs(t['d_hat'][10] - t['d_true'][10]) for _, t in bags])
+    assert n_t[k] == 3
+    assert m_t[k] == pytest.approx(errs.mean())
+    assert h_t[k] == pytest.approx(sps.t.ppf(0.995, 2) * errs.std(ddof=1) / math.sqrt(3))
+    names = {f.name for f in result.files}
+    assert {'runs.csv', 'bands.csv', 'across_runs.png', 'summary.md', 'run_run0.png'} <= names
+    for f in result.files:
+        assert f.stat().st_size > 0
+    rows = list(csv.DictReader(open(tmp_path / 'out' / 'runs.csv')))
+    assert [r['run'] for r in rows] == ['run0', 'run1', 'run2']
+    text = (tmp_path / 'out' / 'summary.md').read_text()
+    assert '3 run(s)' in text and 'task_error_settled' in text and '99%' in text
+    assert (tmp_path / 'out' / 'across_runs.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_broken_bag_is_skipped_not_fatal(bags, tmp_path):
+    broken = tmp_path / 'broken'
+    broken.mkdir()
+    (broken / 'broken.mcap').write_bytes(b'not an mcap file')
+    result = analyze([bags[0][0], broken], None)
+    assert len(result.runs) == 1
+    assert str(broken) in result.failed
+
+
+def test_episodes_split_at_episode_end(tmp_path):
+    ts = build_typestore()
+    first, _ = synthetic_run(20, t0_ns=10**9)
+    second, _ = synthetic_run(30, t0_ns=10**9 + 21 * STEP_NS, d0=25.0)
+    end = ts.types['std_msgs/msg/UInt64'](data=0)
+    msgs = first + [('/episode_end', 'std_msgs/msg/UInt64', 10**9 + 20 * STEP_NS, end)] + second
+    path = write_messages(tmp_path / 'two', msgs)
+    runs = load_runs(path)
+    assert [r.name for r in runs] == ['two#0', 'two#1']
+    assert [r.t_est.size for r in runs] == [20, 30]
+    assert runs[1].t_est[0] == 0.0 and runs[1].d_true[0] == pytest.approx(25.0)
+
+
+def test_stats_helpers():
+    assert float(t_quantile(0.995, 10)) == pytest.approx(sps.t.ppf(0.995, 10))
+    grid = np.arange(0, 1.01, 0.25)
+    x = resample(grid, np.array([0.0, 0.5]), np.array([0.0, 1.0]))
+    np.testing.assert_allclose(x[:3], [0.0, 0.5, 1.0])
+    assert np.all(np.isnan(x[3:]))
+    mean, half, n = mean_band(np.array([[1.0, np.nan], [3.0, 2.0]]))
+    assert list(n) == [2, 1] and mean[1] == 2.0 and np.isnan(half[1])
+    assert scalar_band([1.0, float('nan')])[2] == 1
+
+
+def test_cli(bags, tmp_path, capsys):
+    out = tmp_path / 'cli'
+    assert cli.main([str(bags[0][0]), str(bags[1][0]), '-o', str(out), '--no-run-plots']) == 0
+    assert '2 run(s)' in capsys.readouterr().out
+    assert not list(out.glob('run_*.png'))
+    assert cli.main([str(tmp_path / 'nothing'), '-o', str(out)]) == 1
+    with pytest.raises(SystemExit):
+        cli.main([])
