@@ -1,0 +1,3 @@
+# All objects measured at one instant.
+std_msgs/Header header
+VisualMeasurement[] measurements
