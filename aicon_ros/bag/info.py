@@ -132,10 +132,9 @@ def _info_from_mcap(directory: Path, files: list[Path], size: int) -> BagInfo:
     start, end, source = 2**63 - 1, 0, 'mcap summary'
     for f in files:
         with open(f, 'rb') as fh:
-            reader = make_reader(fh)
             try:
-                summary = reader.get_summary()
-            except Exception:
+                summary = make_reader(fh).get_summary()
+            except Exception:  # noqa: BLE001 - no footer/summary, or not even a header yet
                 summary = None
             if summary is not None and summary.statistics is not None:
                 stats = summary.statistics

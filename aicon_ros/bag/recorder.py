@@ -26,6 +26,8 @@ from .typestore import build_typestore
 from .writer import BagWriter, make_qos, normalize_type
 
 _INFINITE_NS = 2**63 - 1
+# Every node publishes these; recorded only when named.
+NOISE_TOPICS = ('/rosout', '/parameter_events')
 
 
 def qos_from_rclpy(profile) -> object:
@@ -86,6 +88,10 @@ class TopicSelection:
     def __call__(self, topic: str) -> bool:
         if self.exclude is not None and self.exclude.search(topic):
             return False
+        if topic in self.names:
+            return True
+        if topic in NOISE_TOPICS:  # only when named explicitly
+            return False
         if self.record_all:
             return True
         return topic in self.names or (self.regex is not None and bool(self.regex.search(topic)))
@@ -119,7 +125,7 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
         # discovery ---------------------------------------------------------------------
         def _discover(self) -> None:
             for topic, types in self.get_topic_names_and_types():
-                if topic in self._subs or topic in self.skipped or topic == '/rosout':
+                if topic in self._subs or topic in self.skipped:
                     continue
                 if not selection(topic):
                     continue
@@ -218,9 +224,35 @@ def default_output() -> Path:
     return Path(time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
 
 
+def spin(node) -> int:
+    """Spin until the node's `finished` future (if any) or SIGINT/SIGTERM.
+
+    SingleThreadedExecutor, not rclpy's EventsExecutor: with the latter (Jazzy 7.1.x) our
+    timers stopped firing once the raw subscriptions existed (measured; the bag then never
+    closed on --duration).
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        if node.finished is not None:
+            executor.spin_until_future_complete(node.finished)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
 def main(args, ros_args: list[str]) -> int:
     """Entry from `aicon-bag record` (args: argparse namespace of cli.py)."""
-    from aicon_ros.rosutil import run_node
+    import rclpy
 
     output = Path(args.output) if args.output else default_output()
     if output.exists():
@@ -231,26 +263,30 @@ def main(args, ros_args: list[str]) -> int:
     except re.error as exc:
         print(f'aicon-bag record: error: bad regex: {exc}', file=sys.stderr)
         return 1
-    if args.flush_interval is not None and args.flush_interval <= 0:
-        args.flush_interval = None
+    flush = args.flush_interval if args.flush_interval and args.flush_interval > 0 else None
+    custom = {}
+    for item in args.custom or []:
+        key, sep, value = item.partition('=')
+        if not sep or not key:
+            print(f'aicon-bag record: error: --custom {item!r}: expected KEY=VALUE',
+                  file=sys.stderr)
+            return 1
+        custom[key] = value
     writer = BagWriter(output, typestore=build_typestore(), compress=not args.no_compress,
-                       flush_interval_s=args.flush_interval)
-    nodes = []
-
-    def factory():
+                       flush_interval_s=flush, custom_data=custom)
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node = None
+    try:
         writer.open()
         node = make_recorder_node(writer, selection, qos_depth=args.qos_depth,
                                   discovery_period=args.discovery_period,
                                   duration=args.duration, max_messages=args.max_messages)
-        nodes.append(node)
-        return node
-
-    code = run_node(factory, [sys.argv[0], *ros_args])
-    if nodes:
-        report = nodes[0].report()
-    else:
-        report = ''
+        code = spin(node)
+    except Exception as exc:  # noqa: BLE001 - report cleanly, still close the bag
+        print(f'aicon-bag record: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+        code = 1
+        rclpy.try_shutdown()
     writer.close()
-    if report:
-        print(report, flush=True)
+    if node is not None:
+        print(node.report(), flush=True)
     return code
