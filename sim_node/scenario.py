@@ -229,9 +229,10 @@ def _target(ctx, cfg, tp: W.TargetParams):
         times = [r[0] for r in rows]
         if any(b <= a for a, b in zip(times, times[1:], strict=False)) or times[0] < 0:
             ctx.fail("target.size_profile", f"times must start >= 0 and increase, got {times}")
-        tp = tp._replace(size_times=W._f(times), size_values=W._f([r[1] for r in rows]))
+        st, sv = W._pad_profile(times, [r[1] for r in rows])
     else:
-        tp = tp._replace(size_times=W._f([0.0]), size_values=W._f([radius]))
+        st, sv = W._pad_profile([0.0], [radius])
+    tp = tp._replace(size_times=st, size_values=sv)
 
     motion = _choice(ctx, "target.motion", cfg.get("motion", "stationary"), TARGET_MOTIONS)
     only = {"constant": ("speed", "heading"), "scripted": ("segments", "random_heading")}

@@ -192,6 +192,16 @@ def _windows(rows, width):
     return _f(rows + pad).reshape(n, width)
 
 
+def _pad_profile(times, values):
+    """Pad a piecewise-linear profile to PAD_ROWS points by holding the last value (times far
+    beyond any episode keep the abscissae increasing, as jnp.interp requires)."""
+    times, values = list(map(float, times)), list(map(float, values))
+    extra = max(PAD_ROWS, len(times)) - len(times)
+    times += [times[-1] + 1e9 * (i + 1) for i in range(extra)]
+    values += [values[-1]] * extra
+    return _f(times), _f(values)
+
+
 def wrap_angle(a):
     """Wrap to (−π, π]."""
     return jnp.pi - jnp.mod(jnp.pi - a, 2.0 * jnp.pi)
@@ -247,8 +257,8 @@ def default_params(actuation="velocity", n_obstacles=0):
         ),
         target=TargetParams(
             position=jnp.zeros(2),
-            size_times=_f([0.0]),
-            size_values=_f([1.0]),
+            size_times=_pad_profile([0.0], [1.0])[0],
+            size_values=_pad_profile([0.0], [1.0])[1],
             seg_times=_f([0.0] + [jnp.inf] * (PAD_ROWS - 1)),  # one resting segment, padded
             seg_vel=jnp.zeros((PAD_ROWS, 2)),
             seg_frame=jnp.zeros(PAD_ROWS, dtype=jnp.int32),
@@ -427,53 +437,59 @@ def _in_fov(theta, fov):
     return (jnp.abs(theta) <= 0.5 * fov + 1e-12) | (fov >= 2.0 * jnp.pi)
 
 
-def _noisy(sp, x, t, key):
+def _noisy(sp, x, t, z):
+    """x with bias and noise; z: standard normal draws of x's shape."""
     on = _active(sp.noise_windows, t)
     scale = jnp.prod(jnp.where(on, sp.noise_windows[:, 2], 1.0))
     on_b = _active(sp.bias_windows, t)
     bias = sp.bias + jnp.sum(jnp.where(on_b[:, None], sp.bias_windows[:, 2:], 0.0), axis=0)
     std = scale * jnp.sqrt(sp.abs_std**2 + (sp.rel_std * x) ** 2)
-    return x + bias + std * jax.random.normal(key, x.shape)
+    return x + bias + std * z
 
 
-def _available(sp, step, t, dt, key, shape):
-    """Enabled, due at this step (update rate), not in a drop-out window, not dropped at random."""
+def _available(sp, step, t, dt, u):
+    """Enabled, due at this step (update rate), not in a drop-out window, not dropped at random
+    (u: uniform draws, one per delivery)."""
     k = step.astype(jnp.float64)
     due_now = jnp.floor(k * dt * sp.rate + 1e-9) > jnp.floor((k - 1.0) * dt * sp.rate + 1e-9)
     due = (sp.rate <= 0.0) | (step == 0) | due_now
     blocked = jnp.any(_active(sp.dropout_windows, t))
-    dropped = jax.random.uniform(key, shape) < sp.dropout_rate
-    return sp.enabled & due & ~blocked & ~dropped
+    return sp.enabled & due & ~blocked & ~(u < sp.dropout_rate)
 
 
 def _measure(state, params, key, held):
-    ks = jax.random.split(key, 8)
     t, step, dt = state.t, state.step, params.dt
     theta, phi, theta_dot, phi_dot, d = true_channels(state)
     n_obj = theta.shape[0]
+    # One normal and one uniform draw per step (each random call compiles its own generator).
+    k_n, k_u = jax.random.split(key)
+    z = jax.random.normal(k_n, (8 * n_obj + 5,))
+    u = jax.random.uniform(k_u, (2 * n_obj + 2,))
+    z_vis, z_cam = z[:4 * n_obj].reshape(n_obj, 4), z[4 * n_obj:8 * n_obj].reshape(n_obj, 4)
+    z_vel, z_tv = z[8 * n_obj:8 * n_obj + 3], z[8 * n_obj + 3:]
     radius = jnp.concatenate([state.target_radius[None], state.obstacle_radius])
     # FOV gating on the true bearing of the object's centre; inside an object nothing is seen.
     seen = _in_fov(theta, params.fov) & (d > radius)
 
     vis_true = jnp.stack([theta, phi, theta_dot, phi_dot], axis=1)
-    vis = _noisy(params.visual_sensor, vis_true, t, ks[0])
+    vis = _noisy(params.visual_sensor, vis_true, t, z_vis)
     vis = vis.at[:, 0].set(wrap_angle(vis[:, 0]))
-    vis_ok = seen & _available(params.visual_sensor, step, t, dt, ks[1], (n_obj,))
+    vis_ok = seen & _available(params.visual_sensor, step, t, dt, u[:n_obj])
 
     cam_true = jnp.stack([theta - 0.5 * phi, theta + 0.5 * phi,
                           theta_dot - 0.5 * phi_dot, theta_dot + 0.5 * phi_dot], axis=1)
-    cam = _noisy(params.camera_sensor, cam_true, t, ks[2])
+    cam = _noisy(params.camera_sensor, cam_true, t, z_cam)
     cam = cam.at[:, :2].set(wrap_angle(cam[:, :2]))
-    cam_ok = seen & _available(params.camera_sensor, step, t, dt, ks[3], (n_obj,))
+    cam_ok = seen & _available(params.camera_sensor, step, t, dt, u[n_obj:2 * n_obj])
 
     rt = _rot(state.pose[2]).T
     drift_body = rt @ state.drift
     vel_true = state.vel + jnp.where(params.disturbances.drift_seen_by_vel_sensor,
                                      jnp.concatenate([drift_body, jnp.zeros(1)]), 0.0)
-    vel = _noisy(params.vel_sensor, vel_true, t, ks[4])
-    vel_ok = _available(params.vel_sensor, step, t, dt, ks[5], ())
-    tv = _noisy(params.target_vel_sensor, rt @ state.target_vel, t, ks[6])
-    tv_ok = _available(params.target_vel_sensor, step, t, dt, ks[7], ())
+    vel = _noisy(params.vel_sensor, vel_true, t, z_vel)
+    vel_ok = _available(params.vel_sensor, step, t, dt, u[2 * n_obj])
+    tv = _noisy(params.target_vel_sensor, rt @ state.target_vel, t, z_tv)
+    tv_ok = _available(params.target_vel_sensor, step, t, dt, u[2 * n_obj + 1])
 
     meas = {"vel": vel}
     mask = {"vel": vel_ok}

@@ -19,16 +19,46 @@ def noiseless(params):
                            target_vel_sensor=quiet(params.target_vel_sensor))
 
 
+init_world = jax.jit(W.init_world)  # eager init dispatches hundreds of small ops: jit it
+observe = jax.jit(W.observe)
+truth = jax.jit(W.truth)
+
+
+@jax.jit
+def _scan(key, cmds, params):
+    def body(s, c):
+        s, m, k = W.world_step(s, c, params)
+        return s, (s._replace(held={}), m, k)  # held repeats m: keep the outputs small
+
+    s0 = W.init_world(key, params)
+    return s0, jax.lax.scan(body, s0, cmds)[1]
+
+
+N_SCAN = 400  # every rollout is padded to this length: one compilation per world structure
+
+
+def scan_run(params, cmds, key=0):
+    """States, measurements and masks after each command (stacked numpy arrays), from one
+    jitted lax.scan (compiled once per actuation mode and array shapes)."""
+    cmds = np.asarray(cmds, dtype=np.float64)
+    n = len(cmds)
+    assert n <= N_SCAN
+    padded = np.concatenate([cmds, np.repeat(cmds[-1:], N_SCAN - n, axis=0)])
+    out = jax.device_get(_scan(jax.random.PRNGKey(key), padded, params)[1])
+    return jax.tree.map(lambda x: x[:n], out)
+
+
 def rollout(params, commands, key=0):
-    step = jax.jit(W.world_step)
-    state = W.init_world(jax.random.PRNGKey(key), params)
-    meas0, _ = W.observe(state, params)
-    states, meas = [state], [meas0]
-    for c in commands:
-        state, m, _ = step(state, jnp.asarray(c), params)
-        states.append(state)
-        meas.append(m)
-    return states, meas
+    """States and measurement dicts at t = 0, dt, 2 dt, ... (initial observation first)."""
+    cmds = np.asarray(commands, dtype=np.float64)
+    n = len(cmds)
+    padded = np.concatenate([cmds, np.repeat(cmds[-1:], N_SCAN - n, axis=0)])
+    s0, (states, meas, _) = _scan(jax.random.PRNGKey(key), padded, params)
+    m0, _ = observe(s0, params)
+    s0, states, meas, m0 = jax.device_get((s0, states, meas, m0))
+    out = [m0] + [{k: v[i] for k, v in meas.items()} for i in range(n)]
+    st = [s0] + [jax.tree.map(lambda x, i=i: x[i], states) for i in range(n)]
+    return st, out
 
 
 def central_difference(values, dt, angle=False):
@@ -42,8 +72,8 @@ def central_difference(values, dt, angle=False):
 @pytest.mark.parametrize("target_vel", [(0.0, 0.0), (3.0, -2.0)])
 def test_rates_match_finite_differences_with_rotation(target_vel):
     p = noiseless(W.default_params())
-    p = p._replace(dt=jnp.asarray(0.002), target=p.target._replace(seg_vel=jnp.array([target_vel])),
-                   start=p.start._replace(bearing=jnp.asarray(0.7)))
+    p = p._replace(dt=W._f(0.002), target=p.target._replace(seg_vel=jnp.array([target_vel])),
+                   start=p.start._replace(bearing=W._f(0.7)))
     # Translation and rotation together, piecewise-constant commands (blocks of 40 steps).
     n = 400
     cmds = [(2.0 + np.sin(k // 40), 3.0 * np.cos(k // 40), 1.2 * np.sin(0.7 * (k // 40)))
@@ -89,7 +119,7 @@ def test_nonfinite_command_stops_robot():
 
 def test_wrong_command_shape_is_rejected():
     p = W.default_params("diffdrive")
-    s = W.init_world(jax.random.PRNGKey(0), p)
+    s = init_world(jax.random.PRNGKey(0), p)
     with pytest.raises(ValueError, match="shape"):
         W.world_step(s, jnp.zeros(3), p)
 
