@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help='stop after writing this many messages in all')
     rec.add_argument('--qos-depth', type=int, default=1000,
                      help='subscription queue depth (large: nothing dropped in bursts)')
+    rec.add_argument('--ready-file', help='touch this file once subscribed to every selected '
+                     'topic that has a publisher (topics appearing later are added when seen)')
     rec.add_argument('--custom', action='append', metavar='KEY=VALUE',
                      help="custom_data entry in metadata.yaml (e.g. d_star=10, scenario=base)")
 

@@ -99,7 +99,8 @@ class TopicSelection:
 
 def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_depth: int = 1000,
                        discovery_period: float = 0.2, duration: float | None = None,
-                       max_messages: int | None = None, node_name: str = 'aicon_bag_recorder'):
+                       max_messages: int | None = None, node_name: str = 'aicon_bag_recorder',
+                       ready_file: str | None = None):
     """Build the recorder node (rclpy imported here so the pure modules stay importable)."""
     import rclpy
     from rclpy.node import Node
@@ -113,6 +114,7 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
             self.lost: dict[str, int] = {}
             self.skipped: dict[str, str] = {}
             self._subs = {}
+            self._ready = False
             self._start = time.monotonic()
             self.finished = rclpy.task.Future() if (duration or max_messages) else None
             self.create_timer(discovery_period, self._discover)
@@ -124,6 +126,7 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
 
         # discovery ---------------------------------------------------------------------
         def _discover(self) -> None:
+            pending = False
             for topic, types in self.get_topic_names_and_types():
                 if topic in self._subs or topic in self.skipped:
                     continue
@@ -133,6 +136,11 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
                     self._skip(topic, f'several types on the graph: {types}')
                     continue
                 self._subscribe(topic, normalize_type(types[0]))
+                pending = pending or topic not in self._subs
+            # Ready: subscribed to every selected topic that has a publisher right now.
+            if ready_file and self._subs and not pending and not self._ready:
+                Path(ready_file).touch()
+                self._ready = True
 
         def _skip(self, topic: str, why: str) -> None:
             self.skipped[topic] = why
@@ -280,7 +288,8 @@ def main(args, ros_args: list[str]) -> int:
         writer.open()
         node = make_recorder_node(writer, selection, qos_depth=args.qos_depth,
                                   discovery_period=args.discovery_period,
-                                  duration=args.duration, max_messages=args.max_messages)
+                                  duration=args.duration, max_messages=args.max_messages,
+                                  ready_file=args.ready_file)
         code = spin(node)
     except Exception as exc:  # noqa: BLE001 - report cleanly, still close the bag
         print(f'aicon-bag record: error: {type(exc).__name__}: {exc}', file=sys.stderr)

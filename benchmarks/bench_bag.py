@@ -1,0 +1,189 @@
+"""Bag benchmarks: recorder throughput without loss, and analysis time for many bags.
+
+    python benchmarks/bench_bag.py [--rates 250 500 1000 2000] [--seconds 3] [--bags 100]
+                                   [--graph-rate STEPS_PER_S]
+
+Recorder: `aicon-bag record -a` in its own process; this process publishes the graph's topic
+mix (per control step: velocity, visual_measurements, ground_truth/robot + target, aicon/beliefs,
+aicon/status, cmd_vel, /clock: 8 messages) at each rate in turn, then compares what was sent
+with what the bag holds. Reports messages/s and MB/s (serialized) per rate and the highest rate
+without loss; with --graph-rate (the lock-step graph's steps/s, e.g. from aicon-run), the ratio.
+Analysis: writes --bags synthetic 300-step bags and times `aicon-analyze` over all of them.
+Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an own ROS_DOMAIN_ID; stops its processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(REPO), str(REPO / 'test')]
+
+
+def publish_mix(node, steps_per_s: float, seconds: float, am) -> tuple[int, int]:
+    """Publish the topic mix; returns (messages sent, serialized bytes sent)."""
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    def make_msgs(k):
+        sec, nsec = divmod(10**9 + k * 50_000_000, 10**9)
+        vel = TwistStamped()
+        vis = am.VisualMeasurementArray(measurements=[am.VisualMeasurement(visible=True)])
+        gt_r, gt_t = Odometry(), Odometry()
+        bel = am.EstimatorBeliefArray(beliefs=[
+            am.EstimatorBelief(name='robot', labels=['vx', 'vy', 'wz'], mean=[0.0] * 3,
+                               covariance=[0.0] * 9),
+            am.EstimatorBelief(name='target', labels=['theta', 'd', 'vx', 'vy', 'r'],
+                               mean=[0.0] * 5, covariance=[0.0] * 25)])
+        st = am.AiconStatus(model='base', goal_term_names=['a', 'b', 'c'], goal_terms=[0.0] * 3,
+                            action_labels=['vx', 'vy', 'wz'], action=[0.0] * 3,
+                            action_gradient=[0.0] * 3, contribution_names=['vel', 'theta', 'phi',
+                                                                           'R3', 'R4'],
+                            contributions=[0.0] * 15)
+        cmd = TwistStamped()
+        out = []
+        for m in (vel, vis, gt_r, gt_t, bel, st, cmd):
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+            out.append(m)
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = sec, nsec
+        return out + [clock]
+
+    topics = [('velocity', TwistStamped), ('visual_measurements', am.VisualMeasurementArray),
+              ('ground_truth/robot', Odometry), ('ground_truth/target', Odometry),
+              ('aicon/beliefs', am.EstimatorBeliefArray), ('aicon/status', am.AiconStatus),
+              ('cmd_vel', TwistStamped), ('/clock', Clock)]
+    pubs = [node.create_publisher(cls, name, 1000) for name, cls in topics]
+    deadline = time.monotonic() + 20
+    while any(p.get_subscription_count() == 0 for p in pubs):
+        if time.monotonic() > deadline:
+            raise TimeoutError('recorder did not subscribe to every topic')
+        time.sleep(0.02)
+    size = sum(len(serialize_message(m)) for m in make_msgs(0))
+    n_steps = int(steps_per_s * seconds)
+    start = time.monotonic()
+    for k in range(n_steps):
+        due = start + k / steps_per_s
+        now = time.monotonic()
+        if due > now:
+            time.sleep(due - now)
+        for pub, msg in zip(pubs, make_msgs(k), strict=True):
+            pub.publish(msg)
+    achieved = n_steps / (time.monotonic() - start)
+    return n_steps * len(pubs), n_steps * size, achieved
+
+
+def bench_recorder(rates, seconds, graph_rate):
+    import rclpy
+
+    try:
+        import aicon_msgs.msg as am
+    except ImportError:
+        print('recorder: skipped (aicon_msgs not installed)')
+        return
+    from aicon_ros.bag.info import bag_info
+    from aicon_ros.rosutil import isolated_env
+
+    env = isolated_env()
+    os.environ.update({k: env[k] for k in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_DOMAIN_ID',
+                                           'AMENT_PREFIX_PATH')})
+    tmp = Path(tempfile.mkdtemp(prefix='bench_bag_'))
+    print(f'recorder throughput ({seconds:g} s per rate, 8 topics per step, '
+          f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}):')
+    print(f'{"steps/s asked":>14} {"achieved":>9} {"msgs/s":>9} {"MB/s":>7} {"sent":>7} '
+          f'{"written":>8} {"lost":>5}')
+    best = None
+    try:
+        for rate in rates:
+            bag = tmp / f'r{rate}'
+            proc = subprocess.Popen([sys.executable, '-m', 'aicon_ros.bag.cli', 'record', '-a',
+                                     '-o', str(bag), '--discovery-period', '0.05'], env=env,
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                    start_new_session=True)
+            rclpy.init()
+            node = rclpy.create_node('bench_bag_publisher')
+            try:
+                sent, nbytes, achieved = publish_mix(node, rate, seconds, am)
+                time.sleep(1.0)  # let the recorder drain its queues
+            finally:
+                node.destroy_node()
+                rclpy.shutdown()
+                os.killpg(proc.pid, signal.SIGINT)
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait()
+            written = bag_info(bag).message_count
+            lost = sent - written
+            dt = sent / 8 / achieved
+            print(f'{rate:>14g} {achieved:>9.0f} {sent / dt:>9.0f} {nbytes / dt / 1e6:>7.2f} '
+                  f'{sent:>7} {written:>8} {lost:>5}')
+            if lost <= 0:
+                best = (achieved, sent / dt, nbytes / dt / 1e6)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if best:
+        print(f'highest rate without loss: {best[0]:.0f} steps/s = {best[1]:.0f} msgs/s, '
+              f'{best[2]:.2f} MB/s')
+        if graph_rate:
+            print(f'lock-step graph: {graph_rate:g} steps/s -> recorder headroom '
+                  f'{best[0] / graph_rate:.1f}x (target >= 10x)')
+    else:
+        print('every rate lost messages')
+
+
+def bench_analysis(n_bags: int):
+    from bagutil import synthetic_run
+
+    from aicon_ros.analysis.report import analyze
+    from aicon_ros.bag.writer import write_messages
+
+    tmp = Path(tempfile.mkdtemp(prefix='bench_analysis_'))
+    try:
+        t0 = time.perf_counter()
+        bags = []
+        for i in range(n_bags):
+            msgs, _ = synthetic_run(300, seed=i)
+            bags.append(write_messages(tmp / f'run{i:03d}', msgs))
+        t_write = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        result = analyze(bags, tmp / 'out', run_plots=False)
+        t_an = time.perf_counter() - t0
+        size = sum(f.stat().st_size for b in bags for f in b.iterdir()) / 1e6
+        print(f'analysis: {n_bags} bags x 300 steps x 7 topics ({size:.1f} MB on disk): '
+              f'{t_an:.1f} s ({1e3 * t_an / n_bags:.0f} ms per bag; writing them took '
+              f'{t_write:.1f} s); {len(result.runs)} runs, across-run figure + CSV + markdown')
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument('--rates', type=float, nargs='+', default=[250, 500, 1000, 2000])
+    p.add_argument('--seconds', type=float, default=3.0)
+    p.add_argument('--bags', type=int, default=100)
+    p.add_argument('--graph-rate', type=float, default=None,
+                   help="the lock-step graph's steps/s (for the headroom ratio)")
+    p.add_argument('--skip-recorder', action='store_true')
+    p.add_argument('--skip-analysis', action='store_true')
+    args = p.parse_args()
+    if not args.skip_recorder:
+        bench_recorder(args.rates, args.seconds, args.graph_rate)
+    if not args.skip_analysis:
+        bench_analysis(args.bags)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
