@@ -1,0 +1,52 @@
+"""Gradient-descent action (paper Eq. (7)) with a leak and limits.
+
+    a_t = project(lambda * a_{t-1} - k * grad_a g(a_{t-1}))
+
+Limits are groups of action components: a group of several components has a norm bound
+(xy speed), a single component an absolute bound (yaw rate). `project` is the hard limit applied
+to the issued command; `soft_saturate` is a smooth stand-in used where the action enters the
+look-ahead, so the gradient fades as a command approaches its limit instead of jumping.
+"""
+
+import jax.numpy as jnp
+
+_EPS = 1e-12
+
+
+def _soft_magnitude(n, limit, knee):
+    """Identity up to knee*limit, then a tanh approach to limit (C1 at the knee)."""
+    start = knee * limit
+    span = jnp.maximum((1.0 - knee) * limit, _EPS)
+    over = jnp.maximum(n - start, 0.0)
+    return jnp.where(n > start, start + span * jnp.tanh(over / span), n)
+
+
+def soft_saturate(action, limits, params):
+    out = action
+    knee = params["saturation_knee"]
+    for indices, param_name in limits:
+        limit = params[param_name]
+        part = action[jnp.asarray(indices)]
+        n = jnp.sqrt(jnp.sum(part * part) + _EPS)
+        scale = _soft_magnitude(n, limit, knee) / n
+        out = out.at[jnp.asarray(indices)].set(part * scale)
+    return out
+
+
+def project(action, limits, params):
+    out = jnp.where(jnp.isfinite(action), action, 0.0)
+    for indices, param_name in limits:
+        limit = params[param_name]
+        part = out[jnp.asarray(indices)]
+        n = jnp.sqrt(jnp.sum(part * part))
+        scale = jnp.minimum(1.0, limit / jnp.maximum(n, _EPS))
+        out = out.at[jnp.asarray(indices)].set(part * scale)
+    return out
+
+
+def leaky_gradient_step(previous, grad, limits, params):
+    """Returns (new action, gradient-was-finite flag); a non-finite gradient is ignored."""
+    ok = jnp.all(jnp.isfinite(grad))
+    grad = jnp.where(ok, grad, 0.0)
+    raw = params["leak"] * previous - params["gain"] * grad
+    return project(raw, limits, params), ok

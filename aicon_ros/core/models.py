@@ -1,0 +1,186 @@
+"""Model configurations: YAML files in config/models/ -> ModelSpec -> CompiledModel.
+
+YAML schema (see config/models/base.yaml, commented):
+  name, description
+  extends: parent model name (optional). Lists (estimators, interconnections, goals) are
+    inherited unless given; in a given list a plain string takes the parent's entry of that name,
+    a mapping defines a new entry. `params` and `channel_sizes` merge (child wins).
+  action: {labels: [...], limits: [{indices: [...], param: name}, ...]}
+  channel_sizes: {channel: size}
+  estimators: [{name, labels, forward, inputs, process_noise, prior: {mean, std}, angles}]
+  interconnections: [{name, constraint, estimators, channels, noise}]
+  goals: [{name, fn, weight, args}]
+  params: {name: number or list}
+Function names: "module.function" inside aicon_ros.core.regularities (forward models,
+constraints) or aicon_ros.core.goals (goal fns: plain "function"); or "package.module:function".
+"""
+
+import importlib
+import os
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+from aicon_ros.core.network import (
+    CompiledModel,
+    EstimatorSpec,
+    GoalSpec,
+    InterconnectionSpec,
+    LimitSpec,
+    ModelSpec,
+)
+
+_LIST_KEYS = ("estimators", "interconnections", "goals")
+
+
+def model_dirs():
+    """Where model YAMLs are looked up: $AICON_MODEL_PATH (os.pathsep list), the source tree,
+    and the installed share directory."""
+    dirs = [Path(p) for p in os.environ.get("AICON_MODEL_PATH", "").split(os.pathsep) if p]
+    dirs.append(Path(__file__).resolve().parents[2] / "config" / "models")
+    import sys
+
+    dirs.append(Path(sys.prefix) / "share" / "aicon_ros" / "config" / "models")
+    return [d for d in dirs if d.is_dir()]
+
+
+def model_names():
+    names = set()
+    for d in model_dirs():
+        names |= {p.stem for p in d.glob("*.yaml")}
+    return sorted(names)
+
+
+def _find(name_or_path):
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and p.is_file():
+        return p
+    for d in model_dirs():
+        cand = d / f"{name_or_path}.yaml"
+        if cand.is_file():
+            return cand
+    raise FileNotFoundError(f"model {name_or_path!r} not found in {[str(d) for d in model_dirs()]}")
+
+
+def _resolve_fn(ref, default_pkg):
+    if ":" in ref:
+        mod, fn = ref.split(":", 1)
+    elif "." in ref:
+        mod, fn = ref.rsplit(".", 1)
+        mod = f"{default_pkg}.{mod}"
+    else:
+        mod, fn = default_pkg, ref
+    try:
+        return getattr(importlib.import_module(mod), fn)
+    except (ImportError, AttributeError) as e:
+        raise ValueError(f"cannot resolve function {ref!r}: {e}") from e
+
+
+def load_raw(name_or_path, _seen=()):
+    """The merged YAML mapping of a model (after `extends`)."""
+    path = _find(name_or_path)
+    if path in _seen:
+        raise ValueError(f"circular 'extends' at {path}")
+    with open(path) as f:
+        raw = yaml.safe_load(f) or {}
+    if not isinstance(raw, dict):
+        raise ValueError(f"{path}: top level must be a mapping")
+    parent_name = raw.pop("extends", None)
+    if parent_name is None:
+        return raw
+    parent = load_raw(parent_name, _seen + (path,))
+    merged = dict(parent)
+    for key, value in raw.items():
+        if key in _LIST_KEYS:
+            by_name = {entry["name"]: entry for entry in parent.get(key, [])}
+            items = []
+            for entry in value:
+                if isinstance(entry, str):
+                    if entry not in by_name:
+                        raise ValueError(f"{path}: {key} entry {entry!r} not in parent model")
+                    items.append(by_name[entry])
+                else:
+                    items.append(entry)
+            merged[key] = items
+        elif key in ("params", "channel_sizes"):
+            merged[key] = {**parent.get(key, {}), **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+def spec_from_dict(raw):
+    try:
+        regs = "aicon_ros.core.regularities"
+        estimators = tuple(
+            EstimatorSpec(
+                name=e["name"],
+                labels=tuple(e["labels"]),
+                forward=_resolve_fn(e["forward"], regs),
+                inputs=tuple(e.get("inputs", [])),
+                process_noise=e["process_noise"],
+                prior_mean=e["prior"]["mean"],
+                prior_std=e["prior"]["std"],
+                angles=tuple(e.get("angles", [])),
+            )
+            for e in raw["estimators"]
+        )
+        interconnections = tuple(
+            InterconnectionSpec(
+                name=i["name"],
+                constraint=_resolve_fn(i["constraint"], regs),
+                estimators=tuple(i["estimators"]),
+                channels=tuple(i["channels"]),
+                noise=i["noise"],
+            )
+            for i in raw["interconnections"]
+        )
+        goals = tuple(
+            GoalSpec(
+                name=g["name"],
+                fn=_resolve_fn(g["fn"], "aicon_ros.core.goals"),
+                weight=g["weight"],
+                args=tuple(sorted((g.get("args") or {}).items())),
+            )
+            for g in raw["goals"]
+        )
+        sizes = raw.get("channel_sizes", {})
+        used = []
+        for i in interconnections:
+            for ch in i.channels:
+                if ch not in sizes:
+                    raise ValueError(f"channel {ch!r} has no entry in channel_sizes")
+                if ch not in [u for u, _ in used]:
+                    used.append((ch, int(sizes[ch])))
+        act = raw["action"]
+        limits = tuple(LimitSpec(tuple(lim["indices"]), lim["param"]) for lim in act["limits"])
+        return ModelSpec(
+            name=raw["name"],
+            action_labels=tuple(act["labels"]),
+            limits=limits,
+            estimators=estimators,
+            interconnections=interconnections,
+            goals=goals,
+            channels=tuple(used),
+            params=dict(raw.get("params", {})),
+        )
+    except KeyError as e:
+        raise ValueError(f"model {raw.get('name', '?')!r}: missing key {e}") from e
+
+
+def load_spec(name_or_path) -> ModelSpec:
+    return spec_from_dict(load_raw(name_or_path))
+
+
+@lru_cache(maxsize=None)
+def _load_cached(name_or_path):
+    return CompiledModel(load_spec(name_or_path))
+
+
+def load_model(name_or_path, cache=True) -> CompiledModel:
+    """Compile a model by name (config/models/<name>.yaml) or YAML path. Cached per name so
+    repeated loads share jitted functions."""
+    if cache:
+        return _load_cached(str(name_or_path))
+    return CompiledModel(load_spec(name_or_path))

@@ -1,0 +1,28 @@
+"""R4 visual divergence: paper Eq. (6),
+
+    c^R4 = phi_dot - 2 eta / sqrt(1 - eta^2) * v_lon / d = 0,  eta = r / d,
+
+with v_lon = w . e_r, w = v_robot - v_object, e_r = (cos theta, sin theta); v_lon > 0 when the
+robot closes in, so the object grows. Connects [robot, object]; channel [object/phi_dot].
+"""
+
+import jax.numpy as jnp
+
+from aicon_ros.core.regularities.direct import D_MIN, size_ratio
+
+
+def longitudinal_velocity(robot, obj):
+    theta = obj[0]
+    wx, wy = robot[0] - obj[2], robot[1] - obj[3]
+    return jnp.cos(theta) * wx + jnp.sin(theta) * wy
+
+
+def divergence_gain(obj):
+    """d phi_dot / d v_lon = 2 eta / (sqrt(1 - eta^2) d)."""
+    eta = size_ratio(obj)
+    return 2.0 * eta / jnp.sqrt(1.0 - eta * eta) / jnp.maximum(obj[1], D_MIN)
+
+
+def visual_divergence(states, z, params):
+    robot, obj = states
+    return z[0:1] - divergence_gain(obj) * longitudinal_velocity(robot, obj)

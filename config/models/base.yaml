@@ -1,0 +1,76 @@
+# The paper's base model (Sec. "Implementation in AICON"): robot velocity estimator (R1),
+# target estimator in the robot frame (R1 + R2), interconnections R3, R4 and the one-to-one
+# constraints for z^vel, theta, phi; goal E[(d - d*)^2]. Conventions: docs/design.md.
+name: base
+description: holonomic velocity-controlled robot keeping distance d_desired to a target
+
+action:
+  labels: [vx, vy, wz]
+  limits:
+    - {indices: [0, 1], param: v_max}      # xy speed norm
+    - {indices: [2], param: omega_max}     # |yaw rate|
+
+channel_sizes:
+  vel: 3
+  target/theta: 1
+  target/phi: 1
+  target/theta_dot: 1
+  target/phi_dot: 1
+  target/vel: 2
+  target/edges: 2
+  target/edges_dot: 2
+
+estimators:
+  - name: robot
+    labels: [vx, vy, wz]
+    forward: r1_robot_velocity.velocity_control
+    inputs: [action]
+    process_noise: q_robot
+    prior: {mean: prior_mean_robot, std: prior_std_robot}
+  - name: target
+    labels: [theta, d, vx, vy, r]
+    forward: r2_target_frame.object_in_robot_frame
+    inputs: [robot]          # the robot's *predicted* belief
+    angles: [theta]
+    process_noise: q_target
+    prior: {mean: prior_mean_target, std: prior_std_target}
+
+# Applied in this order at every tick (docs/design.md, "Step order").
+interconnections:
+  - {name: vel, constraint: direct.robot_velocity, estimators: [robot], channels: [vel], noise: sigma_vel}
+  - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta}
+  - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi}
+  - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot}
+  - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot}
+
+# g = sum of weight * term. w_distance_error = w_distance_variance gives the exact
+# E[(d - d*)^2] (paper Eq. 8); distance_std is the thesis's sigma_d term.
+goals:
+  - {name: distance_error, fn: squared_error, weight: w_distance_error, args: {estimator: target, label: d, reference: d_desired}}
+  - {name: distance_variance, fn: variance, weight: w_distance_variance, args: {estimator: target, label: d}}
+  - {name: distance_std, fn: std, weight: w_distance_std, args: {estimator: target, label: d}}
+
+params:
+  dt: 0.05                  # s; thesis and issue
+  d_desired: 10.0           # m; paper testbed / thesis
+  v_max: 8.0                # m/s; thesis
+  omega_max: 3.0            # rad/s; thesis
+  leak: 0.9                 # thesis: a <- 0.9 a - k grad
+  gain: [4.0, 4.0, 1.5]     # k (physical units); from the closed-loop sweep, docs/design.md "Core"
+  saturation_knee: 0.9      # soft limit in the look-ahead is the identity below 90 % of a limit
+  w_distance_error: 5.0     # thesis weight on (d - d*)^2
+  w_distance_variance: 5.0  # same weight: exact E[(d - d*)^2]
+  w_distance_std: 10.0      # thesis weight on sigma_d
+  sigma_vel: [0.1, 0.1, 0.1]     # measurement std assumed by the filter
+  sigma_theta: 0.1
+  sigma_phi: 0.1
+  sigma_theta_dot: 0.1
+  sigma_phi_dot: 0.1
+  q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
+  q_target: [0.01, 0.05, 0.5, 0.5, 0.01]
+  prior_mean_robot: [0.0, 0.0, 0.0]
+  prior_std_robot: [0.5, 0.5, 0.5]
+  prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0]
+  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 0.5]
+  cov_floor: 1.0e-12
+  measurement_bound: 1.0e6
