@@ -1,0 +1,121 @@
+# aicon_ros: one-command set-up on a fresh clone.
+#   make test   venv + pinned deps + aicon_msgs + aicon_ros, then ruff and pytest
+#   make demo   the same set-up, then the demo run
+# Every step is keyed on a stamp file, so re-running only redoes what changed.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := test
+
+PYTHON ?= python3.11
+VENV := .venv
+VENV_ABS := $(abspath $(VENV))
+PY := $(VENV)/bin/python
+STAMPS := $(VENV)/.stamps
+MSG_BUILD := build/aicon_msgs
+
+# ROS environment for everything started from here: the venv is the ROS prefix; discovery
+# stays on this machine; a domain id per make invocation (1..100) keeps parallel runs apart.
+# Override on the command line if needed: make demo ROS_DOMAIN_ID=42
+export AMENT_PREFIX_PATH := $(VENV_ABS)
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 100 + 1 )))
+export ROS_DOMAIN_ID
+unexport ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
+
+MSG_SOURCES := msg_defs/CMakeLists.txt msg_defs/package.xml $(wildcard msg_defs/msg/*.msg)
+PKG_SOURCES := setup.py setup.cfg package.xml resource/aicon_ros \
+	$(shell find aicon_ros sim_node config launch -type f \
+	    -not -name '*.pyc' -not -path '*/__pycache__/*' 2>/dev/null)
+
+# Run a command, then remove the Fast DDS shm files that it left behind; fails as it failed.
+define with_shm_cleanup
+	start=$$(date +%s); status=0; $(1) || status=$$?; \
+	$(PY) -m aicon_ros.rosutil clean-shm $$start || true; (exit $$status)
+endef
+
+.PHONY: all setup test lint pytest demo bench clean
+all: test
+
+setup: $(STAMPS)/package
+
+$(STAMPS)/venv:
+	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) (Python 3.11)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	mkdir -p $(STAMPS)
+	touch $@
+
+$(STAMPS)/requirements: requirements.txt constraints.txt $(STAMPS)/venv
+	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
+	touch $@
+
+# aicon_msgs: plain CMake into the venv prefix (colcon does the same on a real ROS install).
+$(STAMPS)/msgs: $(MSG_SOURCES) $(STAMPS)/requirements
+	@for tool in cmake c++; do command -v $$tool >/dev/null \
+	    || { echo "need $$tool (apt-get install cmake g++)"; exit 1; }; done
+	mkdir -p $(MSG_BUILD); gen=$$(command -v ninja >/dev/null && echo Ninja || echo "Unix Makefiles"); \
+	cmake -S msg_defs -B $(MSG_BUILD) -G "$$gen" -Wno-dev \
+	    -DCMAKE_INSTALL_PREFIX=$(VENV_ABS) -DPython3_EXECUTABLE=$(VENV_ABS)/bin/python \
+	    -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF > $(MSG_BUILD).configure.log 2>&1 \
+	    || { cat $(MSG_BUILD).configure.log; exit 1; }
+	cmake --build $(MSG_BUILD) --parallel 2 > $(MSG_BUILD).build.log 2>&1 \
+	    || { tail -50 $(MSG_BUILD).build.log; exit 1; }
+	cmake --install $(MSG_BUILD) > $(MSG_BUILD).install.log
+	touch $@
+
+# Non-editable install: editable installs skip data_files, and the ament index needs them.
+# Stale build/lib would resurrect deleted modules, hence its removal first.
+# ROS-style executables: pip puts console scripts into .venv/bin; lib/aicon_ros/ gets links to
+# them, the place where `ros2 run` / launch_ros look on a real install.
+$(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs
+	rm -rf build/lib build/bdist.* aicon_ros.egg-info
+	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
+	    --force-reinstall .
+	$(PY) -c 'import os, importlib.metadata as md; \
+	    d = os.path.join("$(VENV_ABS)", "lib", "aicon_ros"); os.makedirs(d, exist_ok=True); \
+	    [os.remove(os.path.join(d, f)) for f in os.listdir(d)]; \
+	    [os.symlink(os.path.join("..", "..", "bin", e.name), os.path.join(d, e.name)) \
+	     for e in md.distribution("aicon_ros").entry_points if e.group == "console_scripts"]'
+	touch $@
+
+lint: $(STAMPS)/requirements
+	$(VENV)/bin/ruff check --output-format concise .
+
+# AICON_REQUIRE_ROS: ROS fixtures fail instead of skipping when rclpy is missing.
+pytest: $(STAMPS)/package
+	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q test/)
+
+test: lint pytest
+
+# The demo: the full graph once `aicon-run` exists; until then the core benchmark, or else
+# a round trip of custom messages between two processes over DDS.
+demo: $(STAMPS)/package
+	@if [ -x $(VENV)/bin/aicon-run ]; then \
+	    $(call with_shm_cleanup,$(VENV)/bin/aicon-run); \
+	elif [ -f benchmarks/bench_core.py ]; then \
+	    $(call with_shm_cleanup,$(PY) benchmarks/bench_core.py); \
+	else \
+	    $(call with_shm_cleanup,$(MAKE) --no-print-directory demo-roundtrip); \
+	fi
+
+.PHONY: demo-roundtrip
+demo-roundtrip: $(STAMPS)/package
+	@echo "publishing aicon_msgs/VisualMeasurementArray on /demo/visual_measurements" \
+	    "(ROS_DOMAIN_ID=$(ROS_DOMAIN_ID), localhost only)"
+	$(VENV)/bin/aicon-topic pub /demo/visual_measurements aicon_msgs/msg/VisualMeasurementArray \
+	    '{header: {frame_id: base_link}, measurements: [{object_id: 0, visible: true, \
+	      bearing: 0.25, visual_angle: 0.1, bearing_rate: -0.01}]}' \
+	    --rate 10 --times 50 > /dev/null & pub=$$!; \
+	status=0; $(VENV)/bin/aicon-topic echo /demo/visual_measurements --count 2 || status=$$?; \
+	kill $$pub 2>/dev/null || true; wait $$pub 2>/dev/null || true; exit $$status
+
+# Every benchmark under benchmarks/ prints its figures.
+bench: $(STAMPS)/package
+	@shopt -s nullglob; files=(benchmarks/*.py); \
+	if [ $${#files[@]} -eq 0 ]; then echo "no benchmarks under benchmarks/"; exit 0; fi; \
+	for f in "$${files[@]}"; do echo "== $$f"; \
+	    $(call with_shm_cleanup,$(PY) $$f); done
+
+clean:
+	rm -rf $(VENV) build install log aicon_ros.egg-info
+	find . -name __pycache__ -type d -not -path './.git/*' -prune -exec rm -rf {} +

@@ -1,0 +1,186 @@
+"""Small shared helpers for our ROS nodes and tools.
+
+`run_node` is the main() of every node; `isolated_env` / `clean_stale_shm` keep runs that start
+ROS processes (tests, benchmarks, the graph runner) off the network and off each other.
+Nodes never call `isolated_env` themselves: on a real robot users want network discovery.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import sys
+from typing import Callable
+
+DOMAIN_ID_MIN = 1  # 0 is everyone's default: avoid it
+DOMAIN_ID_MAX = 101  # Fast DDS ports stay below Linux's ephemeral range up to 101
+_LOCK_DIR = "/tmp/aicon_ros-domain-locks"
+_held_locks: dict[int, int] = {}  # domain id -> fd, held for the life of this process
+
+
+def make_executor():
+    """EventsExecutor (2-3x cheaper per message) when it works, else SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    except Exception:  # any failure just means: use the stable executor
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+
+
+def spin_until(executor, future=None, slice_sec: float = 1.0) -> None:
+    """Spin until `future` is done (None: until shutdown) in `slice_sec` slices.
+
+    Jazzy's EventsExecutor runs no timers in spin() or in an untimed
+    spin_until_future_complete() (measured), while timed calls work; slicing also keeps
+    Ctrl-C and context shutdown responsive. Raises ExternalShutdownException on SIGINT/SIGTERM.
+    """
+    from rclpy.task import Future
+
+    import rclpy
+
+    target = future if future is not None else Future()
+    context = getattr(executor, "context", None) or rclpy.get_default_context()
+    while context.ok() and not target.done():
+        executor.spin_until_future_complete(target, timeout_sec=slice_sec)
+
+
+def run_node(node_factory: Callable[[], object], args: list[str] | None = None) -> int:
+    """Init rclpy with `args` (so --ros-args apply), spin the node, shut down; return exit code.
+
+    The node may carry `finished`, an rclpy Future: spinning then stops when it completes and
+    its int result is the exit code. Otherwise the node spins until Ctrl-C / SIGTERM (exit 0).
+    A factory that raises (bad parameters, ...) is reported on stderr and gives exit code 1.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    executor = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = make_executor()
+        executor.add_node(node)
+        finished = getattr(node, "finished", None)
+        spin_until(executor, finished)
+        if finished is not None and finished.done():
+            result = finished.result()
+            code = int(result) if result is not None else 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    except Exception as exc:  # report cleanly instead of a traceback dump
+        name = getattr(node, "get_name", lambda: "node")()
+        print(f"[{name}] error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        code = 1
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def allocate_domain_id(preferred: int | None = None) -> int:
+    """A ROS_DOMAIN_ID in 1..101 that no other process of this machine holds through us.
+
+    The choice is held by an flock on /tmp/aicon_ros-domain-locks/<id>.lock until this process
+    exits; children inherit the id through the environment.
+    """
+    os.makedirs(_LOCK_DIR, exist_ok=True)
+    span = DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1
+    start = preferred if preferred is not None else os.getpid()
+    for i in range(span):
+        domain = DOMAIN_ID_MIN + (start - DOMAIN_ID_MIN + i) % span
+        if domain in _held_locks:
+            return domain
+        fd = os.open(os.path.join(_LOCK_DIR, f"{domain}.lock"), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _held_locks[domain] = fd
+        return domain
+    raise RuntimeError(f"all ROS domain ids {DOMAIN_ID_MIN}..{DOMAIN_ID_MAX} are taken")
+
+
+def isolated_env(base: dict[str, str] | None = None, domain_id: int | None = None) -> dict:
+    """Environment for ROS processes of one run: localhost-only discovery, own domain id.
+
+    AMENT_PREFIX_PATH defaults to this interpreter's prefix (the venv is the ROS prefix).
+    """
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(allocate_domain_id() if domain_id is None else domain_id)
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    return env
+
+
+def _shm_in_use() -> set[str]:
+    """Paths under /dev/shm that some live process maps or holds open."""
+    used: set[str] = set()
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/maps") as maps:
+                for line in maps:
+                    i = line.find("/dev/shm/")
+                    if i >= 0:
+                        used.add(line[i:].strip().removesuffix(" (deleted)"))
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+                if target.startswith("/dev/shm/"):
+                    used.add(target)
+        except OSError:
+            continue  # process ended or not ours to read
+    return used
+
+
+def clean_stale_shm(since: float, shm_dir: str = "/dev/shm") -> list[str]:
+    """Remove Fast DDS shared-memory files created since `since` (epoch s) that no process uses.
+
+    Killed participants leave these behind; files of live processes or of earlier runs stay.
+    """
+    try:
+        names = [n for n in os.listdir(shm_dir) if n.startswith(("fastrtps_", "sem.fastrtps_"))]
+    except OSError:
+        return []
+    in_use = _shm_in_use()
+    removed = []
+    for name in names:
+        path = os.path.join(shm_dir, name)
+        try:
+            if os.stat(path).st_mtime < since - 1.0 or path in in_use:
+                continue
+            os.unlink(path)
+            removed.append(path)
+        except OSError:
+            continue
+    return removed
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m aicon_ros.rosutil clean-shm SINCE`: used by the Makefile after ROS runs."""
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) == 2 and argv[0] == "clean-shm":
+        try:
+            since = float(argv[1])
+        except ValueError:
+            print(f"clean-shm: SINCE must be epoch seconds, got {argv[1]!r}", file=sys.stderr)
+            return 2
+        removed = clean_stale_shm(since)
+        if removed:
+            print(f"removed {len(removed)} stale Fast DDS shm file(s)")
+        return 0
+    print("usage: python -m aicon_ros.rosutil clean-shm SINCE_EPOCH_SECONDS", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

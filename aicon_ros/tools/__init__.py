@@ -1,0 +1,1 @@
+"""Command-line tools of aicon_ros (console scripts)."""
