@@ -103,8 +103,11 @@ class Player:
 
     def _wait_subscribers(self) -> None:
         deadline = time.monotonic() + self.wait_for_subscribers
+        pubs = list(self._pubs.values())
+        if self._clock_pub is not None:
+            pubs.append(self._clock_pub)
         while time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in self._pubs.values()):
+            if all(p.get_subscription_count() > 0 for p in pubs):
                 return
             time.sleep(0.01)
 
@@ -118,6 +121,10 @@ class Player:
         key_of = {c.id: k for c, k in self._conns}
         first_ns = self.bag_start_ns + self.start_offset_ns
         clock_period = 1.0 / self.clock_hz if self.clock_hz > 0 else None
+        if self._clock_pub is not None:
+            # Sim-time nodes get the start time before the first message, not with it.
+            self._publish_clock(first_ns)
+            time.sleep(0.05)
         while True:
             wall0 = time.monotonic()
             last_clock_wall = -1e9
