@@ -1,0 +1,53 @@
+# sim_node parameters (a ROS 2 params file):
+#   aicon-sim --ros-args --params-file config/sim_node.yaml
+# The node declares every key with type, description and range (`ros2 param describe`).
+# (read-only): fixed at start-up; the others may change at runtime (SetParameters service);
+# invalid values are rejected with a reason and the old value stays. The world itself (sensors,
+# targets, disturbances, dt, seed) is described by the scenario file: config/scenarios/base.yaml.
+/**:
+  ros__parameters:
+    # scenario: a name from config/scenarios/ (base, e4_fov, ...) or a path to a YAML file.
+    # (read-only)
+    scenario: base
+    # PRNG seed of episode 0; episode i uses seed + i (the same start as a batched run with that
+    # seed). -1: the scenario's `seed`. Range [-1, 2147483647]. (read-only)
+    seed: -1
+    # 'lockstep': advance exactly one step when the command answering the current step arrives
+    # (its header stamp = the stamp of the measurements it answers; deterministic, as fast as the
+    # graph allows). 'realtime': a wall-clock timer at `rate`. (read-only)
+    mode: lockstep
+    # Hz (wall clock), realtime mode: steps per second; 0: 1/dt, i.e. real time.
+    # Range [0, 10000]. (read-only)
+    rate: 0.0
+    # steps per episode; episode_end (std_msgs/UInt64, the episode index) is published after the
+    # last one. 0: the scenario's `episode_steps`. Range [0, 1e9]. (read-only)
+    episode_steps: 0
+    # start the next episode right after episode_end; false: wait for the `reset` service.
+    auto_reset: false
+    # s (simulated), realtime mode: a command older than this (by its stamp; unstamped: by its
+    # arrival) stops the robot. Range [0.001, 3600].
+    command_timeout: 0.5
+    # s (wall), lockstep mode: an unanswered step is advanced with the robot stopped after this
+    # long; 0: wait for ever (the deterministic choice). Range [0, 3600].
+    lockstep_timeout: 0.0
+    # s (wall), lockstep mode: unanswered measurements are re-sent this often (same stamp, so a
+    # lost message cannot dead-lock the loop; receivers drop duplicates); 0: never.
+    # Range [0, 3600].
+    resend_period: 1.0
+    # s: simulated time of the first step; > 0 because a zero stamp means "unstamped" in ROS.
+    # Range [0.001, 1e9]. (read-only)
+    start_time: 1.0
+    # on reset, restart simulated time at start_time; false: time goes on (never backwards).
+    reset_clock: false
+    # cmd_vel type: TwistStamped (true) or geometry_msgs/Twist (false; in lockstep an unstamped
+    # command answers the current step). (read-only)
+    stamped: true
+    # frame of ground truth (nav_msgs/Odometry) and parent of the TF. (read-only)
+    world_frame: world
+    # robot body frame: frame_id of the measurements, child of the TF. (read-only)
+    base_frame: base_link
+    # publish /tf world -> base_link every step (only when tf2_msgs is installed). (read-only)
+    publish_tf: true
+    # queue depth of the publishers (reliable) and of the command subscription.
+    # Range [1, 10000]. (read-only)
+    qos_depth: 10
