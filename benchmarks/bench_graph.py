@@ -1,0 +1,246 @@
+"""Graph benchmarks over DDS (loopback): prints figures; targets from issue 5.
+
+1. lock-step episode: sim_node <-> aicon_node, 300 steps, wall time from the first ground-truth
+   message to episode_end (target <= 1.5 s);
+2. real time at 20 Hz: latency from measurement stamp to command arrival at a subscriber in this
+   process (upper bound of stamp -> publish; targets median <= 2 ms, p99 <= 10 ms), for
+   trigger=measurements (default) and, for comparison, trigger=timer;
+3. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
+   and with a warm one (target <= 5 s).
+
+    .venv/bin/python benchmarks/bench_graph.py [--steps 300] [--seconds 10] [--skip-lockstep]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from aicon_ros.rosutil import clean_stale_shm, isolated_env  # noqa: E402
+
+ENV = isolated_env()
+os.environ.update({k: ENV[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+BIN = Path(sys.executable).parent
+T0 = time.time()
+
+
+@contextlib.contextmanager
+def child(cmd, log):
+    with open(log, "w") as f:
+        proc = subprocess.Popen(cmd, env=ENV, stdout=f, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        yield proc
+    finally:
+        for sig, wait in ((signal.SIGINT, 5), (signal.SIGTERM, 2), (signal.SIGKILL, 2)):
+            if proc.poll() is not None:
+                break
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, sig)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=wait)
+
+
+def spin_until(executor, pred, timeout, what):
+    end = time.monotonic() + timeout
+    while not pred():
+        if time.monotonic() > end:
+            raise TimeoutError(what)
+        executor.spin_once(timeout_sec=0.01)
+
+
+def make_probe(name):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    return ctx, node, ex
+
+
+def close_probe(ctx, node, ex):
+    ex.shutdown()
+    node.destroy_node()
+    ctx.try_shutdown()
+
+
+def bench_lockstep(steps, cache, logdir):
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import UInt64
+
+    ctx, node, ex = make_probe("bench_lockstep")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    gt, end = [], []
+    node.create_subscription(Odometry, "/bench/ground_truth/robot",
+                             lambda m: gt.append(time.perf_counter()), qos)
+    node.create_subscription(UInt64, "/bench/episode_end",
+                             lambda m: end.append(time.perf_counter()), qos)
+    scenario = REPO / "config" / "scenarios" / "base.yaml"
+    node_cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", "__ns:=/bench",
+                "-p", "use_sim_time:=true", "-p", f"jax_cache_dir:={cache}"]
+    sim_cmd = [str(BIN / "aicon-sim"), "--ros-args", "-r", "__ns:=/bench",
+               "-p", f"scenario:={scenario}", "-p", "mode:=lockstep",
+               "-p", f"episode_steps:={steps}"]
+    try:
+        with child(node_cmd, logdir / "lockstep_node.log") as pn:
+            spin_until(ex, lambda: node.count_publishers("/bench/cmd_vel") > 0 or pn.poll(),
+                       120, "aicon_node up")
+            with child(sim_cmd, logdir / "lockstep_sim.log"):
+                spin_until(ex, lambda: end, 120, "episode_end")
+                ex.spin_once(timeout_sec=0.1)
+    finally:
+        close_probe(ctx, node, ex)
+    wall = end[0] - gt[0]
+    print(f"lock-step episode: {len(gt)} ground-truth steps, {wall:.3f} s from first step to "
+          f"episode_end ({wall / max(len(gt) - 1, 1) * 1e3:.2f} ms/step)  [target <= 1.5 s for "
+          f"300]")
+    return wall
+
+
+def bench_latency(seconds, cache, logdir, trigger):
+    from aicon_msgs.msg import AiconStatus, VisualMeasurement, VisualMeasurementArray
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    ns = f"/lat_{trigger}"
+    ctx, node, ex = make_probe(f"bench_latency_{trigger}")
+    qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    vel_pub = node.create_publisher(TwistStamped, f"{ns}/velocity", qos)
+    vis_pub = node.create_publisher(VisualMeasurementArray, f"{ns}/visual_measurements", qos)
+    lat, step = [], []
+    sent = set()
+
+    def on_cmd(m):
+        key = (m.header.stamp.sec, m.header.stamp.nanosec)
+        if key in sent:  # only commands that answer a measurement set
+            now = node.get_clock().now().nanoseconds
+            lat.append((now - (key[0] * 1_000_000_000 + key[1])) * 1e-9)
+
+    node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100)
+    node.create_subscription(AiconStatus, f"{ns}/aicon/status",
+                             lambda m: step.append(m.step_time), 100)
+    cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
+           "-p", f"jax_cache_dir:={cache}", "-p", f"trigger:={trigger}", "-p", "rate:=20.0"]
+    try:
+        with child(cmd, logdir / f"latency_{trigger}.log") as pn:
+            spin_until(ex, lambda: (node.count_subscribers(f"{ns}/visual_measurements") > 0
+                                    and node.count_publishers(f"{ns}/cmd_vel") > 0) or pn.poll(),
+                       120, "aicon_node up")
+            period = 0.05
+            t_next = time.monotonic()
+            end = t_next + seconds + 1.0
+            k = 0
+            while time.monotonic() < end:
+                now = time.monotonic()
+                if now >= t_next:
+                    stamp = node.get_clock().now().to_msg()
+                    v = TwistStamped()
+                    v.header.stamp = stamp
+                    a = VisualMeasurementArray()
+                    a.header.stamp = stamp
+                    m = VisualMeasurement(object_id=0, kind=0, visible=True, bearing=0.2,
+                                          visual_angle=2 * math.asin(1 / (15 - 0.01 * k)),
+                                          bearing_rate=0.0, visual_angle_rate=0.0)
+                    m.header = a.header
+                    a.measurements = [m]
+                    if k >= 20:  # the first second only warms up the graph
+                        sent.add((stamp.sec, stamp.nanosec))
+                    vis_pub.publish(a)
+                    vel_pub.publish(v)
+                    k += 1
+                    t_next += period
+                ex.spin_once(timeout_sec=max(0.0, min(0.005, t_next - time.monotonic())))
+            ex.spin_once(timeout_sec=0.1)
+    finally:
+        close_probe(ctx, node, ex)
+    lat_ms = np.asarray(lat) * 1e3
+    st = np.asarray(step[20:]) * 1e3
+    print(f"real time 20 Hz, trigger={trigger}: {len(lat_ms)}/{len(sent)} commands; latency "
+          f"stamp->command received median {np.median(lat_ms):.2f} ms, p99 "
+          f"{np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms; core step median "
+          f"{np.median(st):.3f} ms" + ("  [targets median <= 2 ms, p99 <= 10 ms]"
+                                       if trigger == "measurements" else ""))
+    return lat_ms
+
+
+def bench_cold_start(cache, logdir, label):
+    from aicon_msgs.msg import VisualMeasurement, VisualMeasurementArray
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    ns = "/cold"
+    ctx, node, ex = make_probe("bench_cold")
+    qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    vel_pub = node.create_publisher(TwistStamped, f"{ns}/velocity", qos)
+    vis_pub = node.create_publisher(VisualMeasurementArray, f"{ns}/visual_measurements", qos)
+    got = []
+    node.create_subscription(TwistStamped, f"{ns}/cmd_vel",
+                             lambda m: got.append(time.perf_counter()), 10)
+    cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
+           "-p", f"jax_cache_dir:={cache}"]
+    try:
+        t0 = time.perf_counter()
+        with child(cmd, logdir / f"cold_{label}.log") as pn:
+            t_next = time.monotonic()
+            while not got and time.perf_counter() - t0 < 120 and pn.poll() is None:
+                if time.monotonic() >= t_next:
+                    stamp = node.get_clock().now().to_msg()
+                    v = TwistStamped()
+                    v.header.stamp = stamp
+                    a = VisualMeasurementArray()
+                    a.header.stamp = stamp
+                    m = VisualMeasurement(object_id=0, kind=0, visible=True, bearing=0.2,
+                                          visual_angle=0.13)
+                    m.header = a.header
+                    a.measurements = [m]
+                    vis_pub.publish(a)
+                    vel_pub.publish(v)
+                    t_next += 0.05
+                ex.spin_once(timeout_sec=0.005)
+    finally:
+        close_probe(ctx, node, ex)
+    dt = got[0] - t0 if got else float("nan")
+    print(f"cold start ({label}): process start -> first command {dt:.2f} s  [target <= 5 s]")
+    return dt
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--skip-lockstep", action="store_true")
+    args = ap.parse_args()
+    logdir = Path(tempfile.mkdtemp(prefix="bench_graph_"))
+    cache = logdir / "jax_cache"
+    print(f"ROS_DOMAIN_ID={ENV['ROS_DOMAIN_ID']} (localhost only); logs in {logdir}")
+    try:
+        bench_cold_start(cache, logdir, "empty compilation cache")
+        bench_cold_start(cache, logdir, "warm compilation cache")
+        if not args.skip_lockstep:
+            bench_lockstep(args.steps, cache, logdir)
+        bench_latency(args.seconds, cache, logdir, "measurements")
+        bench_latency(min(args.seconds, 5.0), cache, logdir, "timer")
+    finally:
+        clean_stale_shm(T0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,262 @@
+"""aicon_node over real DDS (loopback), driven by a scripted publisher in this process.
+
+One node process serves the timeout, fuzz and parameter tests (start-up compiles); the output
+type switches need their own processes (read-only parameters).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+
+import pytest
+from rosenv import require_rclpy, ros_node, script, spawn, wait_for
+
+rclpy = require_rclpy()
+
+from aicon_msgs.msg import (  # noqa: E402
+    VisualMeasurement,
+    VisualMeasurementArray,
+)
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+
+CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
+SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def node_cmd(ns, *params):
+    cmd = [script("aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
+           "-p", f"jax_cache_dir:={CACHE}"]
+    for p in params:
+        cmd += ["-p", p]
+    return cmd
+
+
+class Driver:
+    """Publishes measurement sets and records what the node answers."""
+
+    def __init__(self, probe, ns, cmd_type=TwistStamped, cmd_topic="cmd_vel"):
+        n = probe.node
+        self.probe = probe
+        self.vel_pub = n.create_publisher(TwistStamped, f"{ns}/velocity", SENSOR_QOS)
+        self.vis_pub = n.create_publisher(VisualMeasurementArray, f"{ns}/visual_measurements",
+                                          SENSOR_QOS)
+        self.cmds = []  # (receive time, message)
+        self.diags = []
+        n.create_subscription(cmd_type, f"{ns}/{cmd_topic}",
+                              lambda m: self.cmds.append((time.monotonic(), m)), 50)
+        n.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 50)
+
+    def wait_ready(self, proc, timeout=90.0):
+        def up():
+            if proc.poll() is not None:
+                raise RuntimeError(f"aicon-node exited:\n{proc.output()}")
+            return (self.probe.node.count_subscribers(self.vel_pub.topic_name) > 0
+                    and self.probe.node.count_subscribers(self.vis_pub.topic_name) > 0)
+        self.probe.spin_until(up, timeout, "aicon_node subscriptions")
+
+    def now_stamp(self):
+        return self.probe.node.get_clock().now().to_msg()
+
+    def publish(self, stamp=None, vel=(0.0, 0.0, 0.0), bearing=0.3, phi=2 * math.asin(1 / 15),
+                bearing_rate=0.0, phi_rate=0.0):
+        stamp = stamp or self.now_stamp()
+        v = TwistStamped()
+        v.header.stamp, v.header.frame_id = stamp, "base_link"
+        v.twist.linear.x, v.twist.linear.y, v.twist.angular.z = vel
+        a = VisualMeasurementArray()
+        a.header.stamp, a.header.frame_id = stamp, "base_link"
+        m = VisualMeasurement()
+        m.header = a.header
+        m.object_id, m.kind, m.visible = 0, VisualMeasurement.KIND_TARGET, True
+        m.bearing, m.visual_angle = bearing, phi
+        m.bearing_rate, m.visual_angle_rate = bearing_rate, phi_rate
+        a.measurements = [m]
+        self.vis_pub.publish(a)
+        self.vel_pub.publish(v)
+        return stamp
+
+    def run(self, seconds, rate=20.0, **kw):
+        """Publish sets at `rate` for `seconds`, spinning in between; returns the stamps."""
+        stamps = []
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            stamps.append(self.publish(**kw))
+            self.probe.spin_for(1.0 / rate)
+        return stamps
+
+
+def command_values(msg):
+    t = msg.twist if hasattr(msg, "twist") else msg
+    return (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
+
+
+@pytest.fixture(scope="module")
+def base_node():
+    ns = "/t_node"
+    params = ["input_timeout:=0.3", "stop_ticks:=5", "stop_speed:=0.01",
+              "diagnostics_period:=0.2"]
+    with spawn(node_cmd(ns, *params)) as proc, ros_node("driver") as probe:
+        drv = Driver(probe, ns)
+        drv.wait_ready(proc)
+        yield proc, probe, drv, ns
+
+
+def test_commands_answer_stamps_then_timeout_stops_and_resumes(base_node):
+    proc, probe, drv, _ = base_node
+    stamps = drv.run(1.5)
+    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds}
+    sent = {(s.sec, s.nanosec) for s in stamps}
+    assert len(answered & sent) >= 0.8 * len(sent), "commands must carry the answered stamps"
+    assert all(m.header.frame_id == "base_link" for _, m in drv.cmds)
+    assert any(abs(v) > 1e-6 for _, m in drv.cmds for v in command_values(m))
+
+    # stop publishing: zero commands (once per watchdog tick, at most stop_ticks), then silence
+    t_stop = time.monotonic()
+    drv.cmds.clear()
+    probe.spin_for(2.0)
+    zeros = [m for t, m in drv.cmds if t > t_stop + 0.05]
+    assert 1 <= len(zeros) <= 6, len(zeros)
+    assert all(all(v == 0.0 for v in command_values(m)) for m in zeros)
+    last = max(t for t, _ in drv.cmds)
+    assert last < time.monotonic() - 0.8, "node must go quiet after the stop"
+
+    # resume: control is back, answering the new stamps
+    drv.cmds.clear()
+    stamps = drv.run(1.0)
+    sent = {(s.sec, s.nanosec) for s in stamps}
+    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds}
+    assert len(answered & sent) >= 0.6 * len(sent)
+    assert proc.poll() is None
+
+
+def test_fuzz_never_publishes_non_finite(base_node):
+    proc, probe, drv, _ = base_node
+    nan, inf = float("nan"), float("inf")
+    drv.cmds.clear()
+    drv.diags.clear()
+    bad = [
+        dict(vel=(nan, 0.0, 0.0)), dict(vel=(0.0, inf, 0.0)), dict(vel=(1e300, 0.0, -1e300)),
+        dict(bearing=nan), dict(bearing=inf), dict(phi=-inf), dict(phi=1e12),
+        dict(bearing_rate=1e308, phi_rate=nan), dict(bearing=-1e9, phi=0.0),
+    ]
+    t_end = time.monotonic() + 3.0
+    k = 0
+    from builtin_interfaces.msg import Time
+
+    while time.monotonic() < t_end:
+        case = k % 12
+        if case < len(bad):
+            drv.publish(**bad[case])
+        elif case == 9:
+            drv.publish(stamp=Time(sec=0, nanosec=0))  # zero stamp: re-stamped
+        elif case == 10:
+            old = drv.now_stamp()
+            old.sec -= 100
+            drv.publish(stamp=old)  # out of order: dropped
+        else:
+            drv.publish()
+        k += 1
+        probe.spin_for(0.02)
+    probe.spin_for(0.5)
+    assert proc.poll() is None, proc.output()
+    assert len(drv.cmds) > 20
+    for _, m in drv.cmds:
+        assert all(math.isfinite(v) for v in command_values(m))
+        t = m.twist
+        assert math.hypot(t.linear.x, t.linear.y) <= 8.0 + 1e-9 and abs(t.angular.z) <= 3.0 + 1e-9
+    # the rejections are visible in the diagnostics
+    inputs = [s for d in drv.diags for s in d.status if s.name.endswith(": inputs")]
+    assert inputs, "no diagnostics received"
+    keys = {kv.key: kv.value for kv in inputs[-1].values}
+    assert int(keys.get("velocity.non_finite", 0)) > 0
+    assert int(keys.get("velocity.out_of_range", 0)) > 0
+    assert int(keys.get("visual_measurements.non_finite", 0)) > 0
+    assert int(keys.get("velocity.out_of_order", 0)) > 0
+    assert int(keys.get("velocity.zero_stamp", 0)) > 0
+
+
+def _set_params(probe, ns, **values):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    node = probe.node
+    set_cli = node.create_client(SetParameters, f"{ns}/aicon_node/set_parameters")
+    get_cli = node.create_client(GetParameters, f"{ns}/aicon_node/get_parameters")
+    assert set_cli.wait_for_service(timeout_sec=10.0)
+    req = SetParameters.Request()
+    for name, v in values.items():
+        pv = ParameterValue()
+        if isinstance(v, float):
+            pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
+        elif isinstance(v, str):
+            pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
+        req.parameters.append(Parameter(name=name, value=pv))
+    fut = set_cli.call_async(req)
+    probe.spin_until(fut.done, 10.0, "set_parameters")
+    results = fut.result().results
+    greq = GetParameters.Request(names=list(values))
+    fut = get_cli.call_async(greq)
+    probe.spin_until(fut.done, 10.0, "get_parameters")
+    return results, fut.result().values
+
+
+def test_parameter_validation_rejects_with_reason(base_node):
+    _, probe, _, ns = base_node
+    results, now = _set_params(probe, ns, input_timeout=-1.0)
+    assert not results[0].successful and results[0].reason
+    assert now[0].double_value == pytest.approx(0.3)  # old value stays
+
+    results, now = _set_params(probe, ns, **{"model_params.d_desired": -5.0})
+    assert not results[0].successful and "> 0" in results[0].reason
+    assert now[0].double_value == pytest.approx(10.0)
+
+    results, now = _set_params(probe, ns, **{"model_params.dt": 0.1})
+    assert not results[0].successful and "read-only" in results[0].reason
+    assert now[0].double_value == pytest.approx(0.05)
+
+    results, now = _set_params(probe, ns, trigger="timer")
+    assert not results[0].successful
+
+    results, now = _set_params(probe, ns, **{"model_params.d_desired": 7.5})
+    assert results[0].successful, results[0].reason
+    assert now[0].double_value == pytest.approx(7.5)
+
+
+def test_unstamped_twist():
+    ns = "/t_twist"
+    with spawn(node_cmd(ns, "stamped:=false")) as proc, ros_node("driver_twist") as probe:
+        drv = Driver(probe, ns, cmd_type=Twist)
+        drv.wait_ready(proc)
+        drv.run(0.8)
+        probe.spin_for(0.2)
+        assert len(drv.cmds) >= 5, proc.output()
+        assert all(isinstance(m, Twist) for _, m in drv.cmds)
+
+
+def test_wheel_commands_with_diffdrive_model():
+    from aicon_ros.core import model_names
+
+    diff = [n for n in model_names() if "diff" in n or n.startswith("e2")]
+    if not diff:
+        pytest.fail(f"no differential-drive model in config/models ({model_names()})")
+    from aicon_msgs.msg import WheelCommandStamped
+
+    ns = "/t_wheels"
+    with spawn(node_cmd(ns, f"model:={diff[0]}")) as proc, ros_node("driver_wheels") as probe:
+        drv = Driver(probe, ns, cmd_type=WheelCommandStamped, cmd_topic="wheel_cmd")
+        drv.wait_ready(proc)
+        stamps = drv.run(1.0, bearing=0.5)
+        probe.spin_for(0.2)
+        assert len(drv.cmds) >= 5, proc.output()
+        sent = {(s.sec, s.nanosec) for s in stamps}
+        assert {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds} & sent
+        assert all(math.isfinite(m.left_velocity) and math.isfinite(m.right_velocity)
+                   for _, m in drv.cmds)
+        # the robot turns towards a target at +0.5 rad: right wheel faster at some point
+        assert any(m.right_velocity != m.left_velocity for _, m in drv.cmds)
+        wait_for(lambda: proc.poll() is None, 1.0)
