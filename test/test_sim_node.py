@@ -94,6 +94,21 @@ class Harness:
         return res.results[0]
 
 
+def pure_world_measurements(command):
+    """θ, φ, vel of the base scenario (seed 0) at t0 and after one step with ``command``."""
+    import jax
+
+    from sim_node import scenario as S
+    from sim_node import world as W
+
+    params = S.load_scenario(S.resolve_scenario_path("base")).params
+    state = jax.jit(W.init_world)(jax.random.PRNGKey(0), params)
+    m0, _ = jax.jit(W.observe)(state, params)
+    _, m1, _ = jax.jit(W.world_step)(state, jax.numpy.asarray(command), params)
+    return [(float(m["target/theta"]), float(m["target/phi"]),
+             [float(x) for x in m["vel"]]) for m in (m0, m1)]
+
+
 def body_twist(odo):
     t = odo.twist.twist
     return (t.linear.x, t.linear.y, t.angular.z)
@@ -116,6 +131,15 @@ def test_lockstep_one_step_per_command_bad_commands_episode_and_reset(ros_probe)
         assert max(h.clock) == t0 + DT_NS  # /clock advanced by exactly dt
         vx, vy, wz = body_twist(h.gt[t0 + DT_NS])
         assert (vx, vy, wz) == pytest.approx((2.0, 1.0, 0.5), abs=1e-9)
+
+        # The node runs exactly the pure world with the scenario's seed (same numbers as a
+        # batched experiment with that seed).
+        expected = pure_world_measurements([2.0, 1.0, 0.5])
+        for k, (theta, phi, vel) in enumerate(expected):
+            got = h.vis[t0 + k * DT_NS].measurements[0]
+            assert (got.bearing, got.visual_angle) == (theta, phi)
+            v = h.vel[t0 + k * DT_NS].twist
+            assert (v.linear.x, v.linear.y, v.angular.z) == tuple(vel)
 
         # No command, a stale one, one from the future: no step.
         h.send(t0)  # stale: answers the previous step
