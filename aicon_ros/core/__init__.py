@@ -17,6 +17,7 @@ jax.config.update("jax_enable_x64", True)
 
 from aicon_ros.core.gaussian import Belief, wrap_angle  # noqa: E402
 from aicon_ros.core.network import (  # noqa: E402
+    COMPILER_OPTIONS,
     CompiledModel,
     EstimatorSpec,
     GoalSpec,
@@ -25,10 +26,12 @@ from aicon_ros.core.network import (  # noqa: E402
     ModelSpec,
     NetworkState,
     compile_model,
+    jit,
 )
 from aicon_ros.core.models import load_model, load_spec, model_names  # noqa: E402
 
 __all__ = [
+    "COMPILER_OPTIONS",
     "Belief",
     "CompiledModel",
     "EstimatorSpec",
@@ -38,6 +41,7 @@ __all__ = [
     "ModelSpec",
     "NetworkState",
     "compile_model",
+    "jit",
     "load_model",
     "load_spec",
     "model_names",

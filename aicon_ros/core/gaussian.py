@@ -32,10 +32,15 @@ def std(belief: Belief):
     return jnp.sqrt(jnp.clip(jnp.diagonal(belief.cov), 0.0))
 
 
-def is_healthy(belief: Belief):
-    """Finite mean and covariance with strictly positive variances."""
+def is_healthy(belief: Belief, bound):
+    """Finite mean and covariance, strictly positive variances, and |mean|, std below `bound`.
+    Beyond the bound (inconsistent data can drive a distance to 1e9 m) float64 can no longer
+    keep the covariance positive definite next to variances of 1e-4, so the network resets."""
+    var = jnp.diagonal(belief.cov)
     return (
         jnp.all(jnp.isfinite(belief.mean))
         & jnp.all(jnp.isfinite(belief.cov))
-        & jnp.all(jnp.diagonal(belief.cov) > 0.0)
+        & jnp.all(var > 0.0)
+        & jnp.all(jnp.abs(belief.mean) < bound)
+        & jnp.all(var < bound * bound)
     )

@@ -29,6 +29,17 @@ from aicon_ros.core.gaussian import Belief, is_healthy, std, wrap_angle
 
 ACTION = "action"
 
+# XLA CPU options for every compiled AICON function: the classic (non-"fusion emitter") CPU
+# code generator compiles this graph of many tiny ops ~4x faster (about 3 s instead of 12 s for
+# the base step) and runs it as fast or faster (benchmarks/bench_core.py). Pass them to your own
+# jax.jit around model._step (e.g. world + controller in one lax.scan): `jit(fn)` below.
+COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+def jit(fn, **kwargs):
+    """jax.jit with COMPILER_OPTIONS."""
+    return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
+
 
 @dataclass(frozen=True)
 class EstimatorSpec:
@@ -98,15 +109,15 @@ class CompiledModel:
         self._limits = tuple((tuple(lim.indices), lim.param) for lim in spec.limits)
         self._goal_args = [_resolve_goal_args(g, self.labels) for g in spec.goals]
         self.trace_count = 0  # incremented whenever a step function is traced (tests)
-        self.step = jax.jit(self._step)
-        self.step_with_contributions = jax.jit(
+        self.step = jit(self._step)
+        self.step_with_contributions = jit(
             lambda s, m, k, p: self._step(s, m, k, p, contributions=True)
         )
-        self.filter = jax.jit(self._filter)
-        self.lookahead_goal = jax.jit(self._lookahead_goal)
-        self.action_gradient = jax.jit(
-            jax.grad(lambda *a: self._lookahead_goal(*a)[0]), static_argnums=()
-        )
+        self.filter = jit(self._filter)
+        self.lookahead_goal = jit(self._lookahead_goal)
+        self.goal_and_gradient = jit(self._goal_and_grad)
+        # Reverse mode, as an independent check of the forward-mode gradient the step uses.
+        self.action_gradient = jit(jax.grad(lambda *a: self._lookahead_goal(*a)[0]))
 
     # ---- params and state -------------------------------------------------------------
     def default_params(self, **overrides):
@@ -127,7 +138,7 @@ class CompiledModel:
         for k, v in params.items():
             if not np.all(np.isfinite(np.asarray(v))):
                 raise ValueError(f"parameter {k!r} is not finite: {v}")
-        positive = ["dt", "cov_floor", "measurement_bound"]
+        positive = ["dt", "cov_floor", "measurement_bound", "state_bound"]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
@@ -264,7 +275,7 @@ class CompiledModel:
         prior = self.prior(params)
         reset = []
         for name in self.estimator_names:
-            ok = is_healthy(post[name])
+            ok = is_healthy(post[name], params["state_bound"])
             post[name] = jax.tree.map(
                 lambda p, q, ok=ok: jnp.where(ok, p, q), post[name], prior[name]
             )
@@ -332,6 +343,7 @@ def _validate_spec(spec):
             if ch not in channels:
                 raise ValueError(f"interconnection {ic.name!r}: undeclared channel {ch!r}")
     required = {"dt", "leak", "gain", "saturation_knee", "cov_floor", "measurement_bound"}
+    required |= {"state_bound"}
     required |= {lim.param for lim in spec.limits}
     required |= {i.noise for i in spec.interconnections}
     required |= {g.weight for g in spec.goals}

@@ -73,4 +73,5 @@ params:
   prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0]
   prior_std_target: [3.14159, 10.0, 2.0, 2.0, 0.5]
   cov_floor: 1.0e-12
-  measurement_bound: 1.0e6
+  measurement_bound: 1.0e6       # |z| at or above: channel invalid
+  state_bound: 1.0e4             # |mean| or std at or above: estimator reset to its prior

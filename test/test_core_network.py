@@ -1,0 +1,281 @@
+"""The compiled network: tracing, masks, robustness, action gradient, look-ahead, configs."""
+
+import numpy as np
+import pytest
+
+import aicon_ros.core  # noqa: F401 - float64
+import jax
+import jax.numpy as jnp
+from aicon_ros.core import ekf, load_model, load_spec
+from aicon_ros.core.models import spec_from_dict, load_raw
+from aicon_ros.core.network import CompiledModel
+
+CHANNELS = ["vel", "target/theta", "target/phi", "target/theta_dot", "target/phi_dot"]
+
+
+def geometry_measurements(theta, d, robot_v, radius=1.0):
+    """Exact noise-free channels for a static target at (theta, d), robot velocity [vx, vy, w]."""
+    vx, vy, w = robot_v
+    v_lat = -np.sin(theta) * vx + np.cos(theta) * vy
+    v_lon = np.cos(theta) * vx + np.sin(theta) * vy
+    eta = radius / d
+    f64 = np.float64  # strong dtype: Python floats would give weak-typed arrays (a retrace)
+    return {
+        "vel": jnp.asarray(robot_v, dtype=f64),
+        "target/theta": jnp.asarray(theta, dtype=f64),
+        "target/phi": jnp.asarray(2 * np.arcsin(eta), dtype=f64),
+        "target/theta_dot": jnp.asarray(-v_lat / d - w, dtype=f64),
+        "target/phi_dot": jnp.asarray(2 * eta / np.sqrt(1 - eta**2) * v_lon / d, dtype=f64),
+    }
+
+
+ALL_VALID = {k: jnp.asarray(True) for k in CHANNELS}
+
+
+@pytest.fixture(scope="module")
+def base():
+    return load_model("base")
+
+
+@pytest.fixture(scope="module")
+def moving_state(base):
+    """A posterior after a few ticks of the filter while moving diagonally."""
+    params = base.default_params()
+    state = base.init_state(params)._replace(action=jnp.array([2.0, 3.0, 0.1]))
+    for k in range(5):
+        meas = geometry_measurements(0.4 - 0.01 * k, 14.0 - 0.1 * k, [2.0, 3.0, 0.1])
+        post, _, zs, applied, _ = base.filter(state, meas, ALL_VALID, params)
+        state = state._replace(beliefs=post)
+    return state, zs, applied, params
+
+
+def test_step_traces_once_over_100_steps_with_changing_inputs_masks_and_params(base):
+    params = base.default_params()
+    state = base.init_state(params)
+    rng = np.random.default_rng(0)
+    before = base.trace_count
+    for k in range(100):
+        meas = geometry_measurements(
+            rng.uniform(-3, 3), rng.uniform(5, 25), rng.normal(size=3).tolist()
+        )
+        mask = {ch: jnp.asarray(bool(rng.random() < 0.8)) for ch in CHANNELS}
+        p = base.default_params(d_desired=8.0 + k % 5, leak=0.85 + 0.01 * (k % 3))
+        state, action, info = base.step(state, meas, mask, p)
+    jax.block_until_ready(action)
+    assert base.trace_count - before <= 1
+    assert np.all(np.isfinite(action))
+
+
+def test_masked_channel_skips_its_interconnection(base):
+    params = base.default_params()
+    state = base.init_state(params)
+    meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
+    mask = dict(ALL_VALID, **{"target/theta_dot": jnp.asarray(False)})
+    post, pred, _, applied, reset = base.filter(state, meas, mask, params)
+    names = base.interconnection_names
+    assert not bool(applied[names.index("R3")])
+    assert all(bool(applied[names.index(n)]) for n in ("vel", "theta", "phi", "R4"))
+    assert not np.any(reset)
+    nothing = {k: jnp.asarray(False) for k in CHANNELS}
+    post, pred, _, applied, _ = base.filter(state, meas, nothing, params)
+    assert not np.any(applied)
+    for name in base.estimator_names:
+        np.testing.assert_array_equal(post[name].cov, pred[name].cov)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e9])
+def test_non_finite_or_huge_measurements_are_masked(base, bad):
+    params = base.default_params()
+    state = base.init_state(params)
+    meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
+    for ch in CHANNELS:
+        broken = dict(meas, **{ch: jnp.full(jnp.shape(meas[ch]), bad)})
+        new, action, info = base.step(state, broken, ALL_VALID, params)
+        idx = [i for i, ic in enumerate(base.spec.interconnections) if ch in ic.channels]
+        assert not np.any(np.asarray(info["applied"])[idx]), ch
+        assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(new))
+        assert np.all(np.isfinite(action))
+
+
+def test_non_finite_state_resets_to_prior_with_flag(base):
+    params = base.default_params()
+    state = base.init_state(params)
+    bad = dict(state.beliefs)
+    bad["target"] = bad["target"]._replace(mean=bad["target"].mean.at[1].set(jnp.nan))
+    meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
+    new, action, info = base.step(state._replace(beliefs=bad), meas, ALL_VALID, params)
+    reset = dict(zip(base.estimator_names, np.asarray(info["reset"])))
+    assert reset["target"] and not reset["robot"]
+    np.testing.assert_allclose(new.beliefs["target"].mean, params["prior_mean_target"])
+    assert np.all(np.isfinite(action))
+
+
+def test_ten_thousand_random_steps_keep_covariances_spd(base):
+    """Random geometry, random masks, 10 % garbage values; every covariance stays symmetric PD."""
+    params = base.default_params()
+    n_steps = 10_000
+
+    def draw(key):
+        ks = jax.random.split(key, 8)
+        theta = jax.random.uniform(ks[0], (), minval=-np.pi, maxval=np.pi)
+        d = jax.random.uniform(ks[1], (), minval=1.5, maxval=40.0)
+        v = jax.random.normal(ks[2], (3,)) * 3.0
+        meas = {
+            "vel": v,
+            "target/theta": theta,
+            "target/phi": 2 * jnp.arcsin(1.0 / d),
+            "target/theta_dot": jax.random.normal(ks[3], ()),
+            "target/phi_dot": jax.random.normal(ks[4], ()) * 0.1,
+        }
+        garbage = jax.random.choice(ks[5], jnp.array([jnp.nan, jnp.inf, -1e12, 0.0]), (5,))
+        bad = jax.random.uniform(ks[6], (5,)) < 0.1
+        meas = {ch: jnp.where(bad[i], garbage[i], z) for i, (ch, z) in enumerate(meas.items())}
+        mask = dict(zip(CHANNELS, jax.random.uniform(ks[7], (5,)) < 0.85))
+        return meas, mask
+
+    def body(state, key):
+        meas, mask = draw(key)
+        state, action, info = base._step(state, meas, mask, params)
+        checks = []
+        for b in state.beliefs.values():
+            checks.append(jnp.max(jnp.abs(b.cov - b.cov.T)))
+            checks.append(-jnp.min(jnp.linalg.eigvalsh(b.cov)))
+        finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state)]))
+        return state, (jnp.stack(checks), finite, jnp.any(info["reset"]), action)
+
+    keys = jax.random.split(jax.random.PRNGKey(0), n_steps)
+    run = aicon_ros.core.jit(lambda s: jax.lax.scan(body, s, keys))
+    _, (checks, finite, resets, actions) = run(base.init_state(params))
+    checks = np.asarray(checks)
+    assert np.all(np.asarray(finite))
+    assert checks[:, 0::2].max() == 0.0  # exactly symmetric
+    assert checks[:, 1::2].max() < 0.0  # every eigenvalue > 0
+    assert np.all(np.isfinite(np.asarray(actions)))
+    speed = np.linalg.norm(np.asarray(actions)[:, :2], axis=1)
+    assert speed.max() <= 8.0 + 1e-9 and np.abs(np.asarray(actions)[:, 2]).max() <= 3.0 + 1e-9
+
+
+def test_action_gradient_matches_central_finite_differences(base, moving_state):
+    state, zs, applied, params = moving_state
+    beliefs = state.beliefs
+    a0 = state.action
+    (_, _), grad = base.goal_and_gradient(a0, beliefs, zs, applied, params)
+    reverse = base.action_gradient(a0, beliefs, zs, applied, params)
+    h = 1e-5
+    fd = []
+    for i in range(3):
+        e = jnp.zeros(3).at[i].set(h)
+        gp = base.lookahead_goal(a0 + e, beliefs, zs, applied, params)[0]
+        gm = base.lookahead_goal(a0 - e, beliefs, zs, applied, params)[0]
+        fd.append((gp - gm) / (2 * h))
+    fd = np.asarray(fd)
+    assert np.abs(fd).max() > 1e-3  # a meaningful gradient
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(reverse, grad, rtol=1e-10, atol=1e-12)
+
+
+def test_lookahead_equals_feeding_expected_measurements(base, moving_state):
+    """Skipping the mean correction == feeding each interconnection the measurement it expects
+    (one Newton step gives it exactly for our affine-in-z constraints)."""
+    state, zs, applied, params = moving_state
+    a = jnp.array([1.0, -2.0, 0.3])
+    pred = base._predict(state.beliefs, a, params)
+    fast, _ = base._update(pred, zs, applied, params, innovation=False)
+    beliefs = dict(pred)
+    for ic in base.spec.interconnections:
+        z = jnp.concatenate([jnp.reshape(zs[ch], (-1,)) for ch in ic.channels])
+        res, _, g = ekf.linearize_constraint(
+            ic.constraint, tuple(beliefs[n].mean for n in ic.estimators), z, params
+        )
+        z_exp = z - jnp.linalg.solve(g, res)
+        new, ok = ekf.implicit_update(
+            tuple(beliefs[n] for n in ic.estimators),
+            ic.constraint,
+            z_exp,
+            params[ic.noise],
+            params,
+            True,
+            params["cov_floor"],
+        )
+        assert bool(ok)
+        beliefs.update(zip(ic.estimators, new))
+    for name in base.estimator_names:
+        np.testing.assert_allclose(fast[name].mean, beliefs[name].mean, atol=1e-12)
+        np.testing.assert_allclose(fast[name].cov, beliefs[name].cov, rtol=1e-9, atol=1e-14)
+    assert float(fast["target"].cov[1, 1]) < float(pred["target"].cov[1, 1])
+
+
+def test_contributions_flag_gives_same_action_and_leave_one_out_rows(base):
+    params = base.default_params()
+    state = base.init_state(params)._replace(action=jnp.array([1.0, 3.0, 0.0]))
+    meas = geometry_measurements(0.0, 12.0, [1.0, 3.0, 0.0])
+    mask = dict(ALL_VALID, **{"target/phi_dot": jnp.asarray(False)})
+    s1, a1, i1 = base.step(state, meas, mask, params)
+    s2, a2, i2 = base.step_with_contributions(state, meas, mask, params)
+    np.testing.assert_allclose(a1, a2, rtol=1e-12)
+    assert "contributions" not in i1
+    c = np.asarray(i2["contributions"])
+    names = base.interconnection_names
+    assert c.shape == (len(names), 3)
+    np.testing.assert_allclose(c[names.index("R4")], 0.0, atol=1e-12)  # not applied: none
+    assert np.abs(c[names.index("R3")]).max() > 1e-6
+    # Leave-one-out by hand for R3.
+    post, _, zs, applied, _ = base.filter(state, meas, mask, params)
+    drop = applied.at[names.index("R3")].set(False)
+    g_drop = base.action_gradient(state.action, post, zs, drop, params)
+    np.testing.assert_allclose(
+        c[names.index("R3")], i2["action_gradient"] - g_drop, rtol=1e-8, atol=1e-12
+    )
+
+
+def test_goal_terms_sum_to_goal_and_exact_expectation(base, moving_state):
+    state, zs, applied, params = moving_state
+    goal, terms = base.lookahead_goal(state.action, state.beliefs, zs, applied, params)
+    assert set(terms) == set(base.goal_names)
+    np.testing.assert_allclose(sum(terms.values()), goal, rtol=1e-12)
+    p = base.default_params(w_distance_error=1.0, w_distance_variance=1.0, w_distance_std=0.0)
+    goal, _ = base.lookahead_goal(state.action, state.beliefs, zs, applied, p)
+    pred = base._predict(state.beliefs, state.action, p)
+    post, _ = base._update(pred, zs, applied, p, innovation=False)
+    mu, var = post["target"].mean[1], post["target"].cov[1, 1]
+    np.testing.assert_allclose(goal, (mu - p["d_desired"]) ** 2 + var, rtol=1e-12)
+
+
+def test_ablation_models_are_configuration_changes():
+    names = {m: load_model(m).interconnection_names for m in ("base", "no_r3", "no_r4")}
+    assert names["base"] == ("vel", "theta", "phi", "R3", "R4")
+    assert names["no_r3"] == ("vel", "theta", "phi", "R4")
+    assert names["no_r4"] == ("vel", "theta", "phi", "R3")
+    assert "target/theta_dot" not in load_model("no_r3").channels
+
+
+def test_invalid_configuration_and_params_raise_clear_errors(base):
+    with pytest.raises(ValueError, match="unknown parameter"):
+        base.default_params(not_a_param=1.0)
+    with pytest.raises(ValueError, match="shape"):
+        base.default_params(gain=[1.0, 2.0])
+    with pytest.raises(ValueError, match="must be > 0"):
+        base.default_params(dt=0.0)
+    with pytest.raises(ValueError, match="not finite"):
+        base.default_params(d_desired=np.nan)
+    raw = load_raw("base")
+    broken = dict(
+        raw, interconnections=[dict(raw["interconnections"][0], constraint="direct.nope")]
+    )
+    with pytest.raises(ValueError, match="cannot resolve"):
+        spec_from_dict(broken)
+    order = dict(raw, estimators=list(reversed(raw["estimators"])))
+    with pytest.raises(ValueError, match="listed before"):
+        CompiledModel(spec_from_dict(order))
+    params = base.default_params()
+    meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
+    with pytest.raises(ValueError, match="missing"):
+        base.step(
+            base.init_state(params),
+            {k: v for k, v in meas.items() if k != "vel"},
+            ALL_VALID,
+            params,
+        )
+    with pytest.raises(ValueError, match="size"):
+        base.step(base.init_state(params), dict(meas, vel=jnp.zeros(2)), ALL_VALID, params)
+    assert load_spec("no_r4").params == load_spec("base").params

@@ -1,0 +1,121 @@
+"""Sign proofs: the regularities' predictions against finite differences of exact geometry
+(docs/design.md conventions: REP-103, bearing CCW positive, w = v_robot - v_target)."""
+
+import numpy as np
+import pytest
+
+import aicon_ros.core  # noqa: F401 - float64
+import jax.numpy as jnp
+from aicon_ros.core.regularities import direct, r1_robot_velocity, r2_target_frame
+from aicon_ros.core.regularities import r3_motion_parallax as r3
+from aicon_ros.core.regularities import r4_visual_divergence as r4
+
+
+def _rot(a):
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
+class Scene:
+    """Robot moving with constant world velocity u and yaw rate omega; target moving with
+    constant world velocity w; both exact, so theta(t), phi(t) are exact."""
+
+    def __init__(self, robot0, yaw0, u, omega, target0, w, radius):
+        self.r0, self.yaw0, self.u, self.omega = np.array(robot0), yaw0, np.array(u), omega
+        self.q0, self.w, self.radius = np.array(target0), np.array(w), radius
+
+    def rel_body(self, t):
+        yaw = self.yaw0 + self.omega * t
+        return _rot(-yaw) @ (self.q0 + self.w * t - self.r0 - self.u * t), yaw
+
+    def theta(self, t):
+        p, _ = self.rel_body(t)
+        return np.arctan2(p[1], p[0])
+
+    def phi(self, t):
+        p, _ = self.rel_body(t)
+        return 2.0 * np.arcsin(self.radius / np.linalg.norm(p))
+
+    def states(self, t):
+        p, yaw = self.rel_body(t)
+        v_body = _rot(-yaw) @ self.u
+        w_body = _rot(-yaw) @ self.w
+        robot = jnp.array([v_body[0], v_body[1], self.omega])
+        target = jnp.array([np.arctan2(p[1], p[0]), np.linalg.norm(p), *w_body, self.radius])
+        return robot, target
+
+    def rates(self, t, h=1e-5):
+        dth = np.angle(np.exp(1j * (self.theta(t + h) - self.theta(t - h)))) / (2 * h)
+        dph = (self.phi(t + h) - self.phi(t - h)) / (2 * h)
+        return dth, dph
+
+
+SCENES = {
+    "static_lateral": Scene([0, 0], 0.0, [0.0, 3.0], 0.0, [10, 2], [0, 0], 1.0),
+    "static_approach_turning": Scene([0, 0], 0.3, [4.0, 0.5], 0.8, [8, 3], [0, 0], 1.0),
+    "moving_target_turning_right": Scene([1, -2], -1.0, [2.0, -1.0], -1.2, [6, -7], [3, 2.5], 1.5),
+    "target_behind_left_turn": Scene([0, 0], 0.0, [-1.0, 2.0], 2.5, [-9, 1], [1, -1], 0.7),
+    "large_close_target": Scene([0, 0], 1.0, [1.0, 1.0], 0.4, [5, 3], [-0.5, 0.2], 2.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_r3_and_r4_match_finite_differences_of_exact_geometry(name):
+    scene = SCENES[name]
+    for t in (0.0, 0.37, 1.1):
+        robot, target = scene.states(t)
+        theta_dot, phi_dot = scene.rates(t)
+        c3 = r3.motion_parallax((robot, target), jnp.array([theta_dot]), {})
+        c4 = r4.visual_divergence((robot, target), jnp.array([phi_dot]), {})
+        assert abs(float(c3[0])) < 1e-6 * max(1.0, abs(theta_dot)), (name, t, c3, theta_dot)
+        assert abs(float(c4[0])) < 1e-6 * max(1.0, abs(phi_dot)), (name, t, c4, phi_dot)
+        np.testing.assert_allclose(
+            direct.visual_angle((target,), jnp.array([scene.phi(t)]), {}), 0.0, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            direct.bearing((target,), jnp.array([scene.theta(t)]), {}), 0.0, atol=1e-12
+        )
+
+
+def test_paper_sign_of_omega_is_wrong_in_rep103():
+    """The printed Eq. (5) '- omega' fails as soon as the robot turns: the check above can fail."""
+    scene = SCENES["static_approach_turning"]
+    robot, target = scene.states(0.2)
+    theta_dot, _ = scene.rates(0.2)
+    v_lat = float(r3.lateral_velocity(robot, target))
+    paper = theta_dot + v_lat / float(target[1]) - float(robot[2])
+    assert abs(paper) > 1.0  # = 2 * omega
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_r2_forward_model_matches_exact_motion(name):
+    """f^R2 over a short dt reproduces the exact relative motion to O(dt^2)."""
+    scene = SCENES[name]
+    dt = 1e-3
+    robot, target = scene.states(0.5)
+    pred = r2_target_frame.object_in_robot_frame(target, (robot,), {"dt": dt})
+    _, exact = scene.states(0.5 + dt)
+    err = np.abs(np.asarray(pred) - np.asarray(exact))
+    err[0] = abs(np.angle(np.exp(1j * (float(pred[0]) - float(exact[0])))))
+    assert err.max() < 5e-5, err
+
+
+def test_bearing_innovation_wraps_across_pi():
+    target = jnp.array([np.pi - 0.01, 10.0, 0.0, 0.0, 1.0])
+    c = direct.bearing((target,), jnp.array([-np.pi + 0.01]), {})
+    np.testing.assert_allclose(c, [-0.02], atol=1e-12)
+
+
+def test_actuation_forward_models():
+    x = jnp.array([1.0, 2.0, 0.5])
+    np.testing.assert_allclose(
+        r1_robot_velocity.velocity_control(x, (jnp.array([3.0, -1.0, 0.2]),), {}), [3, -1, 0.2]
+    )
+    np.testing.assert_allclose(
+        r1_robot_velocity.acceleration_control(x, (jnp.array([2.0, 0.0, -1.0]),), {"dt": 0.1}),
+        [1.2, 2.0, 0.4],
+    )
+    # Left wheel slower than right: forward motion with a left (CCW, positive) turn.
+    out = r1_robot_velocity.differential_drive(
+        x, (jnp.array([1.0, 2.0]),), {"wheel_separation": 0.5}
+    )
+    np.testing.assert_allclose(out, [1.5, 0.0, 2.0])
