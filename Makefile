@@ -87,11 +87,13 @@ pytest: $(STAMPS)/package
 
 test: lint pytest
 
-# The demo: the full graph once `aicon-run` exists; until then the core benchmark, or else
-# a round trip of custom messages between two processes over DDS.
+# The demo: one run of the whole graph (aicon-run; options: make demo DEMO_ARGS="..."). In a
+# tree without the graph runner: the core benchmark, or else a round trip of custom messages
+# between two processes over DDS.
+DEMO_ARGS ?=
 demo: $(STAMPS)/package
 	@if [ -x $(VENV)/bin/aicon-run ]; then \
-	    $(call with_shm_cleanup,$(VENV)/bin/aicon-run); \
+	    $(call with_shm_cleanup,$(VENV)/bin/aicon-run $(DEMO_ARGS)); \
 	elif [ -f benchmarks/bench_core.py ]; then \
 	    $(call with_shm_cleanup,$(PY) benchmarks/bench_core.py); \
 	else \
@@ -99,15 +101,15 @@ demo: $(STAMPS)/package
 	fi
 
 .PHONY: demo-roundtrip
+DEMO_MSG := {header: {frame_id: base_link}, measurements: [{object_id: 0, visible: true, bearing: 0.25, visual_angle: 0.1, bearing_rate: -0.01}]}
 demo-roundtrip: $(STAMPS)/package
 	@echo "publishing aicon_msgs/VisualMeasurementArray on /demo/visual_measurements" \
-	    "(ROS_DOMAIN_ID=$(ROS_DOMAIN_ID), localhost only)"
-	$(VENV)/bin/aicon-topic pub /demo/visual_measurements aicon_msgs/msg/VisualMeasurementArray \
-	    '{header: {frame_id: base_link}, measurements: [{object_id: 0, visible: true, \
-	      bearing: 0.25, visual_angle: 0.1, bearing_rate: -0.01}]}' \
-	    --rate 10 --times 50 > /dev/null & pub=$$!; \
-	status=0; $(VENV)/bin/aicon-topic echo /demo/visual_measurements --count 2 || status=$$?; \
-	kill $$pub 2>/dev/null || true; wait $$pub 2>/dev/null || true; exit $$status
+	    "(ROS_DOMAIN_ID=$(ROS_DOMAIN_ID), localhost only); a second process echoes it:"
+	@$(VENV)/bin/aicon-topic pub /demo/visual_measurements \
+	    aicon_msgs/msg/VisualMeasurementArray '$(DEMO_MSG)' --rate 10 --times 100 > /dev/null & \
+	pub=$$!; status=0; \
+	$(VENV)/bin/aicon-topic echo /demo/visual_measurements --count 2 || status=$$?; \
+	kill -INT $$pub 2>/dev/null || true; wait $$pub 2>/dev/null || true; exit $$status
 
 # Every benchmark under benchmarks/ prints its figures.
 bench: $(STAMPS)/package

@@ -121,8 +121,9 @@ def isolated_env(base: dict[str, str] | None = None, domain_id: int | None = Non
     return env
 
 
-def _shm_in_use() -> set[str]:
-    """Paths under /dev/shm that some live process maps or holds open."""
+def _shm_in_use(shm_dir: str = "/dev/shm") -> set[str]:
+    """Paths under `shm_dir` that some live process maps or holds open."""
+    prefix = os.path.join(os.path.realpath(shm_dir), "")
     used: set[str] = set()
     for pid in os.listdir("/proc"):
         if not pid.isdigit():
@@ -130,12 +131,12 @@ def _shm_in_use() -> set[str]:
         try:
             with open(f"/proc/{pid}/maps") as maps:
                 for line in maps:
-                    i = line.find("/dev/shm/")
+                    i = line.find(prefix)
                     if i >= 0:
                         used.add(line[i:].strip().removesuffix(" (deleted)"))
             for fd in os.listdir(f"/proc/{pid}/fd"):
                 target = os.readlink(f"/proc/{pid}/fd/{fd}")
-                if target.startswith("/dev/shm/"):
+                if target.startswith(prefix):
                     used.add(target)
         except OSError:
             continue  # process ended or not ours to read
@@ -151,10 +152,10 @@ def clean_stale_shm(since: float, shm_dir: str = "/dev/shm") -> list[str]:
         names = [n for n in os.listdir(shm_dir) if n.startswith(("fastrtps_", "sem.fastrtps_"))]
     except OSError:
         return []
-    in_use = _shm_in_use()
+    in_use = _shm_in_use(shm_dir)
     removed = []
     for name in names:
-        path = os.path.join(shm_dir, name)
+        path = os.path.join(os.path.realpath(shm_dir), name)
         try:
             if os.stat(path).st_mtime < since - 1.0 or path in in_use:
                 continue

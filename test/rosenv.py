@@ -28,8 +28,8 @@ from aicon_ros.rosutil import allocate_domain_id
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # The pytest process takes (and locks) a domain id; processes it starts that import rosenv
 # inherit it through AICON_TEST_DOMAIN_ID instead of taking another one.
-if os.environ.get("AICON_TEST_DOMAIN_ID") != os.environ.get("ROS_DOMAIN_ID") or (
-        "AICON_TEST_DOMAIN_ID" not in os.environ):
+_inherited = os.environ.get("AICON_TEST_DOMAIN_ID")
+if _inherited is None or _inherited != os.environ.get("ROS_DOMAIN_ID"):
     os.environ["ROS_DOMAIN_ID"] = str(allocate_domain_id())
     os.environ["AICON_TEST_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)

@@ -188,3 +188,53 @@ def test_message_dict_helpers_round_trip():
 
     with pytest.raises(ValueError, match="kind"):
         set_message_fields(VisualMeasurement(), {"kind": 256})
+
+
+def test_allocate_domain_id_gives_other_processes_other_ids():
+    import os
+    import subprocess
+    import sys
+
+    from aicon_ros.rosutil import DOMAIN_ID_MAX, DOMAIN_ID_MIN, allocate_domain_id
+
+    mine = allocate_domain_id()
+    assert DOMAIN_ID_MIN <= mine <= DOMAIN_ID_MAX
+    assert allocate_domain_id() == mine  # stable within a process
+    # Another process that prefers our id must get a different one while we hold it.
+    code = ("import sys; from aicon_ros.rosutil import allocate_domain_id; "
+            f"print(allocate_domain_id(preferred={mine}))")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=root, timeout=30, check=True).stdout
+    other = int(out.strip())
+    assert other != mine and DOMAIN_ID_MIN <= other <= DOMAIN_ID_MAX
+
+
+def test_clean_stale_shm_removes_only_unused_new_files(tmp_path):
+    import os
+    import time
+
+    from aicon_ros.rosutil import clean_stale_shm
+
+    old = tmp_path / "fastrtps_old"
+    old.write_bytes(b"x")
+    os.utime(old, (time.time() - 3600, time.time() - 3600))
+    since = time.time()
+    stale = tmp_path / "fastrtps_port7011"
+    stale_sem = tmp_path / "sem.fastrtps_port7011_mutex"
+    busy = tmp_path / "fastrtps_busy"
+    other = tmp_path / "not_dds"
+    for f in (stale, stale_sem, busy, other):
+        f.write_bytes(b"x")
+    with open(busy) as held:  # a live process (this one) holds it open
+        removed = clean_stale_shm(since, shm_dir=str(tmp_path))
+        assert held.readable()
+    assert sorted(os.path.basename(p) for p in removed) == [stale.name, stale_sem.name]
+    assert old.exists() and busy.exists() and other.exists()
+    assert not stale.exists() and not stale_sem.exists()
+
+
+def test_pub_rejects_non_yaml_values():
+    with spawn([script("aicon-topic"), "pub", "/x", "std_msgs/msg/String", "{data: [}"]) as proc:
+        assert proc.wait(timeout=20) == 2, proc.output()
+        assert "not YAML" in proc.output() and "Traceback" not in proc.output()

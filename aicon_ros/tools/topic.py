@@ -257,7 +257,10 @@ def _print_rate(stamps) -> None:
 def cmd_pub(node, executor, opts) -> int:
     cls = import_message(opts.type)
     msg = cls()
-    values = yaml.safe_load(opts.values) if opts.values else {}
+    try:
+        values = yaml.safe_load(opts.values) if opts.values else {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"field values are not YAML: {exc}") from exc
     set_message_fields(msg, values or {})
     topic = node.resolve_topic_name(opts.topic)
     publisher = node.create_publisher(cls, topic, 10)
