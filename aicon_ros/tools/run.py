@@ -163,7 +163,7 @@ def stamp_s(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def make_watcher(data: Collected, namespace: str):
+def make_watcher(data: Collected, namespace: str, context=None):
     """A small rclpy node subscribing to ground truth, beliefs, status and episode_end."""
     from aicon_msgs.msg import AiconStatus, EstimatorBeliefArray
     from nav_msgs.msg import Odometry
@@ -174,7 +174,7 @@ def make_watcher(data: Collected, namespace: str):
     # Best effort matches any publisher; over loopback nothing of interest gets lost.
     qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
     ns = namespace.rstrip("/")
-    node = Node("aicon_run_watcher", namespace=ns or "/")
+    node = Node("aicon_run_watcher", namespace=ns or "/", context=context)
 
     def on_robot(msg):
         data.gt_t.append(stamp_s(msg.header.stamp))
@@ -335,7 +335,9 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     env = run_env()
     mode = "realtime" if args.realtime else "lockstep"
-    use_sim = "true"
+    # Under a namespace several graphs may share one domain, and /clock is global: the
+    # controller then runs on the wall clock (it is triggered by measurements either way).
+    use_sim = "false" if args.namespace.strip("/") else "true"
 
     ns_args = ["-r", f"__ns:=/{args.namespace.strip('/')}"] if args.namespace.strip("/") else []
     node_cmd = [executable("aicon-node"), "--ros-args", *ns_args, "-p", f"model:={model}",
@@ -350,8 +352,10 @@ def main(argv=None) -> int:
     ready = out / ".recorder_ready"
     if record and bag_dir.exists():
         shutil.rmtree(bag_dir)
+    # No use_sim_time for the recorder: its discovery timer would wait for a /clock that only
+    # starts once it records (stamped messages are logged at their header stamps anyway).
     bag_cmd = [bag_exe, "record", "-a", "-o", str(bag_dir), "--ready-file", str(ready),
-               "--ros-args", "-p", "use_sim_time:=true"] if record else None
+               *(["--ros-args", *ns_args] if ns_args else [])] if record else None
 
     import rclpy
 
@@ -372,7 +376,7 @@ def main(argv=None) -> int:
         from rclpy.executors import SingleThreadedExecutor
 
         ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
-        watcher = make_watcher(data, ns)
+        watcher = make_watcher(data, ns, context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(watcher)
 
@@ -393,7 +397,11 @@ def main(argv=None) -> int:
             "aicon_node to compile and come up")
         if record:
             children.append(start("recorder", bag_cmd, env, out))
-            spin_until(ready.exists, 60.0, "the recorder")
+            # Ready: the ready file, or (its rule also waits for topics that have no publisher
+            # yet) the recorder subscribed to the controller's /diagnostics.
+            spin_until(lambda: ready.exists() or watcher.count_subscribers("/diagnostics") > 0,
+                       60.0, "the recorder")
+            executor.spin_once(timeout_sec=0.3)  # its other subscriptions follow within a period
         children.append(start("sim_node", sim_cmd, env, out))
         if not args.quiet:
             from tqdm import tqdm
