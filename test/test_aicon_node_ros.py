@@ -238,16 +238,44 @@ def test_unstamped_twist():
         assert all(isinstance(m, Twist) for _, m in drv.cmds)
 
 
-def test_wheel_commands_with_diffdrive_model():
+DIFFDRIVE_TEST_MODEL = """
+# Test model: the base model with a differential-drive robot (E2); the core's own E2 model is
+# preferred when config/models has one.
+name: test_diffdrive
+extends: base
+action:
+  labels: [v_left, v_right]
+  limits:
+    - {indices: [0], param: wheel_v_max}
+    - {indices: [1], param: wheel_v_max}
+estimators:
+  - name: robot
+    labels: [vx, vy, wz]
+    forward: r1_robot_velocity.differential_drive
+    inputs: [action]
+    process_noise: q_robot
+    prior: {mean: prior_mean_robot, std: prior_std_robot}
+  - target
+params:
+  gain: [0.1, 0.1]
+  wheel_separation: 0.5
+  wheel_v_max: 8.0
+"""
+
+
+def test_wheel_commands_with_diffdrive_model(tmp_path):
     from aicon_ros.core import model_names
 
     diff = [n for n in model_names() if "diff" in n or n.startswith("e2")]
-    if not diff:
-        pytest.fail(f"no differential-drive model in config/models ({model_names()})")
+    if diff:
+        model = diff[0]
+    else:
+        model = str(tmp_path / "test_diffdrive.yaml")
+        (tmp_path / "test_diffdrive.yaml").write_text(DIFFDRIVE_TEST_MODEL)
     from aicon_msgs.msg import WheelCommandStamped
 
     ns = "/t_wheels"
-    with spawn(node_cmd(ns, f"model:={diff[0]}")) as proc, ros_node("driver_wheels") as probe:
+    with spawn(node_cmd(ns, f"model:={model}")) as proc, ros_node("driver_wheels") as probe:
         drv = Driver(probe, ns, cmd_type=WheelCommandStamped, cmd_topic="wheel_cmd")
         drv.wait_ready(proc)
         stamps = drv.run(1.0, bearing=0.5)
@@ -257,6 +285,9 @@ def test_wheel_commands_with_diffdrive_model():
         assert {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds} & sent
         assert all(math.isfinite(m.left_velocity) and math.isfinite(m.right_velocity)
                    for _, m in drv.cmds)
-        # the robot turns towards a target at +0.5 rad: right wheel faster at some point
+        assert all(abs(m.left_velocity) <= 8.0 + 1e-9 and abs(m.right_velocity) <= 8.0 + 1e-9
+                   for _, m in drv.cmds)
         assert any(m.right_velocity != m.left_velocity for _, m in drv.cmds)
+        # no velocity-command publisher for a wheel model
+        assert probe.node.count_publishers(f"{ns}/cmd_vel") == 0
         wait_for(lambda: proc.poll() is None, 1.0)

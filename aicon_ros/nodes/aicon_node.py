@@ -351,7 +351,7 @@ def make_node(**node_kwargs):
             meas, mask, answered = self.assembler.take(stamp)
             t0 = time.perf_counter()
             state, action, info = self._step(self.state, meas, mask, self.params)
-            action, info = self._host((action, info))
+            action = np.asarray(action)  # waits for the step; info follows after the publish
             step_time = time.perf_counter() - t0
             cmd, event = inp.safe_command(action, self.n_action, self._limit_groups())
             if event == "non_finite":
@@ -363,6 +363,7 @@ def make_node(**node_kwargs):
             self.state = state
             out_stamp = answered if answered is not None else self._now_ns()
             self._publish_command(cmd, out_stamp, event)
+            info = self._host(info)
             self.ticks += 1
             self.diag.on_tick(self._now_ns() * 1e-9, step_time)
             reset = np.asarray(info["reset"])

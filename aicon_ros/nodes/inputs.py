@@ -434,18 +434,23 @@ def safe_command(action, n: int, limit_groups) -> tuple[np.ndarray, str]:
     components is bounded in norm (xy speed), a single component in magnitude (yaw rate).
     Anything non-finite or of the wrong size -> all zeros, event ``non_finite``; otherwise the
     command is clipped (event ``clipped`` if that changed it beyond round-off, else ``ok``).
+    Plain Python on purpose: it runs on every tick, between the step and the publish.
     """
     a = np.asarray(action, dtype=np.float64).ravel()
-    if a.shape != (n,) or not np.all(np.isfinite(a)):
+    if a.shape != (n,):
         return np.zeros(n), "non_finite"
-    out = a.copy()
+    out = [float(x) for x in a]
+    if not all(math.isfinite(x) for x in out):
+        return np.zeros(n), "non_finite"
+    event = "ok"
     for indices, limit in limit_groups:
-        idx = list(indices)
-        norm = float(np.linalg.norm(out[idx]))
         if not math.isfinite(limit) or limit < 0:
             return np.zeros(n), "non_finite"
+        norm = math.sqrt(sum(out[i] * out[i] for i in indices))
+        # The core projects too; tolerate its float round-off.
+        if norm > limit * (1.0 + 1e-9):
+            event = "clipped"
         if norm > limit:
-            out[idx] *= limit / norm
-    # The core projects too; tolerate its float round-off.
-    changed = not np.allclose(out, a, rtol=1e-9, atol=1e-12)
-    return out, ("clipped" if changed else "ok")
+            for i in indices:
+                out[i] *= limit / norm
+    return np.asarray(out), event
