@@ -106,23 +106,33 @@ def implicit_update(beliefs, constraint, z, noise_std, params, valid, floor, inn
     means = tuple(b.mean for b in beliefs)
     res, hs, g = linearize_constraint(constraint, means, z, params)
     m = res.shape[0]
-    hph = [sandwich(h, b.cov) for h, b in zip(hs, beliefs)]
+    ph = [mm(b.cov, h.T) for h, b in zip(hs, beliefs)]  # P_i H_i^T
+    hph = [mm(h, u) for h, u in zip(hs, ph)]
     s = sum(hph) + mm(g * noise_std**2, g.T)
     s = 0.5 * (s + s.T)
     # An innovation variance this small means a degenerate belief with no sensor noise: refuse.
     s_ok = jnp.all(jnp.isfinite(s)) & jnp.all(jnp.diagonal(s) > 1e-30)
+    if not innovation:
+        # Look-ahead: P_i - U_i S^-1 U_i^T with U_i = P_i H_i^T. Equal to the Joseph form for the
+        # optimal gain, half the matrix products; the result only feeds the goal, never the
+        # stored belief, so the Joseph form's robustness is not needed here.
+        valid = valid & s_ok
+        s = jnp.where(valid, s, jnp.eye(m))
+        out = []
+        for b, u in zip(beliefs, ph):
+            cov = b.cov - mm(u, solve_spd(s, u.T))
+            cov = condition(cov, floor)
+            out.append(Belief(b.mean, jnp.where(valid, cov, b.cov)))
+        return tuple(out), valid
     valid = valid & s_ok & jnp.all(jnp.isfinite(res))
     # Where the update is skipped, compute on a harmless S so no NaN leaks into gradients.
     s = jnp.where(valid, s, jnp.eye(m))
     res = jnp.where(valid, res, 0.0)
     out = []
-    for h, b, hp in zip(hs, beliefs, hph):
-        gain = solve_spd(s, mm(h, b.cov)).T  # P H^T S^-1 (S symmetric)
+    for h, b, hp, u in zip(hs, beliefs, hph, ph):
+        gain = solve_spd(s, u.T).T  # P H^T S^-1 (S symmetric)
         n = b.mean.shape[0]
-        if innovation:
-            mean = b.mean - mm(jax.lax.stop_gradient(gain), res)
-        else:
-            mean = b.mean
+        mean = b.mean - mm(jax.lax.stop_gradient(gain), res)
         a = jnp.eye(n) - mm(gain, h)
         cov = sandwich(a, b.cov) + sandwich(gain, s - hp)
         cov = condition(cov, floor)

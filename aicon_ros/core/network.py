@@ -26,6 +26,7 @@ import numpy as np
 from aicon_ros.core import action as action_mod
 from aicon_ros.core import ekf
 from aicon_ros.core.gaussian import Belief, is_healthy, std, wrap_angle
+from aicon_ros.core.packed import Packed, layout_of
 
 ACTION = "action"
 
@@ -109,15 +110,19 @@ class CompiledModel:
         self._limits = tuple((tuple(lim.indices), lim.param) for lim in spec.limits)
         self._goal_args = [_resolve_goal_args(g, self.labels) for g in spec.goals]
         self.trace_count = 0  # incremented whenever a step function is traced (tests)
-        self.step = jit(self._step)
-        self.step_with_contributions = jit(
-            lambda s, m, k, p: self._step(s, m, k, p, contributions=True)
+        defaults = {k: np.asarray(v, dtype=np.float64) for k, v in spec.params.items()}
+        self.param_layout = layout_of(defaults)
+        self.step = _Entry(self, jit(self._step), 3)
+        self.step_with_contributions = _Entry(
+            self, jit(lambda s, m, k, p: self._step(s, m, k, p, contributions=True)), 3
         )
-        self.filter = jit(self._filter)
-        self.lookahead_goal = jit(self._lookahead_goal)
-        self.goal_and_gradient = jit(self._goal_and_grad)
+        self.filter = _Entry(self, jit(self._filter), 3)
+        self.lookahead_goal = _Entry(self, jit(self._lookahead_goal), 4)
+        self.goal_and_gradient = _Entry(self, jit(self._goal_and_grad), 4)
         # Reverse mode, as an independent check of the forward-mode gradient the step uses.
-        self.action_gradient = jit(jax.grad(lambda *a: self._lookahead_goal(*a)[0]))
+        self.action_gradient = _Entry(
+            self, jit(jax.grad(lambda *a: self._lookahead_goal(*a)[0])), 4
+        )
 
     # ---- params and state -------------------------------------------------------------
     def default_params(self, **overrides):
@@ -132,7 +137,21 @@ class CompiledModel:
                 raise ValueError(f"parameter {k!r}: shape {arr.shape}, expected {values[k].shape}")
             values[k] = arr
         self.check_params(values)
-        return {k: jnp.asarray(v) for k, v in values.items()}
+        return self.pack_params(values)
+
+    def pack_params(self, mapping):
+        """Params as the single-leaf `Packed` mapping the compiled functions take (numpy on the
+        host: no device ops, no retrace). Every entry of the model must be present."""
+        missing = set(self.param_layout.entries) - set(mapping)
+        if missing:
+            raise ValueError(f"missing parameters {sorted(missing)}")
+        parts = []
+        for k, (_, leaves) in self.param_layout.entries.items():
+            arr = np.asarray(mapping[k], dtype=np.float64)
+            if arr.shape != leaves[0][1]:
+                raise ValueError(f"parameter {k!r}: shape {arr.shape}, expected {leaves[0][1]}")
+            parts.append(arr.ravel())
+        return Packed(jnp.asarray(np.concatenate(parts)), self.param_layout)
 
     def check_params(self, params):
         for k, v in params.items():
@@ -305,7 +324,31 @@ class CompiledModel:
             grad_fn = jax.grad(lambda a, en: self._lookahead_goal(a, post, zs, en, params)[0])
             loo = jax.vmap(lambda en: grad_fn(prev, en))(drop)
             info["contributions"] = grad[None, :] - loo
-        return NetworkState(post, new_action), new_action, info
+        # One output leaf instead of ~13 (dispatch cost); reads like the dict it packs.
+        return NetworkState(post, new_action), new_action, Packed.pack(info)
+
+
+class _Entry:
+    """A compiled function taking params at position `pos`: a plain dict there is packed on the
+    host first, so dict users get the same compiled code (no retrace) at some dispatch cost."""
+
+    def __init__(self, model, jitted, pos):
+        self._model, self._jitted, self._pos = model, jitted, pos
+
+    def _args(self, args):
+        p = args[self._pos]
+        if not isinstance(p, Packed):
+            args = list(args)
+            args[self._pos] = self._model.pack_params(p)
+        return args
+
+    def __call__(self, *args):
+        if isinstance(args[self._pos], Packed):
+            return self._jitted(*args)
+        return self._jitted(*self._args(args))
+
+    def lower(self, *args):
+        return self._jitted.lower(*self._args(args))
 
 
 def _resolve_goal_args(goal, labels):

@@ -1,0 +1,175 @@
+"""AICON core benchmark (base model, float64, CPU): prints its figures.
+
+Targets (issue 3): one control step (filter + action gradient + action) median <= 200 us;
+100 trials x 300 steps batched (vmap + scan) <= 1 s after compile; first compile <= 5 s.
+Also: the step with per-regularity contributions, the closed loop with the world, peak RSS.
+
+    python benchmarks/bench_core.py [--model base] [--calls 2000] [--trials 100] [--steps 300]
+
+Run it on an otherwise idle machine: on the shared 2-core box, other processes inflate every
+wall-clock figure (the CPU time per call is printed too).
+"""
+
+import argparse
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+import aicon_ros.core as core  # noqa: E402
+
+jax.config.update("jax_enable_compilation_cache", False)
+
+
+def measurements(theta, d, v):
+    """Exact channels of a static unit-radius target; works on arrays (vmap) too."""
+    v_lat = -jnp.sin(theta) * v[0] + jnp.cos(theta) * v[1]
+    v_lon = jnp.cos(theta) * v[0] + jnp.sin(theta) * v[1]
+    eta = 1.0 / d
+    meas = {
+        "vel": v,
+        "target/theta": theta,
+        "target/phi": 2 * jnp.arcsin(eta),
+        "target/theta_dot": -v_lat / d - v[2],
+        "target/phi_dot": 2 * eta / jnp.sqrt(1 - eta**2) * v_lon / d,
+        "target/vel": jnp.zeros(2),
+        "target/edges": jnp.zeros(2),
+        "target/edges_dot": jnp.zeros(2),
+    }
+    return meas, {k: jnp.asarray(True) for k in meas}
+
+
+def timed_calls(fn, args, n):
+    jax.block_until_ready(fn(*args))
+    ts = np.empty(n)
+    c0 = time.process_time()
+    for i in range(n):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        ts[i] = time.perf_counter() - t0
+    cpu = (time.process_time() - c0) / n
+    return ts, cpu
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default="base")
+    ap.add_argument("--calls", type=int, default=2000)
+    ap.add_argument("--trials", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+
+    print(
+        f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.2f}, model {args.model!r}"
+    )
+    model = core.load_model(args.model)
+    params = model.default_params()
+    state = model.init_state(params)
+    meas, mask = measurements(jnp.asarray(0.4), jnp.asarray(15.0), jnp.asarray([1.0, 2.0, 0.1]))
+    meas = {k: meas[k] for k in model.channels}
+    mask = {k: mask[k] for k in model.channels}
+
+    t0 = time.perf_counter()
+    compiled = model.step.lower(state, meas, mask, params).compile()
+    t_compile = time.perf_counter() - t0
+    jax.block_until_ready(compiled(state, meas, mask, params))
+    t_first = time.perf_counter() - t0
+    print(
+        f"first compile of step: {t_compile:.2f} s (trace+lower+compile; first result "
+        f"{t_first:.2f} s)   target <= 5 s"
+    )
+
+    ts, cpu = timed_calls(model.step, (state, meas, mask, params), args.calls)
+    print(
+        f"step (jitted, dict in/out): median {np.median(ts) * 1e6:.0f} us, p10 "
+        f"{np.percentile(ts, 10) * 1e6:.0f}, p90 {np.percentile(ts, 90) * 1e6:.0f}, "
+        f"CPU {cpu * 1e6:.0f} us/call   target median <= 200 us"
+    )
+    ts, cpu = timed_calls(
+        model.step_with_contributions, (state, meas, mask, params), max(200, args.calls // 4)
+    )
+    print(f"step with contributions: median {np.median(ts) * 1e6:.0f} us, CPU {cpu * 1e6:.0f} us")
+
+    # Batched: trials x steps of the core alone, each trial its own static geometry and noise.
+    def trial(key):
+        k1, k2, k3 = jax.random.split(key, 3)
+        theta = jax.random.uniform(k1, (), minval=-3.0, maxval=3.0)
+        d = jax.random.uniform(k2, (), minval=8.0, maxval=25.0)
+        noise = 0.01 * jax.random.normal(k3, (args.steps, 3))
+
+        def body(st, n):
+            m, k = measurements(theta, d, st.action + n)
+            m = {c: m[c] for c in model.channels}
+            k = {c: k[c] for c in model.channels}
+            st, action, info = model._step(st, m, k, params)
+            return st, info["goal"]
+
+        return jax.lax.scan(body, model.init_state(params), noise)[1]
+
+    keys = jax.random.split(jax.random.PRNGKey(0), args.trials)
+    batched = core.jit(jax.vmap(trial))
+    t0 = time.perf_counter()
+    jax.block_until_ready(batched(keys))
+    t_bc = time.perf_counter() - t0
+    runs = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(batched(keys))
+        runs.append(time.perf_counter() - t0)
+    print(
+        f"batched core {args.trials} trials x {args.steps} steps (vmap+scan): median "
+        f"{np.median(runs):.3f} s, min {min(runs):.3f} s (compile {t_bc:.1f} s)   target <= 1 s"
+    )
+
+    try:
+        from sim_node import world as W
+    except ImportError:
+        W = None
+    if W is not None and args.model == "base":
+        wp = W.default_params()
+
+        def loop(key):
+            ws = W.init_world(key, wp)
+            m, k = W.observe(ws, wp)
+
+            def body(c, _):
+                ws, st, m, k = c
+                st, action, info = model._step(st, m, k, params)
+                ws, m, k = W.world_step(ws, action, wp)
+                return (ws, st, m, k), W.truth(ws)["target_distance"]
+
+            return jax.lax.scan(
+                body, (ws, model.init_state(params), m, k), None, length=args.steps
+            )[1]
+
+        closed = core.jit(jax.vmap(loop))
+        t0 = time.perf_counter()
+        jax.block_until_ready(closed(keys))
+        t_cc = time.perf_counter() - t0
+        runs = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            d = jax.block_until_ready(closed(keys))
+            runs.append(time.perf_counter() - t0)
+        err = np.abs(np.asarray(d)[:, 100:] - 10.0).mean()
+        print(
+            f"closed loop core+world {args.trials} x {args.steps}: median {np.median(runs):.3f} s "
+            f"(compile {t_cc:.1f} s); mean |d - d*| steps 100-300 = {err:.3f} m"
+        )
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak memory (max RSS of this process): {peak:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
