@@ -90,8 +90,17 @@ def find_scenario(name):
     raise FileNotFoundError(f"scenario {name!r} not found in config/scenarios/")
 
 
-MODEL_FOR_ACTUATION = {"velocity": "base", "acceleration": "e1_acceleration",
-                       "diffdrive": "e2_diffdrive"}
+def model_for_actuation(actuation: str) -> str:
+    """Default model of a scenario's actuation: base, or the first E1/E2 model in config."""
+    if actuation == "velocity":
+        return "base"
+    from aicon_ros.core.models import model_names
+
+    keys = {"acceleration": ("e1", "accel"), "diffdrive": ("e2", "diff")}[actuation]
+    for name in model_names():
+        if any(k in name for k in keys):
+            return name
+    raise FileNotFoundError(f"no model for {actuation} actuation in config/models; pass --model")
 
 
 def executable(name):
@@ -327,7 +336,11 @@ def main(argv=None) -> int:
         print(f"aicon-run: {exc}", file=sys.stderr)
         return 2
     actuation = sc.params.static.actuation
-    model = args.model or MODEL_FOR_ACTUATION.get(actuation, "base")
+    try:
+        model = args.model or model_for_actuation(actuation)
+    except FileNotFoundError as exc:
+        print(f"aicon-run: {exc}", file=sys.stderr)
+        return 2
     steps = args.steps or sc.episode_steps
     d_star = float(sc.desired_distance)
     stamp = time.strftime("%Y%m%d-%H%M%S")
