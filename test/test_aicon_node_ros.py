@@ -206,7 +206,7 @@ def _set_params(probe, ns, **values):
 
 
 def test_parameter_validation_rejects_with_reason(base_node):
-    _, probe, _, ns = base_node
+    _, probe, drv, ns = base_node
     results, now = _set_params(probe, ns, input_timeout=-1.0)
     assert not results[0].successful and results[0].reason
     assert now[0].double_value == pytest.approx(0.3)  # old value stays
@@ -225,6 +225,14 @@ def test_parameter_validation_rejects_with_reason(base_node):
     results, now = _set_params(probe, ns, **{"model_params.d_desired": 7.5})
     assert results[0].successful, results[0].reason
     assert now[0].double_value == pytest.approx(7.5)
+
+    # the node keeps controlling with the new value, without recompiling the step
+    drv.cmds.clear()
+    drv.diags.clear()
+    drv.run(1.0)
+    assert len(drv.cmds) >= 10
+    steps = [s for d in drv.diags for s in d.status if s.name.endswith(": step time")]
+    assert steps and all("recompiled" not in s.message for s in steps)
 
 
 def test_unstamped_twist():

@@ -477,9 +477,7 @@ def make_node(**node_kwargs):
             return SetParametersResult(successful=True)
 
         def _post_set_parameters(self, params):
-            import jax.numpy as jnp
-
-            new_params = dict(self.params)
+            changed_model = False
             for prm in params:
                 name, value = prm.name, prm.value
                 if name in NODE_PARAM_BY_NAME:
@@ -487,9 +485,10 @@ def make_node(**node_kwargs):
                 elif name.startswith(MODEL_PREFIX):
                     key = name[len(MODEL_PREFIX):]
                     arr, _ = validate_model_param(self.model, self._params_np, key, value)
-                    new_params[key] = jnp.asarray(arr)  # same shape and dtype: no retrace
                     self._params_np[key] = np.asarray(arr)
-            self.params = new_params
+                    changed_model = True
+            if changed_model:  # same layout, new values: the compiled step is reused
+                self.params = self.model.pack_params(self._params_np)
             w = self.watchdog
             w.timeout_ns = int(self.p["input_timeout"] * 1e9)
             w.stop_speed, w.stop_ticks = self.p["stop_speed"], self.p["stop_ticks"]
