@@ -23,7 +23,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', required=True)
 
     rec = sub.add_parser('record', help='record topics into a rosbag2 v9 MCAP bag')
-    rec.add_argument('topics', nargs='*', help='topic names (default: all, see -a/-e)')
+    rec.add_argument('topics', nargs='*', metavar='TOPIC[:TYPE]',
+                     help='topic names (default: all, see -a/-e); with :TYPE (e.g. '
+                     'cmd_vel:geometry_msgs/msg/TwistStamped) subscribed at once, before any '
+                     'publisher exists')
     rec.add_argument('-o', '--output', help='bag directory (default: bags/run_<time>)')
     rec.add_argument('-a', '--all', action='store_true', help='record all topics (default)')
     rec.add_argument('-e', '--regex', help='record topics matching this regex')
@@ -39,8 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help='stop after writing this many messages in all')
     rec.add_argument('--qos-depth', type=int, default=1000,
                      help='subscription queue depth (large: nothing dropped in bursts)')
-    rec.add_argument('--ready-file', help='touch this file once subscribed to every selected '
-                     'topic that has a publisher (topics appearing later are added when seen)')
+    rec.add_argument('--ready-file', help='touch this file once subscribed to everything '
+                     'selected and resolvable: every TOPIC:TYPE, and every matching topic the '
+                     'graph knows a type for (topics appearing later are added when seen)')
     rec.add_argument('--custom', action='append', metavar='KEY=VALUE',
                      help="custom_data entry in metadata.yaml (e.g. d_star=10, scenario=base)")
 

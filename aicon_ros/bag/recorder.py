@@ -5,10 +5,16 @@
   the int32 sec + uint32 nanosec right after the 4-byte CDR encapsulation header
   (`writer.header_stamp_ns`); other types (or a zero stamp) get the receive time on the node
   clock, i.e. simulated time under `use_sim_time`.
-- Topic discovery on a timer: every topic that matches the selection (names, regex, all) and
-  has exactly one type is subscribed when it appears. The subscription QoS adapts to the
-  publishers like rosbag2 (reliable / transient_local only if every publisher offers it), and
-  their offered QoS profiles go into the bag.
+- Typed names (`TOPIC:TYPE`) are subscribed at start, before any publisher exists, so nothing
+  a later publisher sends is missed. Topic discovery on a steady-clock timer adds every topic
+  that matches the selection (names, regex, all) and has exactly one type on the graph, whether
+  it has publishers yet or only subscribers. Subscription QoS like rosbag2 (reliable /
+  transient_local only if every publisher offers it); with no publisher yet best effort +
+  volatile (see `_choose_qos`); a reliable subscription is switched to best effort if a
+  best-effort publisher shows up later. The offered
+  QoS profiles go into the bag (topics first seen without publishers: as known at the first
+  message).
+- `--ready-file` is touched once everything selected and resolvable is subscribed.
 - Counts received vs written per topic (and DDS "message lost" events where the RMW reports
   them) and prints them at the end. SIGINT/SIGTERM close the bag cleanly; after SIGKILL
   everything up to the last flushed chunk survives (`aicon-bag repair`).
@@ -16,6 +22,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import re
 import sys
@@ -76,11 +83,27 @@ def ensure_type(typestore, msgtype: str) -> bool:
         return False
 
 
+def parse_topic_arg(item: str) -> tuple[str, str | None]:
+    """'NAME' or 'NAME:TYPE' (TYPE as pkg/msg/Name or pkg/Name) -> ('/NAME', type or None)."""
+    name, sep, msgtype = item.partition(':')
+    if not name or (sep and not msgtype):
+        raise ValueError(f'topic {item!r}: expected NAME or NAME:TYPE')
+    name = name if name.startswith('/') else '/' + name
+    return name, normalize_type(msgtype) if sep else None
+
+
 class TopicSelection:
-    """Which topics to record: explicit names, a regex, or all; minus an exclude regex."""
+    """Which topics to record: explicit names (optionally typed), a regex, or all; minus an
+    exclude regex. Typed names (`TOPIC:TYPE`) are subscribed at once, before any publisher."""
 
     def __init__(self, names=(), regex=None, exclude=None, record_all=False):
-        self.names = {n if n.startswith('/') else '/' + n for n in names}
+        self.typed: dict[str, str] = {}
+        self.names: set[str] = set()
+        for item in names:
+            name, msgtype = parse_topic_arg(item)
+            self.names.add(name)
+            if msgtype is not None:
+                self.typed[name] = msgtype
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude) if exclude else None
         self.record_all = record_all or (not self.names and self.regex is None)
@@ -94,7 +117,7 @@ class TopicSelection:
             return False
         if self.record_all:
             return True
-        return topic in self.names or (self.regex is not None and bool(self.regex.search(topic)))
+        return self.regex is not None and bool(self.regex.search(topic))
 
 
 def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_depth: int = 1000,
@@ -103,6 +126,7 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
                        ready_file: str | None = None):
     """Build the recorder node (rclpy imported here so the pure modules stay importable)."""
     import rclpy
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -114,54 +138,73 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
             self.lost: dict[str, int] = {}
             self.skipped: dict[str, str] = {}
             self._subs = {}
+            self._sub_reliable: dict[str, bool] = {}
+            self._types: dict[str, str] = {}
+            self._warned: set = set()
             self._ready = False
             self._start = time.monotonic()
             self.finished = rclpy.task.Future() if (duration or max_messages) else None
-            self.create_timer(discovery_period, self._discover)
+            # Housekeeping runs on the steady clock: under use_sim_time a node-clock timer would
+            # wait for a /clock that may only start once we record. Log times still use the
+            # node clock (sim time).
+            steady = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(discovery_period, self._discover, clock=steady)
             if writer.flush_interval_s:
-                self.create_timer(writer.flush_interval_s, writer.maybe_flush)
+                self.create_timer(writer.flush_interval_s, writer.maybe_flush, clock=steady)
             if duration:
-                self.create_timer(min(0.05, duration), self._check_duration)
+                self.create_timer(min(0.05, duration), self._check_duration, clock=steady)
+            for topic, msgtype in selection.typed.items():
+                self._subscribe(topic, msgtype)
             self._discover()
 
         # discovery ---------------------------------------------------------------------
         def _discover(self) -> None:
-            pending = False
             for topic, types in self.get_topic_names_and_types():
-                if topic in self._subs or topic in self.skipped:
+                if topic in self.skipped or not selection(topic):
                     continue
-                if not selection(topic):
+                if topic in self._subs:
+                    self._check_types(topic, types)
+                    self._adapt_qos(topic)
                     continue
                 if len(types) != 1:
                     self._skip(topic, f'several types on the graph: {types}')
                     continue
                 self._subscribe(topic, normalize_type(types[0]))
-                pending = pending or topic not in self._subs
-            # Ready: subscribed to every selected topic that has a publisher right now.
-            if ready_file and self._subs and not pending and not self._ready:
+            # Ready: subscribed to everything asked for that is resolvable (typed names at
+            # once; names/regex/all: every matching topic the graph knows a type for, whether
+            # it has publishers yet or only subscribers).
+            if ready_file and not self._ready:
                 Path(ready_file).touch()
                 self._ready = True
+
+        def _check_types(self, topic: str, types) -> None:
+            others = [t for t in map(normalize_type, types) if t != self._types[topic]]
+            if others and (topic, 'type') not in self._warned:
+                self._warned.add((topic, 'type'))
+                self.get_logger().warning(
+                    f'{topic}: also offered as {others}; recording {self._types[topic]} only')
 
         def _skip(self, topic: str, why: str) -> None:
             self.skipped[topic] = why
             self.get_logger().warning(f'not recording {topic}: {why}')
 
-        def _subscribe(self, topic: str, msgtype: str) -> None:
-            infos = self.get_publishers_info_by_topic(topic)
-            if not infos:
-                return  # only subscribers so far: look again later
-            try:
-                cls = import_message_class(msgtype)
-            except (ImportError, AttributeError):
-                self._skip(topic, f'type {msgtype} not installed here')
-                return
-            if not ensure_type(writer.typestore, msgtype):
-                self._skip(topic, f'no message definition for {msgtype}')
-                return
-            offered = [i.qos_profile for i in infos]
-            reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-            latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-            qos = QoSProfile(
+        def _choose_qos(self, topic: str) -> QoSProfile:
+            """rosbag2's rule: reliable / transient_local only if every publisher offers it.
+
+            With no publisher yet: best effort, volatile. It matches reliable and best-effort,
+            volatile and transient-local writers, and it keeps a writer's first samples, sent
+            while discovery was still completing: a reliable volatile reader skips whatever the
+            writer had written before the reader side matched (measured: sim_node's step-0
+            ground truth reported as lost). Transient-local history is not needed when we
+            listen before the publisher exists; over loopback with depth 1000 best effort
+            loses nothing at the graph's rates (tested by counts).
+            """
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+            reliable = bool(offered) and all(
+                q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+            latched = bool(offered) and all(
+                q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+            return QoSProfile(
                 history=HistoryPolicy.KEEP_LAST,
                 depth=qos_depth,
                 reliability=ReliabilityPolicy.RELIABLE if reliable
@@ -169,9 +212,25 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
                 else DurabilityPolicy.VOLATILE,
             )
-            writer.add_topic(topic, msgtype, qos=[qos_from_rclpy(q) for q in offered])
-            self.received[topic] = 0
-            self.lost[topic] = 0
+
+        def _subscribe(self, topic: str, msgtype: str) -> None:
+            try:
+                cls = import_message_class(msgtype)
+            except (ImportError, AttributeError, ValueError):
+                self._skip(topic, f'type {msgtype} not installed here')
+                return
+            if not ensure_type(writer.typestore, msgtype):
+                self._skip(topic, f'no message definition for {msgtype}')
+                return
+            self._types[topic] = msgtype
+            self.received.setdefault(topic, 0)
+            self.lost.setdefault(topic, 0)
+            if self.get_publishers_info_by_topic(topic):
+                self._add_to_bag(topic)
+            self._create_sub(topic, cls, self._choose_qos(topic))
+            self.get_logger().info(f'recording {topic} [{msgtype}]')
+
+        def _create_sub(self, topic: str, cls, qos: QoSProfile) -> None:
             kwargs = {}
             try:
                 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -180,6 +239,7 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
                     message_lost=lambda info, t=topic: self._on_lost(t, info))
             except ImportError:
                 pass
+
             def callback(data, t=topic):
                 self._on_msg(t, data)
 
@@ -188,11 +248,37 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
             except Exception:  # noqa: BLE001 - RMW without message-lost events
                 sub = self.create_subscription(cls, topic, callback, qos, raw=True)
             self._subs[topic] = sub
-            self.get_logger().info(f'recording {topic} [{msgtype}]')
+            self._sub_reliable[topic] = qos.reliability == ReliabilityPolicy.RELIABLE
+
+        def _adapt_qos(self, topic: str) -> None:
+            """A best-effort publisher appeared on a topic subscribed reliably (it would never
+            match): re-subscribe best effort, which matches every publisher."""
+            if not self._sub_reliable[topic]:
+                return
+            infos = self.get_publishers_info_by_topic(topic)
+            if all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos):
+                return
+            self.get_logger().warning(f'{topic}: a best-effort publisher appeared; '
+                                      're-subscribing best effort')
+            old = self._subs.pop(topic)
+            self._create_sub(topic, import_message_class(self._types[topic]), QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=qos_depth,
+                reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE))
+            self.destroy_subscription(old)
+
+        def _add_to_bag(self, topic: str) -> None:
+            """Register the topic in the bag with its publishers' offered QoS (as known now)."""
+            if topic in writer.topics:
+                return
+            offered = [qos_from_rclpy(i.qos_profile)
+                       for i in self.get_publishers_info_by_topic(topic)]
+            writer.add_topic(topic, self._types[topic], qos=offered)
 
         # messages ----------------------------------------------------------------------
         def _on_msg(self, topic: str, data: bytes) -> None:
             self.received[topic] += 1
+            if topic not in writer.topics:  # subscribed before its first publisher
+                self._add_to_bag(topic)
             writer.write_received(topic, self.get_clock().now().nanoseconds, data)
             if max_messages is not None and sum(writer.counts.values()) >= max_messages:
                 self._finish()
@@ -207,6 +293,13 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
         def _finish(self) -> None:
             if self.finished is not None and not self.finished.done():
                 self.finished.set_result(0)
+
+        def finalize(self) -> None:
+            """Topics subscribed but never published still appear in the bag (0 messages)."""
+            for topic in self._types:
+                if topic not in writer.topics:
+                    with contextlib.suppress(Exception):
+                        self._add_to_bag(topic)
 
         def report(self) -> str:
             lines = [f'bag {writer.path}: {sum(writer.counts.values())} messages written']
@@ -253,6 +346,7 @@ def spin(node) -> int:
         pass
     finally:
         executor.shutdown()
+        node.finalize()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -270,6 +364,9 @@ def main(args, ros_args: list[str]) -> int:
         selection = TopicSelection(args.topics, args.regex, args.exclude, args.all)
     except re.error as exc:
         print(f'aicon-bag record: error: bad regex: {exc}', file=sys.stderr)
+        return 1
+    except ValueError as exc:
+        print(f'aicon-bag record: error: {exc}', file=sys.stderr)
         return 1
     flush = args.flush_interval if args.flush_interval and args.flush_interval > 0 else None
     custom = {}

@@ -8,14 +8,15 @@ default (the simulator advances when the command for the current step arrives: d
 as fast as the graph allows); ``--realtime`` runs at the scenario's rate. Arguments after
 ``--ros-args`` go to aicon_node (e.g. ``-p model_params.d_desired:=8.0``).
 
-The processes it starts (aicon_node, ``aicon-bag record``, sim_node, each in its own process
+The processes it starts (``aicon-bag record``, aicon_node, sim_node, each in its own process
 group) get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID of their own unless
-the caller set those variables. Order: aicon_node first (it compiles before it creates its
-publishers, so a discovered ``cmd_vel`` publisher means ready), then the recorder (ready file),
-then sim_node. It waits for ``episode_end`` (progress bar on ground-truth steps), stops everything
-with SIGINT (then SIGTERM, SIGKILL), and writes into DIR (default ``results/<scenario>-<model>-
-<time>/``): ``bag/`` (rosbag2 MCAP), ``run.png`` (trajectory, distance true vs estimated +- sigma,
-sigma_d, actions), ``summary.json`` and the processes' logs.
+the caller set those variables. Order: the recorder first, subscribed to the graph's full
+topic list before any publisher exists (its ready file), then aicon_node (it compiles before it
+creates its publishers, so a discovered ``cmd_vel`` publisher means ready), then sim_node. It
+waits for ``episode_end`` (progress bar on ground-truth steps), stops everything with SIGINT
+(then SIGTERM, SIGKILL), and writes into DIR (default ``results/<scenario>-<model>-<time>/``):
+``bag/`` (rosbag2 MCAP), ``run.png`` (trajectory, distance true vs estimated +- sigma, sigma_d,
+actions), ``summary.json`` and the processes' logs.
 """
 
 from __future__ import annotations
@@ -101,6 +102,40 @@ def model_for_actuation(actuation: str) -> str:
         if any(k in name for k in keys):
             return name
     raise FileNotFoundError(f"no model for {actuation} actuation in config/models; pass --model")
+
+
+def graph_topics(sc, namespace="", stamped=True):
+    """(absolute topic, type) of everything the graph publishes for this scenario."""
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    prm = sc.params
+    actuation = prm.static.actuation
+    twist = "geometry_msgs/msg/TwistStamped"
+    rel = [("ground_truth/robot", "nav_msgs/msg/Odometry"),
+           ("ground_truth/target", "nav_msgs/msg/Odometry"),
+           ("episode_end", "std_msgs/msg/UInt64"),
+           ("aicon/beliefs", "aicon_msgs/msg/EstimatorBeliefArray"),
+           ("aicon/status", "aicon_msgs/msg/AiconStatus")]
+    if bool(prm.vel_sensor.enabled):
+        rel.append(("velocity", twist))
+    if bool(prm.visual_sensor.enabled):
+        rel.append(("visual_measurements", "aicon_msgs/msg/VisualMeasurementArray"))
+    if bool(prm.camera_sensor.enabled):
+        rel.append(("camera_measurements", "aicon_msgs/msg/CameraMeasurementArray"))
+    if bool(prm.target_vel_sensor.enabled):
+        rel.append(("target/velocity", twist))
+    rel.append({"velocity": ("cmd_vel", twist if stamped else "geometry_msgs/msg/Twist"),
+                "diffdrive": ("wheel_cmd", "aicon_msgs/msg/WheelCommandStamped"),
+                "acceleration": ("cmd_accel", "geometry_msgs/msg/AccelStamped")}[actuation])
+    topics = [(f"{ns}/{t}", typ) for t, typ in rel]
+    topics += [("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+               ("/clock", "rosgraph_msgs/msg/Clock")]
+    try:
+        import tf2_msgs.msg  # noqa: F401 - sim_node publishes /tf only when it is installed
+
+        topics.append(("/tf", "tf2_msgs/msg/TFMessage"))
+    except ImportError:
+        pass
+    return topics
 
 
 def executable(name):
@@ -365,10 +400,20 @@ def main(argv=None) -> int:
     ready = out / ".recorder_ready"
     if record and bag_dir.exists():
         shutil.rmtree(bag_dir)
-    # No use_sim_time for the recorder: its discovery timer would wait for a /clock that only
-    # starts once it records (stamped messages are logged at their header stamps anyway).
-    bag_cmd = [bag_exe, "record", "-a", "-o", str(bag_dir), "--ready-file", str(ready),
-               *(["--ros-args", *ns_args] if ns_args else [])] if record else None
+    with contextlib.suppress(OSError):
+        ready.unlink()
+    # The recorder starts first and subscribes to the graph's full topic list (typed, so
+    # before any publisher exists): nothing of the episode can be published before it listens.
+    # On sim time like the nodes (its own timers use the steady clock), so header-less
+    # messages (episode_end) get simulated log times.
+    stamped = not any(a.replace(" ", "") in ("stamped:=false", "stamped:=False")
+                      for a in ros_args)
+    topics = graph_topics(sc, args.namespace, stamped=stamped)
+    bag_cmd = [bag_exe, "record", *(f"{t}:{typ}" for t, typ in topics), "-o", str(bag_dir),
+               "--ready-file", str(ready), "--custom", f"d_star={d_star:g}",
+               "--custom", f"scenario={scenario_path.stem}", "--custom", f"model={model}",
+               "--custom", f"steps={steps}", "--custom", f"mode={mode}",
+               "--ros-args", "-p", f"use_sim_time:={use_sim}"] if record else None
 
     import rclpy
 
@@ -404,17 +449,13 @@ def main(argv=None) -> int:
                     raise TimeoutError(f"timed out after {limit:g} s waiting for {what}")
                 executor.spin_once(timeout_sec=0.05)
 
+        if record:
+            children.append(start("recorder", bag_cmd, env, out))
+            spin_until(ready.exists, 60.0, "the recorder")
         children.append(start("aicon_node", node_cmd, env, out))
         spin_until(lambda: sum(watcher.count_publishers(f"{ns}/{t}") for t in (
             "cmd_vel", "wheel_cmd", "cmd_accel")) > 0, 120.0,
             "aicon_node to compile and come up")
-        if record:
-            children.append(start("recorder", bag_cmd, env, out))
-            # Ready: the ready file, or (its rule also waits for topics that have no publisher
-            # yet) the recorder subscribed to the controller's /diagnostics.
-            spin_until(lambda: ready.exists() or watcher.count_subscribers("/diagnostics") > 0,
-                       60.0, "the recorder")
-            executor.spin_once(timeout_sec=0.3)  # its other subscriptions follow within a period
         children.append(start("sim_node", sim_cmd, env, out))
         if not args.quiet:
             from tqdm import tqdm
