@@ -115,7 +115,27 @@ def test_actuation_forward_models():
         [1.2, 2.0, 0.4],
     )
     # Left wheel slower than right: forward motion with a left (CCW, positive) turn.
-    out = r1_robot_velocity.differential_drive(
-        x, (jnp.array([1.0, 2.0]),), {"wheel_separation": 0.5}
-    )
+    dd = {"wheel_separation": 0.5, "omega_max": 3.0, "saturation_knee": 0.9}
+    out = r1_robot_velocity.differential_drive(x, (jnp.array([1.0, 2.0]),), dd)
     np.testing.assert_allclose(out, [1.5, 0.0, 2.0])
+    # Beyond the robot's yaw-rate limit the model saturates (smoothly) like the robot.
+    out = r1_robot_velocity.differential_drive(x, (jnp.array([8.0, 1.0]),), dd)
+    assert -3.0 <= float(out[2]) < -2.7 and float(out[0]) == 4.5
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_e5_edge_constraints_match_exact_geometry(name):
+    from aicon_ros.core.regularities import e5_edges
+
+    scene = SCENES[name]
+    t, h = 0.37, 1e-5
+
+    def edges_at(tt):
+        return np.array([scene.theta(tt) - scene.phi(tt) / 2, scene.theta(tt) + scene.phi(tt) / 2])
+
+    robot, target = scene.states(t)
+    rates = (edges_at(t + h) - edges_at(t - h)) / (2 * h)
+    c = e5_edges.edges((target,), jnp.asarray(edges_at(t)), {})
+    np.testing.assert_allclose(c, 0.0, atol=1e-10)
+    c = e5_edges.parallax_and_divergence((robot, target), jnp.asarray(rates), {})
+    np.testing.assert_allclose(c, 0.0, atol=1e-6 * max(1.0, np.abs(rates).max()))

@@ -21,6 +21,11 @@ def _soft_magnitude(n, limit, knee):
     return jnp.where(n > start, start + span * jnp.tanh(over / span), n)
 
 
+def soft_clip(x, limit, knee):
+    """Scalar soft limit: sign(x) * soft magnitude (identity below knee*limit)."""
+    return jnp.sign(x) * _soft_magnitude(jnp.abs(x), limit, knee)
+
+
 def soft_saturate(action, limits, params):
     out = action
     knee = params["saturation_knee"]

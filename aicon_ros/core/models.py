@@ -77,6 +77,54 @@ def _resolve_fn(ref, default_pkg):
         raise ValueError(f"cannot resolve function {ref!r}: {e}") from e
 
 
+def _substitute(value, var, x):
+    if isinstance(value, str):
+        return value.replace("{" + var + "}", str(x))
+    if isinstance(value, list):
+        return [_substitute(v, var, x) for v in value]
+    if isinstance(value, dict):
+        return {_substitute(k, var, x): _substitute(v, var, x) for k, v in value.items()}
+    return value
+
+
+def _foreach_values(spec, where):
+    if not isinstance(spec, dict) or "var" not in spec or "values" not in spec:
+        raise ValueError(f"{where}: foreach needs {{var: name, values: [...]}}")
+    return spec["var"], list(spec["values"])
+
+
+def expand_foreach(raw, where="model"):
+    """Expand `foreach: {var: i, values: [...]}` in list entries (one entry per value) and in
+    the channel_sizes/params mappings (every key containing {i}), replacing "{i}" in strings."""
+    out = dict(raw)
+    for key in _LIST_KEYS:
+        items = []
+        for entry in raw.get(key, []) or []:
+            if isinstance(entry, dict) and "foreach" in entry:
+                var, values = _foreach_values(entry["foreach"], f"{where}: {key}")
+                body = {k: v for k, v in entry.items() if k != "foreach"}
+                items += [_substitute(body, var, x) for x in values]
+            else:
+                items.append(entry)
+        if key in raw:
+            out[key] = items
+    for key in ("channel_sizes", "params"):
+        mapping = raw.get(key)
+        if isinstance(mapping, dict) and "foreach" in mapping:
+            var, values = _foreach_values(mapping["foreach"], f"{where}: {key}")
+            expanded = {}
+            for k, v in mapping.items():
+                if k == "foreach":
+                    continue
+                if "{" + var + "}" in k:
+                    for x in values:
+                        expanded[_substitute(k, var, x)] = _substitute(v, var, x)
+                else:
+                    expanded[k] = v
+            out[key] = expanded
+    return out
+
+
 def load_raw(name_or_path, _seen=()):
     """The merged YAML mapping of a model (after `extends`)."""
     path = _find(name_or_path)
@@ -86,6 +134,7 @@ def load_raw(name_or_path, _seen=()):
         raw = yaml.safe_load(f) or {}
     if not isinstance(raw, dict):
         raise ValueError(f"{path}: top level must be a mapping")
+    raw = expand_foreach(raw, str(path))
     parent_name = raw.pop("extends", None)
     if parent_name is None:
         return raw

@@ -1,0 +1,63 @@
+"""Closed loop for the extension models E1-E6 with their world scenarios (fewer seeds than the
+base test; same task error bound 0.1 d*). E6 also must not collide, E4 must keep the target
+mostly in view."""
+
+import numpy as np
+import pytest
+
+import aicon_ros.core as core
+import jax
+import jax.numpy as jnp
+from sim_node import world as W
+from sim_node.scenario import load_scenario, resolve_scenario_path
+
+SEEDS, STEPS = 6, 300
+
+
+def run_closed_loop(model, scen):
+    params = model.default_params(d_desired=scen.desired_distance)
+    wp = scen.params
+
+    def run(key):
+        ws = W.init_world(key, wp)
+        meas, mask = W.observe(ws, wp)
+
+        def body(carry, _):
+            ws, st, meas, mask = carry
+            st, action, info = model._step(st, meas, mask, params)
+            d_true = W.truth(ws)["target_distance"]
+            ws, meas, mask = W.world_step(ws, action, wp)
+            seen = mask.get("target/theta", False) | mask.get("target/edges", False)
+            out = {
+                "d": d_true,
+                "collided": jnp.any(ws.ever_collided),
+                "seen": seen,
+                "reset": jnp.any(info["reset"]),
+            }
+            return (ws, st, meas, mask), out
+
+        return jax.lax.scan(body, (ws, model.init_state(params), meas, mask), None, length=STEPS)[1]
+
+    keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(SEEDS) + 7)
+    return jax.tree.map(np.asarray, core.jit(jax.vmap(run))(keys))
+
+
+@pytest.mark.parametrize(
+    "name", ["e1_accel", "e2_diffdrive", "e3_target_vel", "e4_fov", "e5_camera", "e6_obstacles"]
+)
+def test_extension_model_keeps_desired_distance(name):
+    model = core.load_model(name)
+    scen = load_scenario(resolve_scenario_path(name))
+    out = run_closed_loop(model, scen)
+    err = np.abs(out["d"][:, 100:] - scen.desired_distance).mean(axis=1)
+    print(
+        f"{name}: mean |d - d*| over steps 100-300 = {err.mean():.3f} m (worst seed "
+        f"{err.max():.3f}), collided {out['collided'][:, -1].mean():.2f}, target seen "
+        f"{out['seen'].mean():.2f}"
+    )
+    assert err.mean() < 0.1 * scen.desired_distance
+    assert not out["reset"].any()
+    if name == "e6_obstacles":
+        assert not out["collided"][:, -1].any()
+    if name == "e4_fov":
+        assert out["seen"].mean() > 0.9
