@@ -135,6 +135,7 @@ def refilter(bag: str | os.PathLike[str], model_name: str = 'base', *, namespace
     import jax.numpy as jnp
 
     from aicon_ros.core import NetworkState, load_model
+    from aicon_ros.core.network import jit
 
     model = load_model(model_name)
     params = model.default_params(**(params_overrides or {}))
@@ -158,12 +159,13 @@ def refilter(bag: str | os.PathLike[str], model_name: str = 'base', *, namespace
 
     def body(beliefs, x):
         meas, mask, a_prev = x
-        post, _pred, _z, applied, _reset = model.filter(
+        # the un-jitted filter: the compiled entry points may not be nested in another jit
+        post, _pred, _z, applied, _reset = model._filter(
             NetworkState(beliefs, a_prev), meas, mask, params)
         b = post[estimator]
         return post, (b.mean[e], jnp.sqrt(b.cov[e, e]), applied)
 
-    run = jax.jit(lambda b0, xs: jax.lax.scan(body, b0, xs))
+    run = jit(lambda b0, xs: jax.lax.scan(body, b0, xs))
     _, (d, s, applied) = run(model.init_state(params).beliefs, xs)
     ticks_arr = np.asarray(ticks, dtype=np.int64)
     rec = np.array([recorded.get(int(t), (math.nan, math.nan)) for t in ticks_arr])
