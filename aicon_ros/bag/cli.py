@@ -62,6 +62,11 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument('--no-clock', action='store_true', help='do not publish /clock')
     play.add_argument('--wait-for-subscribers', type=float, default=0.0, metavar='S',
                       help='wait up to S seconds until every publisher has a subscriber')
+    play.add_argument('--lockstep-topic', default=None, metavar='TOPIC',
+                      help='lock-step: publish the messages of one log time, then wait for a '
+                      'message on TOPIC stamped with it (e.g. cmd_vel); timing ignored')
+    play.add_argument('--lockstep-timeout', type=float, default=10.0, metavar='S',
+                      help='lock-step: go on after S seconds without an answer')
 
     info = sub.add_parser('info', help='like `ros2 bag info`')
     info.add_argument('bag')

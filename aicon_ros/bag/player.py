@@ -5,6 +5,13 @@ Messages are published still serialized (raw bytes, `Publisher.publish(bytes)`),
 `/clock` is published from bag time (at a fixed wall rate, and just before each message so a
 `use_sim_time` subscriber never sees a message stamped ahead of its clock); a `/clock` topic
 recorded in the bag is then not replayed. Publisher QoS = the first offered profile recorded.
+
+Lock-step (`lockstep_topic`, e.g. `/cmd_vel`): the messages of one log time (a measurement set)
+are published together, then the player waits until a message on that topic carries their
+stamp in its header (a controller answering the set) before the next set; timing and `rate`
+are ignored and `/clock` is published only before each set. An unanswered set is re-published
+every `lockstep_resend` s (a first sample can be lost while discovery completes; receivers drop
+duplicate stamps) and given up after `lockstep_timeout` s. Deterministic on a loaded machine.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ from rosbags.interfaces import QosDurability, QosReliability
 
 from .reader import open_reader, select_topics
 from .recorder import import_message_class
+from .writer import header_stamp_ns
 
 
 def parse_remaps(items) -> dict[str, str]:
@@ -48,7 +56,8 @@ class Player:
     """Publishes one bag through `node` (an rclpy Node); `run()` blocks until done."""
 
     def __init__(self, node, bag, *, rate=1.0, start_offset=0.0, loop=False, topics=None,
-                 regex=None, remaps=None, clock_hz=100.0, wait_for_subscribers=0.0):
+                 regex=None, remaps=None, clock_hz=100.0, wait_for_subscribers=0.0,
+                 lockstep_topic=None, lockstep_timeout=10.0, lockstep_resend=0.5):
         if rate < 0 or rate != rate:
             raise ValueError(f'rate must be >= 0, got {rate}')
         if start_offset < 0:
@@ -92,9 +101,46 @@ class Player:
             self._clock_pub = node.create_publisher(Clock, '/clock', 10)
             self._clock_cls = Clock
         self.bag_start_ns = self._reader.start_time
+        self.lockstep_topic = lockstep_topic
+        self.lockstep_timeout = lockstep_timeout
+        self.lockstep_resend = lockstep_resend
+        self.unanswered = 0  # lock-step sets given up after lockstep_timeout
+        self.resent = 0
+        self._answered: set[int] = set()
+        self._executor = None
+        if lockstep_topic:
+            self._setup_lockstep(lockstep_topic)
+
+    def _setup_lockstep(self, topic: str) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        topic = topic if topic.startswith('/') else '/' + topic
+        known = {c.topic: c.msgtype for c in self._reader.connections}
+        msgtype = known.get(topic)
+        if msgtype is None:  # not in the bag: ask the graph (the controller may be up)
+            types = dict(self.node.get_topic_names_and_types()).get(topic, [])
+            msgtype = types[0] if types else 'geometry_msgs/msg/TwistStamped'
+        cls = import_message_class(msgtype)
+
+        def on_answer(data):
+            stamp = header_stamp_ns(data)
+            if stamp is not None:
+                self._answered.add(stamp)
+
+        # Best effort matches reliable and best-effort publishers alike.
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self._lock_sub = self.node.create_subscription(cls, topic, on_answer, qos, raw=True)
+        self._lock_topic = topic
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self.node)
 
     def close(self) -> None:
         self._reader.close()
+        if self._executor is not None:
+            self._executor.remove_node(self.node)
+            self._executor.shutdown()
+            self._executor = None
 
     def _publish_clock(self, bag_ns: int) -> None:
         msg = self._clock_cls()
@@ -107,9 +153,54 @@ class Player:
         if self._clock_pub is not None:
             pubs.append(self._clock_pub)
         while time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in pubs):
+            if all(p.get_subscription_count() > 0 for p in pubs) and (
+                    self._executor is None or self.node.count_publishers(self._lock_topic) > 0):
                 return
             time.sleep(0.01)
+
+    def _publish_set(self, stamp: int, group) -> None:
+        if self._clock_pub is not None:
+            self._publish_clock(stamp)
+        for key, raw in group:
+            self._pubs[key].publish(raw)
+
+    def _play_lockstep(self, conns, key_of, first_ns, ok) -> bool:
+        """One pass in lock-step; False when stopped."""
+        import rclpy
+
+        def sets():
+            stamp, group = None, []
+            for conn, t, raw in self._reader.messages(connections=conns, start=first_ns):
+                if t != stamp and group:
+                    yield stamp, group
+                    group = []
+                stamp = t
+                group.append((key_of[conn.id], bytes(raw)))
+            if group:
+                yield stamp, group
+
+        for stamp, group in sets():
+            self._publish_set(stamp, group)
+            for key, _ in group:
+                self.published[key[0]] += 1
+            start = sent = time.monotonic()
+            while stamp not in self._answered:
+                if not (ok() and rclpy.ok()):
+                    return False
+                now = time.monotonic()
+                if now - start >= self.lockstep_timeout:
+                    self.unanswered += 1
+                    self.node.get_logger().warning(
+                        f'lock-step: no {self._lock_topic} stamped {stamp} ns within '
+                        f'{self.lockstep_timeout:g} s; going on')
+                    break
+                if now - sent >= self.lockstep_resend:
+                    self._publish_set(stamp, group)
+                    self.resent += 1
+                    sent = now
+                self._executor.spin_once(timeout_sec=0.005)
+            self._answered.discard(stamp)
+        return True
 
     def run(self, ok=lambda: True) -> dict[str, int]:
         """Publish (loops if asked) while `ok()`; returns messages published per topic."""
@@ -125,6 +216,9 @@ class Player:
             # Sim-time nodes get the start time before the first message, not with it.
             self._publish_clock(first_ns)
             time.sleep(0.05)
+        while self._executor is not None:  # lock-step
+            if not self._play_lockstep(conns, key_of, first_ns, ok) or not self.loop:
+                return self.published
         while True:
             wall0 = time.monotonic()
             last_clock_wall = -1e9
@@ -170,11 +264,15 @@ def main(args, ros_args: list[str]) -> int:
         player = Player(node, args.bag, rate=args.rate, start_offset=args.start_offset,
                         loop=args.loop, topics=args.topics, regex=args.regex, remaps=remaps,
                         clock_hz=0.0 if args.no_clock else args.clock,
-                        wait_for_subscribers=args.wait_for_subscribers)
+                        wait_for_subscribers=args.wait_for_subscribers,
+                        lockstep_topic=args.lockstep_topic,
+                        lockstep_timeout=args.lockstep_timeout)
         counts = player.run()
         # Let reliable late joiners and the DDS queues drain before the participant goes.
         time.sleep(0.2)
         print('published ' + ', '.join(f'{t}: {n}' for t, n in sorted(counts.items())))
+        if args.lockstep_topic:
+            print(f'lock-step: {player.resent} sets re-sent, {player.unanswered} unanswered')
     except KeyboardInterrupt:
         code = 0
     except Exception as exc:  # noqa: BLE001 - report cleanly
