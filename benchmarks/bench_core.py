@@ -5,6 +5,10 @@ Targets (issue 3): one control step (filter + action gradient + action) median <
 Also: the step with per-regularity contributions, the closed loop with the world, peak RSS.
 
     python benchmarks/bench_core.py [--model base] [--calls 2000] [--trials 100] [--steps 300]
+                                    [--pin CPU]
+
+--pin runs the whole process on one core (os.sched_setaffinity), as a deployed controller may:
+on a loaded 2-core box XLA's worker thread otherwise competes with other processes.
 
 Run it on an otherwise idle machine: on the shared 2-core box, other processes inflate every
 wall-clock figure (the CPU time per call is printed too).
@@ -66,7 +70,10 @@ def main():
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--pin", type=int, default=None, help="run on this CPU only")
     args = ap.parse_args()
+    if args.pin is not None:
+        os.sched_setaffinity(0, {args.pin})
 
     print(
         f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, "

@@ -82,11 +82,19 @@ def predict(belief: Belief, forward, inputs, input_covs, q_std, params, floor):
 def linearize_constraint(constraint, means, z, params):
     """Residual c, Jacobians H_i = dc/dx_i (tuple) and G = dc/dz at (means, z)."""
 
+    means = tuple(means)
+
     def c(ms, zz):
         out = jnp.atleast_1d(constraint(ms, zz, params))
         return out, out
 
-    (hs, g), res = jax.jacfwd(c, argnums=(0, 1), has_aux=True)(tuple(means), z)
+    # Reverse mode when the residual is smaller than the inputs (R3, R4, theta, phi: one row),
+    # forward mode otherwise; either way no intermediate larger than a few hundred bytes
+    # (network.COMPILER_OPTIONS explains why that matters on CPU).
+    m = jax.eval_shape(lambda: c(means, z)[0]).shape[0]
+    n_in = sum(x.shape[0] for x in means) + z.shape[0]
+    jac = jax.jacrev if m < n_in else jax.jacfwd
+    (hs, g), res = jac(c, argnums=(0, 1), has_aux=True)(means, z)
     return res, hs, g
 
 

@@ -17,7 +17,7 @@ the params pytree, so changing gains, noise or d_desired never retraces.
 """
 
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -89,9 +89,43 @@ class ModelSpec:
     params: dict = field(default_factory=dict, compare=False, hash=False)
 
 
-class NetworkState(NamedTuple):
-    beliefs: dict  # estimator name -> Belief
-    action: jax.Array  # command issued at the previous tick
+@jax.tree_util.register_pytree_node_class
+class NetworkState:
+    """beliefs (estimator name -> Belief) and the action issued at the previous tick, stored
+    as ONE flat array (one pytree leaf: cheaper jit dispatch and scan carries). Reads like the
+    NamedTuple it replaces: `.beliefs`, `.action`, `._replace(...)`."""
+
+    __slots__ = ("flat", "layout")
+
+    def __init__(self, beliefs=None, action=None, *, flat=None, layout=None):
+        if flat is None:
+            packed = Packed.pack({"beliefs": dict(beliefs), "action": action})
+            flat, layout = packed.flat, packed.layout
+        self.flat, self.layout = flat, layout
+
+    @property
+    def beliefs(self):
+        return Packed(self.flat, self.layout)["beliefs"]
+
+    @property
+    def action(self):
+        return Packed(self.flat, self.layout)["action"]
+
+    def _replace(self, beliefs=None, action=None):
+        return NetworkState(
+            self.beliefs if beliefs is None else beliefs,
+            self.action if action is None else action,
+        )
+
+    def tree_flatten(self):
+        return (self.flat,), self.layout
+
+    @classmethod
+    def tree_unflatten(cls, layout, children):
+        return cls(flat=children[0], layout=layout)
+
+    def __repr__(self):
+        return f"NetworkState(estimators={list(self.beliefs)}, action={self.action})"
 
 
 class CompiledModel:
@@ -273,11 +307,15 @@ class CompiledModel:
         than reverse mode, which matters more than flops at this size."""
 
         def f(a):
-            goal, terms = self._lookahead_goal(a, beliefs, z, enabled, params)
-            return goal, (goal, terms)
+            return self._lookahead_goal(a, beliefs, z, enabled, params)
 
-        grad, (goal, terms) = jax.jacfwd(f, has_aux=True)(action)
-        return (goal, terms), grad
+        # Forward mode, one tangent per action component applied to ONE linearisation (primal
+        # computed once); not batched, so every intermediate stays a few hundred bytes and XLA
+        # runs the step on the calling thread (see COMPILER_OPTIONS).
+        (goal, terms), f_jvp = jax.linearize(f, action)
+        n = action.shape[0]
+        grad = [f_jvp(jnp.eye(n)[i])[0] for i in range(n)]
+        return (goal, terms), jnp.stack(grad)
 
     def _filter(self, state, meas, mask, params):
         """Steps 1-2 only: (posterior beliefs, predicted beliefs, safe z, applied, reset)."""
