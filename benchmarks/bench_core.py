@@ -76,8 +76,9 @@ def main():
         os.sched_setaffinity(0, {args.pin})
 
     print(
-        f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, "
-        f"load average {os.getloadavg()[0]:.2f}, model {args.model!r}"
+        f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs (using "
+        f"{sorted(os.sched_getaffinity(0))}), load average {os.getloadavg()[0]:.2f}, "
+        f"model {args.model!r}"
     )
     model = core.load_model(args.model)
     params = model.default_params()
