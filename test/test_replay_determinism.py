@@ -40,8 +40,9 @@ def test_lockstep_replay_reproduces_recorded_cmd_vel(tmp_path):
         t = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         replayed[t] = np.array([msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z])
 
+    d_star = float(custom['d_star'])
     node_cmd = [script('aicon-node'), '--ros-args', '-p', f'model:={custom["model"]}',
-                '-p', 'use_sim_time:=true', '-p', f'model_params.d_desired:={float(custom["d_star"])!r}']
+                '-p', 'use_sim_time:=true', '-p', f'model_params.d_desired:={d_star!r}']
     with ros_node('replay_probe') as probe, spawn(node_cmd) as node:
         probe.node.create_subscription(TwistStamped, '/cmd_vel', on_cmd, QoSProfile(depth=500))
         probe.spin_until(lambda: probe.node.count_publishers('/cmd_vel') > 0

@@ -13,10 +13,11 @@ group) get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID of th
 the caller set those variables. Order: the recorder first, subscribed to the graph's full
 topic list before any publisher exists (its ready file), then aicon_node (it compiles before it
 creates its publishers, so a discovered ``cmd_vel`` publisher means ready), then sim_node. It
-waits for ``episode_end`` (progress bar on ground-truth steps), stops everything with SIGINT
-(then SIGTERM, SIGKILL), and writes into DIR (default ``results/<scenario>-<model>-<time>/``):
-``bag/`` (rosbag2 MCAP), ``run.png`` (trajectory, distance true vs estimated +- sigma, sigma_d,
-actions), ``summary.json`` and the processes' logs.
+waits for ``episode_end`` (progress bar on
+ground-truth steps), stops everything with SIGINT (then SIGTERM, SIGKILL), and writes into DIR
+(default ``results/<scenario>-<model>-<time>/``): ``bag/`` (rosbag2 MCAP), ``run.png``
+(trajectory, distance true vs estimated +- sigma, sigma_d, actions), ``summary.json`` and the
+processes' logs.
 """
 
 from __future__ import annotations
@@ -452,6 +453,9 @@ def main(argv=None) -> int:
         if record:
             children.append(start("recorder", bag_cmd, env, out))
             spin_until(ready.exists, 60.0, "the recorder")
+        # Controller before sim_node: sim_node publishes step 0 as soon as its publishers
+        # exist, and a first command lost to discovery would stall lock-step for good (the
+        # controller drops re-sent stamps). Long-lived subscribers are matched in time.
         children.append(start("aicon_node", node_cmd, env, out))
         spin_until(lambda: sum(watcher.count_publishers(f"{ns}/{t}") for t in (
             "cmd_vel", "wheel_cmd", "cmd_accel")) > 0, 120.0,
