@@ -2,9 +2,11 @@
 
 1. lock-step episode: sim_node <-> aicon_node, 300 steps, wall time from the first ground-truth
    message to episode_end (target <= 1.5 s);
-2. real time at 20 Hz: latency from measurement stamp to command arrival at a subscriber in this
-   process (upper bound of stamp -> publish; targets median <= 2 ms, p99 <= 10 ms), for
-   trigger=measurements (default) and, for comparison, trigger=timer;
+2. real time at 20 Hz: latency from measurement stamp to command publish as the node measures it
+   (its /diagnostics: stamp -> publish and receive of the completing message -> publish; targets
+   median <= 2 ms, p99 <= 10 ms), and from stamp to command arrival at a subscriber in this
+   process (two DDS hops and this process's executor on top), for trigger=measurements
+   (default) and, for comparison, trigger=timer;
 3. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
    and with a warm one (target <= 5 s).
 
@@ -117,6 +119,7 @@ def bench_lockstep(steps, cache, logdir):
 
 def bench_latency(seconds, cache, logdir, trigger):
     from aicon_msgs.msg import AiconStatus, VisualMeasurement, VisualMeasurementArray
+    from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import TwistStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -137,6 +140,15 @@ def bench_latency(seconds, cache, logdir, trigger):
     node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100)
     node.create_subscription(AiconStatus, f"{ns}/aicon/status",
                              lambda m: step.append(m.step_time), 100)
+    node_side = {}  # the node's own latency figures, from its newest step-time status
+
+    def on_diag(msg):
+        for st in msg.status:
+            if st.name.endswith(": step time"):
+                node_side.update({kv.key: float(kv.value) for kv in st.values
+                                  if kv.key.endswith("_ms")})
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
            "-p", f"jax_cache_dir:={cache}", "-p", f"trigger:={trigger}", "-p", "rate:=20.0"]
     try:
@@ -173,11 +185,20 @@ def bench_latency(seconds, cache, logdir, trigger):
         close_probe(ctx, node, ex)
     lat_ms = np.asarray(lat) * 1e3
     st = np.asarray(step[20:]) * 1e3
+    if "stamp_to_publish_median_ms" in node_side:
+        d = node_side
+        rx = (f"; receive->publish median {d['receive_to_publish_median_ms']:.2f} ms, p99 "
+              f"{d['receive_to_publish_p99_ms']:.2f} ms" if "receive_to_publish_median_ms" in d
+              else "")
+        print(f"real time 20 Hz, trigger={trigger}: in the node (last {min(len(lat_ms), 200)} "
+              f"ticks) stamp->publish median {d['stamp_to_publish_median_ms']:.2f} ms, p99 "
+              f"{d['stamp_to_publish_p99_ms']:.2f} ms, max {d['stamp_to_publish_max_ms']:.2f} ms"
+              + rx + ("  [targets median <= 2 ms, p99 <= 10 ms]"
+                      if trigger == "measurements" else ""))
     print(f"real time 20 Hz, trigger={trigger}: {len(lat_ms)}/{len(sent)} commands; latency "
           f"stamp->command received median {np.median(lat_ms):.2f} ms, p99 "
           f"{np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms; core step median "
-          f"{np.median(st):.3f} ms" + ("  [targets median <= 2 ms, p99 <= 10 ms]"
-                                       if trigger == "measurements" else ""))
+          f"{np.median(st):.3f} ms")
     return lat_ms
 
 
@@ -230,7 +251,9 @@ def main():
     args = ap.parse_args()
     logdir = Path(tempfile.mkdtemp(prefix="bench_graph_"))
     cache = logdir / "jax_cache"
-    print(f"ROS_DOMAIN_ID={ENV['ROS_DOMAIN_ID']} (localhost only); logs in {logdir}")
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"ROS_DOMAIN_ID={ENV['ROS_DOMAIN_ID']} (localhost only); logs in {logdir}; "
+          f"{os.cpu_count()} CPUs, load average {load}")
     try:
         bench_cold_start(cache, logdir, "empty compilation cache")
         bench_cold_start(cache, logdir, "warm compilation cache")

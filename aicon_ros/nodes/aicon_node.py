@@ -107,9 +107,119 @@ def dummy_measurements(model):
     return meas, {ch: np.bool_(True) for ch in model.channels}
 
 
+def host_params(params) -> dict:
+    """The core's Packed params as a dict of numpy arrays, sliced on the host (slicing the
+    device array would run, and at start-up compile, one small XLA op per entry)."""
+    from aicon_ros.core.packed import Packed
+
+    return {k: np.asarray(v) for k, v in Packed(np.asarray(params.flat), params.layout).items()}
+
+
+def prior_state(model, params_np):
+    """The model's initial NetworkState (prior beliefs, zero action) built with numpy.
+
+    Same values as ``model.init_state`` but without eager JAX ops: each of those is a small XLA
+    compile at start-up (about 15 of them, 0.3-0.6 s with an empty compilation cache).
+    """
+    from aicon_ros.core.gaussian import Belief
+    from aicon_ros.core.network import NetworkState
+
+    beliefs = {
+        e.name: Belief(np.array(params_np[e.prior_mean], dtype=np.float64),
+                       np.diag(np.asarray(params_np[e.prior_std], dtype=np.float64) ** 2))
+        for e in model.spec.estimators
+    }
+    return NetworkState(beliefs, np.zeros(len(model.action_labels)))
+
+
+class CompiledTick:
+    """The node's compiled control step: flat inputs, ONE flat output fetched with one transfer.
+
+    ``tick(state, z, valid, params) -> (new_state, out)`` wraps the core's step (the documented
+    way: ``jax.jit`` with the core's compiler options around ``model._step``): ``z`` / ``valid``
+    are :meth:`MeasurementAssembler.take_flat`'s arrays (2 leaves instead of 2 per channel),
+    ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
+    the step's info and the posterior beliefs. :meth:`unpack` reads a host copy of ``out``.
+    Measured: per-leaf transfers and dispatch were a third of the node's tick.
+    """
+
+    def __init__(self, model, contributions: bool):
+        from aicon_ros.core.network import jit
+
+        self.model = model
+        self.contributions = contributions
+        self.channels = [(ch, n) for ch, n in model.channels.items()]
+        self.n_action = len(model.action_labels)
+        self.info_layout = None  # set while tracing (the layout is static)
+        self._belief_slots = []
+        offset = 0
+        for e in model.spec.estimators:
+            n = len(e.labels)
+            self._belief_slots.append((e.name, n, offset))
+            offset += n + n * n
+        self._beliefs_size = offset
+        self._fn = jit(self._tick)
+
+    def _tick(self, state, z, valid, params):
+        import jax.numpy as jnp
+
+        meas, mask, offset = {}, {}, 0
+        for i, (ch, n) in enumerate(self.channels):
+            meas[ch] = z[offset] if n == 1 else z[offset:offset + n]
+            mask[ch] = valid[i]
+            offset += n
+        new_state, action, info = self.model._step(state, meas, mask, params,
+                                                   contributions=self.contributions)
+        self.info_layout = info.layout
+        parts = [jnp.ravel(action), info.flat]
+        for name, _, _ in self._belief_slots:
+            b = new_state.beliefs[name]
+            parts += [jnp.ravel(b.mean), jnp.ravel(b.cov)]
+        return new_state, jnp.concatenate(parts)
+
+    def __call__(self, state, z, valid, params):
+        return self._fn(state, z, valid, params)
+
+    def unpack(self, host):
+        """(action, info as a numpy-backed Packed mapping, {estimator: (mean, cov)})."""
+        from aicon_ros.core.packed import Packed
+
+        n_a = self.n_action
+        n_info = self.info_layout.size
+        info = Packed(host[n_a:n_a + n_info], self.info_layout)
+        base = n_a + n_info
+        beliefs = {}
+        for name, n, off in self._belief_slots:
+            a = base + off
+            beliefs[name] = (host[a:a + n], host[a + n:a + n + n * n].reshape(n, n))
+        return host[:n_a], info, beliefs
+
+
+def configure_jax():
+    """Process-wide JAX settings for a latency-bound node, unless the user set them.
+
+    The node always waits for the step's result at once, so CPU async dispatch only adds a
+    thread hand-off (and a wake-up) per tick.
+    """
+    import jax
+
+    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux /proc; None elsewhere): start-up reporting."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
 def make_node(**node_kwargs):
     """Build the node (imports rclpy). Raises ValueError on invalid start-up parameters."""
-    import jax
+    configure_jax()
     from aicon_msgs.msg import (
         AiconStatus,
         CameraMeasurementArray,
@@ -118,6 +228,7 @@ def make_node(**node_kwargs):
         VisualMeasurementArray,
         WheelCommandStamped,
     )
+    from builtin_interfaces.msg import Time
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
     from rcl_interfaces.msg import SetParametersResult
@@ -149,7 +260,7 @@ def make_node(**node_kwargs):
             self.kind = action_kind(m.action_labels)
             self.n_action = len(m.action_labels)
             self.safe_keys = safe_model_keys(m)
-            defaults = m.default_params()
+            defaults = host_params(m.default_params())
             overrides = {}
             for key in sorted(defaults):
                 value = self.declare_parameter(
@@ -160,20 +271,22 @@ def make_node(**node_kwargs):
                     raise ValueError(reason)
                 overrides[key] = arr
             self.params = m.default_params(**overrides)
-            self._params_np = {k: np.asarray(v) for k, v in self.params.items()}
+            self._params_np = host_params(self.params)
             self._limit_params = [(tuple(lim.indices), lim.param) for lim in m.spec.limits]
 
+            self._refresh_limit_groups()
+
             # ---- compile + warm up before anything can trigger a tick ---------------------
-            step = m.step_with_contributions if self.p["contributions"] else m.step
-            self._step = step
-            state = m.init_state(self.params)
+            self._tick = CompiledTick(m, self.p["contributions"])
             meas, mask = dummy_measurements(m)
+            z = np.concatenate([np.ravel(meas[ch]) for ch in m.channels])
+            valid = np.ones(len(m.channels), dtype=bool)
+            self._prior = prior_state(m, self._params_np)  # immutable: reused on every reset
             for _ in range(2):
-                out = step(state, meas, mask, self.params)
-                jax.block_until_ready(out)
-                self._host(out)
+                _, out = self._tick(self._prior, z, valid, self.params)
+                self._tick.unpack(np.asarray(out))
             self.traces_after_warmup = m.trace_count
-            self.state = m.init_state(self.params)
+            self.state = self._prior
             self.warmup_s = time.perf_counter() - t_start
 
             # ---- input handling ------------------------------------------------------------
@@ -208,7 +321,9 @@ def make_node(**node_kwargs):
                 self.cmd_pub = self.create_publisher(WheelCommandStamped, "wheel_cmd", cmd_qos)
             else:
                 self.cmd_pub = self.create_publisher(AccelStamped, "cmd_accel", cmd_qos)
-            self._twist_types = (TwistStamped, Twist, WheelCommandStamped, AccelStamped)
+            self._cmd_msg = cmd_type() if self.kind == "velocity" else (
+                WheelCommandStamped() if self.kind == "wheels" else AccelStamped())
+            self._cb_t0 = time.perf_counter()
             self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
             self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
             self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -242,41 +357,46 @@ def make_node(**node_kwargs):
             self.add_on_set_parameters_callback(self._on_set_parameters)
             self.add_post_set_parameters_callback(self._post_set_parameters)
             cache = f", compilation cache {self.cache_dir}" if self.cache_dir else ""
+            age = process_age_s()
+            ready = f"; ready {age:.2f} s after process start" if age is not None else ""
             self.get_logger().info(
                 f"model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
                 f"inputs {list(self.required)}; compiled and warmed up in "
-                f"{self.warmup_s:.2f} s{cache}")
+                f"{self.warmup_s:.2f} s{cache}{ready}")
 
         # ---- helpers -------------------------------------------------------------------------
-        @staticmethod
-        def _host(tree):
-            return jax.device_get(tree)
-
         def _now_ns(self) -> int:
             return self.get_clock().now().nanoseconds
 
-        def _stamp_msg(self, ns: int):
-            from builtin_interfaces.msg import Time
-
+        @staticmethod
+        def _stamp_msg(ns: int):
             return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
-        def _limit_groups(self):
-            return [(idx, float(self._params_np[key])) for idx, key in self._limit_params]
+        def _refresh_limit_groups(self):
+            """Limit groups for the final guard, from the current model params (on change only)."""
+            self._limit_groups = [(idx, float(self._params_np[key]))
+                                  for idx, key in self._limit_params]
+
+        def _reset_state(self):
+            self.state = self._prior
 
         # ---- inputs --------------------------------------------------------------------------
         def _on_velocity(self, msg):
+            self._cb_t0 = time.perf_counter()
             t = msg.twist
             self.assembler.add_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
                                         t.linear.x, t.linear.y, t.angular.z)
             self._after_input()
 
         def _on_target_velocity(self, msg):
+            self._cb_t0 = time.perf_counter()
             t = msg.twist
             self.assembler.add_target_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
                                                t.linear.x, t.linear.y)
             self._after_input()
 
         def _on_visual(self, msg):
+            self._cb_t0 = time.perf_counter()
             objs = [inp.VisualObject(m.object_id, m.kind, m.visible, m.bearing, m.visual_angle,
                                      m.bearing_rate, m.visual_angle_rate)
                     for m in msg.measurements]
@@ -284,6 +404,7 @@ def make_node(**node_kwargs):
             self._after_input()
 
         def _on_camera(self, msg):
+            self._cb_t0 = time.perf_counter()
             objs = [inp.CameraObject(m.object_id, m.kind, m.visible, m.right_edge, m.left_edge,
                                      m.right_edge_rate, m.left_edge_rate)
                     for m in msg.measurements]
@@ -295,7 +416,7 @@ def make_node(**node_kwargs):
                 self._time_resets = self.assembler.time_resets
                 self.get_logger().warning("input stamps jumped back: source restarted its clock;"
                                           " filter reset to the prior")
-                self.state = self.model.init_state(self.params)
+                self._reset_state()
             if self.p["trigger"] != "measurements":
                 return
             stamp = self.assembler.complete_stamp()
@@ -348,12 +469,13 @@ def make_node(**node_kwargs):
             if was in ("stopping", "quiet"):
                 self.get_logger().info("inputs back: control resumes")
                 self.state = self.state._replace(action=np.zeros(self.n_action))
-            meas, mask, answered = self.assembler.take(stamp)
+            z, valid, answered = self.assembler.take_flat(stamp)
             t0 = time.perf_counter()
-            state, action, info = self._step(self.state, meas, mask, self.params)
-            action = np.asarray(action)  # waits for the step; info follows after the publish
+            state, out = self._tick(self.state, z, valid, self.params)
+            host = np.asarray(out)  # the one device->host transfer of the tick
             step_time = time.perf_counter() - t0
-            cmd, event = inp.safe_command(action, self.n_action, self._limit_groups())
+            action, info, beliefs = self._tick.unpack(host)
+            cmd, event = inp.safe_command(action, self.n_action, self._limit_groups)
             if event == "non_finite":
                 self.get_logger().error("core produced a non-finite command: publishing zero",
                                         throttle_duration_sec=1.0)
@@ -363,45 +485,56 @@ def make_node(**node_kwargs):
             self.state = state
             out_stamp = answered if answered is not None else self._now_ns()
             self._publish_command(cmd, out_stamp, event)
-            info = self._host(info)
+            # Latency of this command inside the node; everything below is off that path.
+            t_pub = time.perf_counter()
+            stamp_to_pub = None
+            if answered is not None and not self._clock_is_sim():
+                stamp_to_pub = (self._now_ns() - answered) * 1e-9
             self.ticks += 1
             self.diag.on_tick(self._now_ns() * 1e-9, step_time)
-            reset = np.asarray(info["reset"])
+            self.diag.on_latency(t_pub - self._cb_t0 if stamp is not None else None,
+                                 stamp_to_pub)
+            reset = info["reset"]
             for name, r in zip(self.model.estimator_names, reset):
                 if r:
                     self.diag.on_estimator_reset(name, "non-finite state")
                     self.get_logger().error(f"estimator {name!r} state non-finite: reset to prior",
                                             throttle_duration_sec=1.0)
             if self.p["publish_beliefs"] or self.diag.monitors:
-                beliefs = self._host(state.beliefs)
-                self.diag.on_beliefs({n: np.diag(b.cov) for n, b in beliefs.items()})
+                self.diag.on_beliefs({n: np.diag(cov) for n, (_, cov) in beliefs.items()})
                 if self.p["publish_beliefs"]:
                     self._publish_beliefs(beliefs, out_stamp)
             if self.p["publish_status"]:
                 self._publish_status(cmd, info, step_time, out_stamp)
 
+        def _clock_is_sim(self) -> bool:
+            return self.get_clock().ros_time_is_active
+
         # ---- outputs ---------------------------------------------------------------------
         def _publish_command(self, cmd, ns, event):
-            TS, T, W, A = self._twist_types
-            stamp = self._stamp_msg(ns)
-            frame = self.p["frame_id"]
+            # One preallocated message per type: publish() serialises at once, so reuse is safe
+            # and saves constructing ~6 nested message objects per tick.
+            msg = self._cmd_msg
+            x = cmd.tolist()
             if self.kind == "velocity":
                 if self.p["stamped"]:
-                    msg = TS()
-                    msg.header.stamp, msg.header.frame_id = stamp, frame
+                    h = msg.header
+                    h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
+                    h.frame_id = self.p["frame_id"]
                     tw = msg.twist
                 else:
-                    msg = tw = T()
-                tw.linear.x, tw.linear.y, tw.angular.z = (float(x) for x in cmd)
+                    tw = msg
+                tw.linear.x, tw.linear.y, tw.angular.z = x
             elif self.kind == "wheels":
-                msg = W()
-                msg.header.stamp, msg.header.frame_id = stamp, frame
-                msg.left_velocity, msg.right_velocity = (float(x) for x in cmd)
+                h = msg.header
+                h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
+                h.frame_id = self.p["frame_id"]
+                msg.left_velocity, msg.right_velocity = x
             else:
-                msg = A()
-                msg.header.stamp, msg.header.frame_id = stamp, frame
-                msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z = (
-                    float(x) for x in cmd)
+                h = msg.header
+                h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
+                h.frame_id = self.p["frame_id"]
+                msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z = x
             self.cmd_pub.publish(msg)
             self.diag.on_command(event)
 
@@ -411,13 +544,13 @@ def make_node(**node_kwargs):
             arr.header.stamp = self._stamp_msg(ns)
             arr.header.frame_id = self.p["frame_id"]
             for name in self.model.estimator_names:
-                b = beliefs[name]
+                mean, cov = beliefs[name]
                 eb = EB()
                 eb.header = arr.header
                 eb.name = name
                 eb.labels = list(self.model.labels[name])
-                eb.mean = np.asarray(b.mean, dtype=np.float64).tolist()
-                eb.covariance = np.asarray(b.cov, dtype=np.float64).ravel().tolist()
+                eb.mean = mean.tolist()
+                eb.covariance = cov.ravel().tolist()
                 arr.beliefs.append(eb)
             self.beliefs_pub.publish(arr)
 
@@ -428,10 +561,11 @@ def make_node(**node_kwargs):
             msg.model = self.model.name
             msg.goal = float(info["goal"])
             msg.goal_term_names = list(self.model.goal_names)
-            msg.goal_terms = [float(info["goal_terms"][g]) for g in self.model.goal_names]
+            terms = info["goal_terms"]
+            msg.goal_terms = [float(terms[g]) for g in self.model.goal_names]
             msg.action_labels = list(self.model.action_labels)
-            msg.action = [float(x) for x in cmd]
-            msg.action_gradient = [float(x) for x in np.asarray(info["action_gradient"])]
+            msg.action = cmd.tolist()
+            msg.action_gradient = np.ravel(info["action_gradient"]).tolist()
             if "contributions" in info:
                 msg.contribution_names = list(self.model.interconnection_names)
                 msg.contributions = np.asarray(info["contributions"]).ravel().tolist()
@@ -489,6 +623,8 @@ def make_node(**node_kwargs):
                     changed_model = True
             if changed_model:  # same layout, new values: the compiled step is reused
                 self.params = self.model.pack_params(self._params_np)
+                self._refresh_limit_groups()
+                self._prior = prior_state(self.model, self._params_np)
             w = self.watchdog
             w.timeout_ns = int(self.p["input_timeout"] * 1e9)
             w.stop_speed, w.stop_ticks = self.p["stop_speed"], self.p["stop_ticks"]

@@ -7,6 +7,8 @@ beliefs' variances; :meth:`NodeDiagnostics.statuses` turns them into :class:`Sta
 
 * ``rate``: achieved control rate over the window vs the expected one (real-time mode only);
 * ``step time``: median and max of the core step in the window, WARN/ERROR above the bands;
+  also the node's command latency: receive of the message that completed a measurement set ->
+  command published, and (wall clock only) measurement stamp -> command published;
 * ``inputs``: age of the newest message per topic, accepted and rejected counts (reasons from
   :mod:`aicon_ros.nodes.inputs`), timeout state;
 * ``filter``: estimator resets after a non-finite state, and the unobservability check: a state
@@ -97,6 +99,9 @@ class WindowStats:
     def max(self) -> float:
         return float(np.max(self.values)) if self.values else float("nan")
 
+    def percentile(self, q: float) -> float:
+        return float(np.percentile(self.values, q)) if self.values else float("nan")
+
 
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
@@ -116,6 +121,8 @@ class NodeDiagnostics:
         self.rate_tolerance = rate_tolerance
         self.tick_times = WindowStats()  # node clock seconds of control ticks
         self.step_times = WindowStats()
+        self.receive_to_publish = WindowStats()  # s, message-triggered ticks
+        self.stamp_to_publish = WindowStats()  # s, wall clock only (stamps on the node's clock)
         self.monitors = {
             name: VarianceMonitor(labels, unobservable_window, unobservable_growth,
                                   unobservable_error_variance)
@@ -134,6 +141,13 @@ class NodeDiagnostics:
         self.tick_times.add(now_s)
         if step_time_s is not None:
             self.step_times.add(step_time_s)
+
+    def on_latency(self, receive_to_publish_s: float | None,
+                   stamp_to_publish_s: float | None) -> None:
+        if receive_to_publish_s is not None:
+            self.receive_to_publish.add(receive_to_publish_s)
+        if stamp_to_publish_s is not None:
+            self.stamp_to_publish.add(stamp_to_publish_s)
 
     def on_beliefs(self, variances: dict[str, np.ndarray]) -> None:
         self._last_variances = variances
@@ -188,6 +202,12 @@ class NodeDiagnostics:
         out.append(Status(lvl, f"{p}: step time", msg, [
             ("median_ms", _fmt(med * 1e3)), ("max_ms", _fmt(mx * 1e3)),
             ("warn_ms", _fmt(self.step_warn_s * 1e3)), ("error_ms", _fmt(self.step_error_s * 1e3)),
+        ] + [
+            (f"{name}_{stat}_ms", _fmt(fn(q) * 1e3 if q else fn() * 1e3))
+            for name, w in (("receive_to_publish", self.receive_to_publish),
+                            ("stamp_to_publish", self.stamp_to_publish)) if len(w)
+            for stat, fn, q in (("median", w.median, None), ("p99", w.percentile, 99),
+                                ("max", w.max, None))
         ]))
 
         # inputs

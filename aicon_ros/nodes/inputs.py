@@ -170,6 +170,13 @@ class MeasurementAssembler:
         max_pending: int = 8,
     ):
         self.shapes = {k: tuple(v) for k, v in channel_shapes.items()}
+        self._flat_slots = {}  # channel -> (index, start, end) in take_flat's arrays
+        offset = 0
+        for i, (k, shape) in enumerate(self.shapes.items()):
+            n = int(np.prod(shape, dtype=int))
+            self._flat_slots[k] = (i, offset, offset + n)
+            offset += n
+        self._flat_size = offset
         self.required = tuple(required_topics)
         self.limits = limits or InputLimits()
         self.max_pending = max_pending
@@ -337,6 +344,25 @@ class MeasurementAssembler:
         stamps = [s for t in self.required for s in self.topics[t].entries]
         return min(stamps) if stamps else None
 
+    def _consume(self, stamp: int | None):
+        """Newest entry <= ``stamp`` per topic (None: newest), consuming everything up to the
+        answered stamp. Returns (entries, answered_stamp or None)."""
+        chosen = []
+        answered = None
+        for ts in self.topics.values():
+            usable = [s for s in ts.entries if stamp is None or s <= stamp]
+            if not usable:
+                continue
+            s = max(usable)
+            chosen.append(ts.entries[s])
+            answered = s if answered is None else max(answered, s)
+        cut = answered if stamp is None else stamp
+        if cut is not None:
+            for ts in self.topics.values():
+                for s in [s for s in ts.entries if s <= cut]:
+                    del ts.entries[s]
+        return chosen, answered
+
     def take(self, stamp: int | None = None):
         """Build (measurements, mask, answered_stamp) from the newest entry <= ``stamp`` per topic.
 
@@ -345,24 +371,29 @@ class MeasurementAssembler:
         """
         meas = {k: np.zeros(s) for k, s in self.shapes.items()}
         mask = {k: False for k in self.shapes}
-        answered = None
-        for ts in self.topics.values():
-            usable = [s for s in ts.entries if stamp is None or s <= stamp]
-            if not usable:
-                continue
-            s = max(usable)
-            entry = ts.entries[s]
+        entries, answered = self._consume(stamp)
+        for entry in entries:
             for name, ok in entry.valid.items():
                 if ok:
                     meas[name] = entry.values[name]
                     mask[name] = True
-            answered = s if answered is None else max(answered, s)
-        cut = answered if stamp is None else stamp
-        if cut is not None:
-            for ts in self.topics.values():
-                for s in [s for s in ts.entries if s <= cut]:
-                    del ts.entries[s]
         return meas, mask, answered
+
+    def take_flat(self, stamp: int | None = None):
+        """:meth:`take` as two flat arrays in channel-table order: (z float64 of all channels
+        concatenated, valid bool per channel, answered_stamp). One array each crosses into the
+        compiled step instead of one per channel."""
+        z = np.zeros(self._flat_size)
+        valid = np.zeros(len(self.shapes), dtype=bool)
+        entries, answered = self._consume(stamp)
+        slots = self._flat_slots
+        for entry in entries:
+            for name, ok in entry.valid.items():
+                if ok:
+                    i, a, b = slots[name]
+                    z[a:b] = entry.values[name].ravel()
+                    valid[i] = True
+        return z, valid, answered
 
     # ---- bookkeeping --------------------------------------------------------------------
 
