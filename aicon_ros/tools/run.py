@@ -336,6 +336,37 @@ def plot(data: Collected, d_star: float, path: Path, title: str):
     plt.close(fig)
 
 
+def collected_from_bag(bag: Path, namespace: str = "") -> Collected:
+    """The runner's time series read back from the bag (complete; the live watcher is best
+    effort and can miss messages on a loaded machine)."""
+    from aicon_ros.bag.reader import read_topics
+
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    names = [f"{ns}/{t}" for t in ("ground_truth/robot", "ground_truth/target", "aicon/beliefs",
+                                   "aicon/status", "episode_end")]
+    got = read_topics(bag, names)
+    data = Collected()
+    for _, m in got[names[0]]:
+        data.gt_t.append(stamp_s(m.header.stamp))
+        data.robot_xy.append((m.pose.pose.position.x, m.pose.pose.position.y))
+    for _, m in got[names[1]]:
+        data.target_t.append(stamp_s(m.header.stamp))
+        data.target_xy.append((m.pose.pose.position.x, m.pose.pose.position.y))
+    for _, m in got[names[2]]:
+        for b in m.beliefs:
+            if b.name == "target" and "d" in b.labels:
+                i, n = list(b.labels).index("d"), len(b.labels)
+                data.est_t.append(stamp_s(m.header.stamp))
+                data.d_hat.append(float(b.mean[i]))
+                data.sigma_d.append(math.sqrt(max(float(b.covariance[i * n + i]), 0.0)))
+    for _, m in got[names[3]]:
+        data.act_t.append(stamp_s(m.header.stamp))
+        data.action.append(list(m.action))
+        data.action_labels = list(m.action_labels)
+    data.episode_end = bool(got[names[4]])
+    return data
+
+
 def plot_from_bag(bag: Path, png: Path) -> bool:
     """Use the bags helper's analysis when it offers a one-run plot; False if not available."""
     try:
@@ -504,6 +535,11 @@ def main(argv=None) -> int:
         clean_stale_shm(time.time() - (time.monotonic() - t_begin) - 5.0)
 
     wall = time.monotonic() - t_begin
+    if record and bag_dir.exists():
+        try:
+            data = collected_from_bag(bag_dir, args.namespace)
+        except Exception as exc:  # noqa: BLE001 - fall back to what the watcher saw
+            print(f"aicon-run: reading the bag failed ({exc}); using live data", file=sys.stderr)
     summary = summarize(data, d_star)
     summary.update({"scenario": str(scenario_path), "model": model, "mode": mode,
                     "wall_s": wall, "ok": rc == 0})
