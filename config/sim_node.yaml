@@ -34,6 +34,10 @@
     # lost message cannot dead-lock the loop; receivers drop duplicates); 0: never.
     # Range [0, 3600].
     resend_period: 1.0
+    # s (wall), lockstep mode: step 0 is published this long after a controller (a publisher on
+    # the command topic) appears, so late-matching subscribers (a recorder) miss nothing.
+    # Range [0, 60]. (read-only)
+    start_settle: 0.3
     # s: simulated time of the first step; > 0 because a zero stamp means "unstamped" in ROS.
     # Range [0.001, 1e9]. (read-only)
     start_time: 1.0

@@ -30,7 +30,10 @@ Modes:
   newest command; a command older than ``command_timeout`` (simulated seconds, by its stamp, or
   by its arrival for unstamped commands) or non-finite stops the robot.
 
-Initial measurements are published at start and after each reset, before any command. Time
+Initial measurements are published at start and after each reset, before any command. In
+lockstep mode the first step waits until a controller publishes on the command topic, plus
+``start_settle`` wall seconds, so that every subscriber already matched (ground truth and
+``/clock`` are published once per step: a recorder must not miss step 0). Time
 starts at ``start_time`` (> 0: a zero stamp means "unstamped" in ROS). ``reset``
 (std_srvs/Trigger) starts the next episode (seed = scenario seed + episode index, the same
 start a batched run with that seed gets); simulated time continues (never goes back) unless
@@ -68,6 +71,9 @@ SIM_PARAMS = (
       "robot stopped after this long; 0: wait for ever", 0.0, 3600.0),
     P("resend_period", 1.0, "s (wall), lockstep mode: re-send unanswered measurements this often; "
       "0: never", 0.0, 3600.0),
+    P("start_settle", 0.3, "s (wall), lockstep mode: after a command publisher appears, wait "
+      "this long before publishing step 0 (lets discovery of all subscribers finish)",
+      0.0, 60.0, read_only=True),
     P("start_time", 1.0, "s: simulated time of the first step (must be > 0)", 1e-3, 1e9,
       read_only=True),
     P("reset_clock", False, "on reset, restart simulated time at start_time (else time goes on)"),
@@ -218,7 +224,11 @@ def make_node():
             self._make_io(sc)
             self.add_on_set_parameters_callback(self._on_set_parameters)
             self.core.reset(self.p["reset_clock"])
-            self._publish_step()
+            self._controller_seen_at = None  # lockstep: step 0 waits for a controller
+            self._started = self.p["mode"] == "realtime"
+            self._published_at = self._sent_at = time.monotonic()
+            if self._started:
+                self._publish_step()
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             if self.p["mode"] == "realtime":
                 rate = self.p["rate"] or 1e9 / self.core.dt_ns
@@ -311,6 +321,8 @@ def make_node():
             if self.p["mode"] == "realtime":
                 self.latest = (stamp, self.core.now_ns, cmd)
                 return
+            if not self._started:
+                return  # nothing published yet: no step to answer
             if self.finished:
                 self.counts["after_end"] += 1
                 return
@@ -340,6 +352,16 @@ def make_node():
 
         def _on_watch(self):
             if self.finished:
+                return
+            if not self._started:
+                now = time.monotonic()
+                if self._controller_seen_at is None:
+                    if self.cmd_sub.get_publisher_count() > 0:
+                        self._controller_seen_at = now
+                    return
+                if now - self._controller_seen_at >= self.p["start_settle"]:
+                    self._started = True
+                    self._publish_step()
                 return
             waited = time.monotonic() - self._published_at
             timeout = self.p["lockstep_timeout"]
@@ -377,6 +399,7 @@ def make_node():
             self.core.reset(self.p["reset_clock"])
             self.finished = False
             self.latest = None
+            self._started = True
             self._publish_step()
             resp.success = True
             resp.message = (f"episode {self.core.episode}, seed "
