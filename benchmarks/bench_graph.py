@@ -163,16 +163,16 @@ def bench_latency(seconds, cache, logdir, trigger):
             while time.monotonic() < end:
                 now = time.monotonic()
                 if now >= t_next:
-                    stamp = node.get_clock().now().to_msg()
                     v = TwistStamped()
-                    v.header.stamp = stamp
                     a = VisualMeasurementArray()
-                    a.header.stamp = stamp
                     m = VisualMeasurement(object_id=0, kind=0, visible=True, bearing=0.2,
                                           visual_angle=2 * math.asin(1 / (15 - 0.01 * k)),
                                           bearing_rate=0.0, visual_angle_rate=0.0)
-                    m.header = a.header
                     a.measurements = [m]
+                    # Stamped after building the messages, just before publishing (as a driver
+                    # stamps at capture): this script's message building is not node latency.
+                    stamp = node.get_clock().now().to_msg()
+                    v.header.stamp = a.header.stamp = a.measurements[0].header.stamp = stamp
                     if k >= 20:  # the first second only warms up the graph
                         sent.add((stamp.sec, stamp.nanosec))
                     vis_pub.publish(a)

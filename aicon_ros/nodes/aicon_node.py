@@ -25,6 +25,7 @@ command is never published (zero instead, counted, ERROR), and limits are enforc
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import time
@@ -356,6 +357,11 @@ def make_node(**node_kwargs):
 
             self.add_on_set_parameters_callback(self._on_set_parameters)
             self.add_post_set_parameters_callback(self._post_set_parameters)
+            # Start-up made ~10^6 long-lived objects (JAX, rclpy, traced code); a full GC pass
+            # over them takes tens of ms and would land inside some tick. Freeze them out of
+            # the collector; later garbage is still collected.
+            gc.collect()
+            gc.freeze()
             cache = f", compilation cache {self.cache_dir}" if self.cache_dir else ""
             age = process_age_s()
             ready = f"; ready {age:.2f} s after process start" if age is not None else ""
@@ -421,8 +427,9 @@ def make_node(**node_kwargs):
                 return
             stamp = self.assembler.complete_stamp()
             if stamp is not None:
-                self.partial_timer.cancel()
-                self._partial_stamp = None
+                if self._partial_stamp is not None:  # armed (an rcl call: skip it otherwise)
+                    self.partial_timer.cancel()
+                    self._partial_stamp = None
                 self._control_tick(stamp)
             pending = self.assembler.pending_stamp()
             if pending is not None and pending != self._partial_stamp:
@@ -474,19 +481,20 @@ def make_node(**node_kwargs):
             state, out = self._tick(self.state, z, valid, self.params)
             host = np.asarray(out)  # the one device->host transfer of the tick
             step_time = time.perf_counter() - t0
-            action, info, beliefs = self._tick.unpack(host)
-            cmd, event = inp.safe_command(action, self.n_action, self._limit_groups)
+            cmd, event = inp.safe_command(host[:self.n_action], self.n_action,
+                                          self._limit_groups)
+            out_stamp = answered if answered is not None else self._now_ns()
+            self._publish_command(cmd, out_stamp, event)
+            # Latency of this command inside the node; everything below is off that path.
+            t_pub = time.perf_counter()
             if event == "non_finite":
-                self.get_logger().error("core produced a non-finite command: publishing zero",
+                self.get_logger().error("core produced a non-finite command: published zero",
                                         throttle_duration_sec=1.0)
                 state = state._replace(action=np.zeros(self.n_action))
             elif event == "clipped":
                 state = state._replace(action=cmd)
             self.state = state
-            out_stamp = answered if answered is not None else self._now_ns()
-            self._publish_command(cmd, out_stamp, event)
-            # Latency of this command inside the node; everything below is off that path.
-            t_pub = time.perf_counter()
+            _, info, beliefs = self._tick.unpack(host)
             stamp_to_pub = None
             if answered is not None and not self._clock_is_sim():
                 stamp_to_pub = (self._now_ns() - answered) * 1e-9

@@ -213,15 +213,23 @@ class MeasurementAssembler:
 
     def _put(self, topic, entry, name, value, ok_range) -> None:
         """Validate one channel value; record it in ``entry`` if it belongs to the model."""
-        if name not in self.shapes:
+        shape = self.shapes.get(name)
+        if shape is None:
             return
-        arr = np.asarray(value, dtype=np.float64).reshape(self.shapes[name])
+        if shape == () and isinstance(value, float):
+            # Scalar channel (most of them): plain-float checks, several times cheaper than
+            # numpy's on the latency path.
+            finite = math.isfinite(value)
+            arr = np.array(value)
+        else:
+            arr = np.asarray(value, dtype=np.float64).reshape(shape)
+            finite = bool(np.all(np.isfinite(arr)))
         counts = self.topics[topic].counts
-        if not np.all(np.isfinite(arr)):
+        if not finite:
             counts["non_finite"] += 1
             entry.valid[name] = False
             return
-        if not ok_range(arr):
+        if not ok_range(value if shape == () and isinstance(value, float) else arr):
             counts["out_of_range"] += 1
             entry.valid[name] = False
             return
