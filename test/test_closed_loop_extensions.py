@@ -1,6 +1,6 @@
-"""Closed loop for the extension models E1-E6 with their world scenarios (fewer seeds than the
-base test; same task error bound 0.1 d*). E6 also must not collide, E4 must keep the target
-mostly in view."""
+"""Closed loop for the extension models E1-E5 with their world scenarios (fewer seeds than the
+base test; same task error bound 0.1 d*); E4 must keep the target mostly in view. E6:
+test_closed_loop_obstacles.py (its compile alone takes a while)."""
 
 import numpy as np
 import pytest
@@ -14,11 +14,11 @@ from sim_node.scenario import load_scenario, resolve_scenario_path
 SEEDS, STEPS = 6, 300
 
 
-def run_closed_loop(model, scen):
-    params = model.default_params(d_desired=scen.desired_distance)
+def run_closed_loop(model, scen, **overrides):
+    params = model.default_params(d_desired=scen.desired_distance, **overrides)
     wp = scen.params
 
-    def run(key):
+    def run(key, params):
         ws = W.init_world(key, wp)
         meas, mask = W.observe(ws, wp)
 
@@ -39,11 +39,17 @@ def run_closed_loop(model, scen):
         return jax.lax.scan(body, (ws, model.init_state(params), meas, mask), None, length=STEPS)[1]
 
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(SEEDS) + 7)
-    return jax.tree.map(np.asarray, core.jit(jax.vmap(run))(keys))
+    fn = _compiled.get((model, id(wp)))
+    if fn is None:  # params are an argument: other values reuse the compiled loop
+        fn = _compiled[(model, id(wp))] = core.jit(jax.vmap(run, (0, None)))
+    return jax.tree.map(np.asarray, fn(keys, params))
+
+
+_compiled = {}
 
 
 @pytest.mark.parametrize(
-    "name", ["e1_accel", "e2_diffdrive", "e3_target_vel", "e4_fov", "e5_camera", "e6_obstacles"]
+    "name", ["e1_accel", "e2_diffdrive", "e3_target_vel", "e4_fov", "e5_camera"]
 )
 def test_extension_model_keeps_desired_distance(name):
     model = core.load_model(name)
@@ -57,7 +63,5 @@ def test_extension_model_keeps_desired_distance(name):
     )
     assert err.mean() < 0.1 * scen.desired_distance
     assert not out["reset"].any()
-    if name == "e6_obstacles":
-        assert not out["collided"][:, -1].any()
     if name == "e4_fov":
         assert out["seen"].mean() > 0.9
