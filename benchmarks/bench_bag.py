@@ -18,6 +18,7 @@ import argparse
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -69,7 +70,11 @@ def publish_mix(node, steps_per_s: float, seconds: float, am) -> tuple[int, int]
         if time.monotonic() > deadline:
             raise TimeoutError('recorder did not subscribe to every topic')
         time.sleep(0.02)
-    size = sum(len(serialize_message(m)) for m in make_msgs(0))
+    # Serialized once; per step only the stamp (CDR bytes 4..12, little endian) changes, and
+    # publish(bytes) skips serialization: the publisher must outrun the recorder.
+    templates = [serialize_message(m) for m in make_msgs(0)]
+    size = sum(map(len, templates))
+    stamp = struct.Struct('<iI')
     n_steps = int(steps_per_s * seconds)
     start = time.monotonic()
     for k in range(n_steps):
@@ -77,8 +82,9 @@ def publish_mix(node, steps_per_s: float, seconds: float, am) -> tuple[int, int]
         now = time.monotonic()
         if due > now:
             time.sleep(due - now)
-        for pub, msg in zip(pubs, make_msgs(k), strict=True):
-            pub.publish(msg)
+        packed = stamp.pack(*divmod(10**9 + k * 50_000_000, 10**9))
+        for pub, tmpl in zip(pubs, templates, strict=True):
+            pub.publish(tmpl[:4] + packed + tmpl[12:])
     achieved = n_steps / (time.monotonic() - start)
     return n_steps * len(pubs), n_steps * size, achieved
 

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 from .typestore import build_typestore
-from .writer import BagWriter, make_qos, normalize_type
+from .writer import BagWriter, header_stamp_ns, make_qos, normalize_type
 
 _INFINITE_NS = 2**63 - 1
 # Every node publishes these; recorded only when named.
@@ -143,6 +143,9 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
             self._warned: set = set()
             self._ready = False
             self._start = time.monotonic()
+            # Steady-clock receive times of each topic's first and last message (report only).
+            self.first_receive: dict[str, float] = {}
+            self.last_receive: dict[str, float] = {}
             self.finished = rclpy.task.Future() if (duration or max_messages) else None
             # Housekeeping runs on the steady clock: under use_sim_time a node-clock timer would
             # wait for a /clock that may only start once we record. Log times still use the
@@ -276,11 +279,20 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
 
         # messages ----------------------------------------------------------------------
         def _on_msg(self, topic: str, data: bytes) -> None:
-            self.received[topic] += 1
-            if topic not in writer.topics:  # subscribed before its first publisher
-                self._add_to_bag(topic)
-            writer.write_received(topic, self.get_clock().now().nanoseconds, data)
-            if max_messages is not None and sum(writer.counts.values()) >= max_messages:
+            # Hot path (tens of thousands per second): no deserializing, the node clock only
+            # when the bytes carry no stamp.
+            now = time.monotonic()
+            count = self.received[topic] = self.received[topic] + 1
+            self.last_receive[topic] = now
+            if count == 1:
+                self.first_receive[topic] = now
+                if topic not in writer.topics:  # subscribed before its first publisher
+                    self._add_to_bag(topic)
+            stamp = header_stamp_ns(data) if writer.has_stamp(topic) else None
+            if stamp is None:
+                stamp = self.get_clock().now().nanoseconds
+            writer.write(topic, stamp, data)
+            if max_messages is not None and writer.total >= max_messages:
                 self._finish()
 
         def _on_lost(self, topic: str, info) -> None:
@@ -307,7 +319,9 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
                 lost = self.lost.get(topic, 0)
                 lines.append(f'  {topic}: received {self.received[topic]}, '
                              f'written {writer.counts.get(topic, 0)}'
-                             + (f', lost (DDS) {lost}' if lost else ''))
+                             + (f', lost (DDS) {lost}' if lost else '')
+                             + (f', over {self.last_receive[topic] - self.first_receive[topic]:.3f}'
+                                ' s wall' if self.received[topic] > 1 else ''))
             for topic, why in sorted(self.skipped.items()):
                 lines.append(f'  {topic}: not recorded ({why})')
             return '\n'.join(lines)
@@ -328,20 +342,19 @@ def default_output() -> Path:
 def spin(node) -> int:
     """Spin until the node's `finished` future (if any) or SIGINT/SIGTERM.
 
-    SingleThreadedExecutor, not rclpy's EventsExecutor: with the latter (Jazzy 7.1.x) our
-    timers stopped firing once the raw subscriptions existed (measured; the bag then never
-    closed on --duration).
+    EventsExecutor where available (several times cheaper per message than the
+    SingleThreadedExecutor: the recorder's throughput), spun in timed slices by
+    `rosutil.spin_until`: Jazzy's EventsExecutor runs no timers in an untimed spin.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
-    executor = SingleThreadedExecutor()
+    from ..rosutil import make_executor, spin_until
+
+    executor = make_executor()
     executor.add_node(node)
     try:
-        if node.finished is not None:
-            executor.spin_until_future_complete(node.finished)
-        else:
-            executor.spin()
+        spin_until(executor, node.finished, slice_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -151,6 +151,7 @@ class BagWriter:
         self._connections: dict[str, Connection] = {}
         self._has_stamp: dict[str, bool] = {}
         self.counts: dict[str, int] = {}
+        self.total = 0  # messages written, all topics
         self._open = False
         self._last_flush = time.monotonic()
         self._chunks_flushed = 0
@@ -243,6 +244,7 @@ class BagWriter:
         conn = self._connections[topic]
         self._writer.write(conn, int(timestamp_ns), data)
         self.counts[topic] += 1
+        self.total += 1
         self._maybe_flush()
 
     def write_received(self, topic: str, receive_time_ns: int, data: bytes | memoryview) -> int:
