@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import aicon_ros.core  # noqa: F401 - float64
+import jax
 import jax.numpy as jnp
 from aicon_ros.core.regularities import direct, r1_robot_velocity, r2_target_frame
 from aicon_ros.core.regularities import r3_motion_parallax as r3
@@ -121,6 +122,11 @@ def test_actuation_forward_models():
     # Beyond the robot's yaw-rate limit the model saturates (smoothly) like the robot.
     out = r1_robot_velocity.differential_drive(x, (jnp.array([8.0, 1.0]),), dd)
     assert -3.0 <= float(out[2]) < -2.7 and float(out[0]) == 4.5
+    # Straight driving must still carry a yaw gradient (else v_l = v_r forever).
+    jac = jax.jacfwd(lambda a: r1_robot_velocity.differential_drive(x, (a,), dd))(
+        jnp.array([2.0, 2.0])
+    )
+    np.testing.assert_allclose(jac[2], [-2.0, 2.0])
 
 
 @pytest.mark.parametrize("name", sorted(SCENES))

@@ -22,8 +22,9 @@ def _soft_magnitude(n, limit, knee):
 
 
 def soft_clip(x, limit, knee):
-    """Scalar soft limit: sign(x) * soft magnitude (identity below knee*limit)."""
-    return jnp.sign(x) * _soft_magnitude(jnp.abs(x), limit, knee)
+    """Scalar soft limit, identity (derivative 1, also at 0) below knee*limit."""
+    outside = jnp.abs(x) > knee * limit
+    return jnp.where(outside, jnp.sign(x) * _soft_magnitude(jnp.abs(x), limit, knee), x)
 
 
 def soft_saturate(action, limits, params):
