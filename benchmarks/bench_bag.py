@@ -1,13 +1,18 @@
-"""Bag benchmarks: recorder throughput without loss, and analysis time for many bags.
+"""Bag benchmarks: recorder throughput without loss vs the real graph's rate, writer cost,
+and analysis time for many bags.
 
-    python benchmarks/bench_bag.py [--rates 250 500 1000 2000] [--seconds 3] [--bags 100]
-                                   [--graph-rate STEPS_PER_S]
+    python benchmarks/bench_bag.py [--rates 1000 2000 ... 6000] [--seconds 3] [--bags 100]
+                                   [--graph-steps 300 | --graph-rate STEPS_PER_S]
 
+Graph: one real lock-step episode, `aicon-run base --steps 300 --quiet --no-plot`; its recorder
+reports each topic's count and first-to-last receive span (wall); graph msg/s = messages of the
+per-step topics / the /clock span (step 0 to the last step).
 Recorder: `aicon-bag record -a` in its own process; this process publishes the graph's topic
 mix (per control step: velocity, visual_measurements, ground_truth/robot + target, aicon/beliefs,
-aicon/status, cmd_vel, /clock: 8 messages) at each rate in turn, then compares what was sent
-with what the bag holds. Reports messages/s and MB/s (serialized) per rate and the highest rate
-without loss; with --graph-rate (the lock-step graph's steps/s, e.g. from aicon-run), the ratio.
+aicon/status, cmd_vel, /clock: 8 messages, serialized once, stamps patched) at each rate in turn,
+then compares what was sent with what the bag holds. Reports messages/s and MB/s (serialized)
+per rate, the highest rate without loss and the ratio to the graph's msg/s (target >= 10x).
+Writer: BagWriter's MCAP fast path vs rosbags' own write, us per message; the bytes must match.
 Analysis: writes --bags synthetic 300-step bags and times `aicon-analyze` over all of them.
 Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an own ROS_DOMAIN_ID; stops its processes.
 """
@@ -15,7 +20,9 @@ Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an own ROS_DOMAIN_ID; stops its
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
+import re
 import shutil
 import signal
 import struct
@@ -89,7 +96,72 @@ def publish_mix(node, steps_per_s: float, seconds: float, am) -> tuple[int, int]
     return n_steps * len(pubs), n_steps * size, achieved
 
 
-def bench_recorder(rates, seconds, graph_rate):
+def bench_graph(steps: int) -> float | None:
+    """Run one real lock-step episode; return the graph's messages/s over the episode (wall)."""
+    from aicon_ros.rosutil import isolated_env
+
+    out = Path(tempfile.mkdtemp(prefix='bench_bag_graph_'))
+    try:
+        t0 = time.monotonic()
+        proc = subprocess.run([sys.executable, '-m', 'aicon_ros.tools.run', 'base', '--steps',
+                               str(steps), '--quiet', '--no-plot', '--out', str(out)],
+                              env=isolated_env(), cwd=REPO, capture_output=True, text=True,
+                              timeout=240)
+        t_run = time.monotonic() - t0
+        log = (out / 'recorder.log').read_text() if (out / 'recorder.log').exists() else ''
+        spans = {m[1]: (int(m[2]), float(m[3])) for m in re.finditer(
+            r'^\s+(/\S+): received (\d+), written \d+.*?, over ([\d.]+) s wall', log, re.M)}
+        if proc.returncode != 0 or '/clock' not in spans:
+            print(f'graph: aicon-run failed or its recorder reports no receive spans (rc '
+                  f'{proc.returncode}; an old install? `make setup`):\n{proc.stderr[-2000:]}')
+            return None
+        n_clock, span = spans['/clock']
+        per_step = {t: n for t, (n, _) in spans.items() if n >= 0.9 * n_clock}
+        msgs = sum(per_step.values())
+        rate = msgs / span
+        print(f'graph: aicon-run base --steps {steps} (lock-step, {t_run:.1f} s with start-up): '
+              f'{n_clock} steps in {span:.2f} s wall = {n_clock / span:.0f} steps/s, '
+              f'{len(per_step)} per-step topics, {msgs} msgs -> {rate:.0f} msgs/s')
+        return rate
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def bench_writer(n: int = 30000) -> None:
+    """BagWriter's MCAP fast path vs rosbags' write: us per message; the files must be equal."""
+    from geometry_msgs.msg import TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+
+    from aicon_ros.bag.writer import BagWriter, make_qos
+
+    payloads = [serialize_message(Odometry()), serialize_message(TwistStamped())]
+    tmp = Path(tempfile.mkdtemp(prefix='bench_bag_writer_'))
+    try:
+        result = {}
+        for fast in (True, False):
+            path = tmp / str(fast) / 'bag'  # same name: the name is inside the files
+            with BagWriter(path, flush_interval_s=None) as bag:
+                bag.add_topic('/a', 'nav_msgs/msg/Odometry', qos=[make_qos()])
+                bag.add_topic('/b', 'geometry_msgs/msg/TwistStamped', qos=[make_qos()])
+                bag._fast = bag._fast and fast
+                t0 = time.perf_counter()
+                for k in range(n):
+                    bag.write('/a', 10**9 + (k ^ 5), payloads[0])  # some out-of-order times
+                    bag.write('/b', 10**9 + k, payloads[1])
+                dt = (time.perf_counter() - t0) / (2 * n)
+            digest = hashlib.sha1((path / 'bag.mcap').read_bytes()
+                                  + (path / 'metadata.yaml').read_bytes()).hexdigest()
+            result[fast] = (dt, digest)
+        same = result[True][1] == result[False][1]
+        print(f'writer: {1e6 * result[True][0]:.2f} us/msg (fast path) vs '
+              f'{1e6 * result[False][0]:.2f} us/msg (rosbags write), zstd chunks; bag files '
+              + ('identical' if same else 'DIFFER (bug)'))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def bench_recorder(rates, seconds, graph_msgs_per_s):
     import rclpy
 
     try:
@@ -142,9 +214,9 @@ def bench_recorder(rates, seconds, graph_rate):
     if best:
         print(f'highest rate without loss: {best[0]:.0f} steps/s = {best[1]:.0f} msgs/s, '
               f'{best[2]:.2f} MB/s')
-        if graph_rate:
-            print(f'lock-step graph: {graph_rate:g} steps/s -> recorder headroom '
-                  f'{best[0] / graph_rate:.1f}x (target >= 10x)')
+        if graph_msgs_per_s:
+            print(f'recorder lossless msgs/s / graph msgs/s = {best[1]:.0f} / '
+                  f'{graph_msgs_per_s:.0f} = {best[1] / graph_msgs_per_s:.1f}x (target >= 10x)')
     else:
         print('every rate lost messages')
 
@@ -176,16 +248,21 @@ def bench_analysis(n_bags: int):
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--rates', type=float, nargs='+', default=[250, 500, 1000, 2000])
+    p.add_argument('--rates', type=float, nargs='+', default=[1000, 2000, 3000, 4000, 5000, 6000])
     p.add_argument('--seconds', type=float, default=3.0)
     p.add_argument('--bags', type=int, default=100)
+    p.add_argument('--graph-steps', type=int, default=300,
+                   help='steps of the real lock-step episode that gives the graph rate')
     p.add_argument('--graph-rate', type=float, default=None,
-                   help="the lock-step graph's steps/s (for the headroom ratio)")
+                   help="the graph's steps/s, instead of running it (x 8 msgs per step)")
     p.add_argument('--skip-recorder', action='store_true')
     p.add_argument('--skip-analysis', action='store_true')
     args = p.parse_args()
+    os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)  # the venv is the ROS prefix
     if not args.skip_recorder:
-        bench_recorder(args.rates, args.seconds, args.graph_rate)
+        graph = 8 * args.graph_rate if args.graph_rate else bench_graph(args.graph_steps)
+        bench_writer()
+        bench_recorder(args.rates, args.seconds, graph)
     if not args.skip_analysis:
         bench_analysis(args.bags)
     return 0
