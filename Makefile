@@ -87,18 +87,11 @@ pytest: $(STAMPS)/package
 
 test: lint pytest
 
-# The demo: one run of the whole graph (aicon-run; options: make demo DEMO_ARGS="..."). In a
-# tree without the graph runner: the core benchmark, or else a round trip of custom messages
-# between two processes over DDS.
-DEMO_ARGS ?=
+# The demo: one lock-step episode of the whole graph (sim_node <-> aicon_node, recorded) on the
+# base scenario; prints where the bag and the plot are. Options: make demo DEMO_ARGS="...".
+DEMO_ARGS ?= base
 demo: $(STAMPS)/package
-	@if [ -x $(VENV)/bin/aicon-run ]; then \
-	    $(call with_shm_cleanup,$(VENV)/bin/aicon-run $(DEMO_ARGS)); \
-	elif [ -f benchmarks/bench_core.py ]; then \
-	    $(call with_shm_cleanup,$(PY) benchmarks/bench_core.py); \
-	else \
-	    $(call with_shm_cleanup,$(MAKE) --no-print-directory demo-roundtrip); \
-	fi
+	@$(call with_shm_cleanup,$(VENV)/bin/aicon-run $(DEMO_ARGS))
 
 .PHONY: demo-roundtrip
 DEMO_MSG := {header: {frame_id: base_link}, measurements: [{object_id: 0, visible: true, bearing: 0.25, visual_angle: 0.1, bearing_rate: -0.01}]}

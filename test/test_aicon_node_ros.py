@@ -134,6 +134,25 @@ def test_commands_answer_stamps_then_timeout_stops_and_resumes(base_node):
     assert proc.poll() is None
 
 
+def test_resent_measurements_of_an_answered_step_repeat_its_command(base_node):
+    # Lock-step senders re-send a step's measurements when its command was lost; the node must
+    # answer again with the same command (not re-filter: that would count the data twice).
+    _, probe, drv, _ = base_node
+    drv.run(0.5)
+    stamp = drv.publish(vel=(1.0, 0.5, 0.0), bearing_rate=0.05)
+    key = (stamp.sec, stamp.nanosec)
+
+    def answers():
+        return [command_values(m) for _, m in drv.cmds
+                if (m.header.stamp.sec, m.header.stamp.nanosec) == key]
+    probe.spin_until(lambda: len(answers()) >= 1, 10.0, "first answer")
+    probe.spin_for(0.3)
+    drv.publish(stamp=stamp, vel=(1.0, 0.5, 0.0), bearing_rate=0.05)  # the re-send
+    probe.spin_until(lambda: len(answers()) >= 2, 10.0, "repeated answer")
+    first, again = answers()[:2]
+    assert first == again
+
+
 def test_fuzz_never_publishes_non_finite(base_node):
     proc, probe, drv, _ = base_node
     nan, inf = float("nan"), float("inf")

@@ -312,6 +312,9 @@ def make_node(**node_kwargs):
                 unobservable_growth=self.p["unobservable_growth"],
                 unobservable_error_variance=self.p["unobservable_error_variance"])
             self.ticks = 0
+            self.reanswered = 0  # commands repeated for re-sent measurements (lost command)
+            self._last_answer = None  # (stamp answered, command) of the newest tick
+            self._reanswered_at = 0.0
 
             # ---- publishers ------------------------------------------------------------------
             cmd_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -389,6 +392,7 @@ def make_node(**node_kwargs):
         # ---- inputs --------------------------------------------------------------------------
         def _on_velocity(self, msg):
             self._cb_t0 = time.perf_counter()
+            self._reanswer(msg.header.stamp)
             t = msg.twist
             self.assembler.add_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
                                         t.linear.x, t.linear.y, t.angular.z)
@@ -396,6 +400,7 @@ def make_node(**node_kwargs):
 
         def _on_target_velocity(self, msg):
             self._cb_t0 = time.perf_counter()
+            self._reanswer(msg.header.stamp)
             t = msg.twist
             self.assembler.add_target_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
                                                t.linear.x, t.linear.y)
@@ -403,6 +408,7 @@ def make_node(**node_kwargs):
 
         def _on_visual(self, msg):
             self._cb_t0 = time.perf_counter()
+            self._reanswer(msg.header.stamp)
             objs = [inp.VisualObject(m.object_id, m.kind, m.visible, m.bearing, m.visual_angle,
                                      m.bearing_rate, m.visual_angle_rate)
                     for m in msg.measurements]
@@ -411,11 +417,26 @@ def make_node(**node_kwargs):
 
         def _on_camera(self, msg):
             self._cb_t0 = time.perf_counter()
+            self._reanswer(msg.header.stamp)
             objs = [inp.CameraObject(m.object_id, m.kind, m.visible, m.right_edge, m.left_edge,
                                      m.right_edge_rate, m.left_edge_rate)
                     for m in msg.measurements]
             self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(), objs)
             self._after_input()
+
+        def _reanswer(self, msg_stamp):
+            """A re-sent measurement of the step we already answered means our command was lost
+            (lock-step would stall for ever): publish the same command again, without
+            re-filtering. At most once per 0.2 s, as the sender re-sends every topic."""
+            last = self._last_answer
+            if last is None or stamp_ns(msg_stamp) != last[0]:
+                return
+            now = time.monotonic()
+            if now - self._reanswered_at < 0.2:
+                return
+            self._reanswered_at = now
+            self.reanswered += 1
+            self._publish_command(last[1], last[0], "repeat")
 
         def _after_input(self):
             if self.assembler.time_resets != self._time_resets:
@@ -485,6 +506,7 @@ def make_node(**node_kwargs):
                                           self._limit_groups)
             out_stamp = answered if answered is not None else self._now_ns()
             self._publish_command(cmd, out_stamp, event)
+            self._last_answer = (answered, cmd) if answered is not None else None
             # Latency of this command inside the node; everything below is off that path.
             t_pub = time.perf_counter()
             if event == "non_finite":

@@ -131,7 +131,8 @@ class NodeDiagnostics:
         self.estimator_resets: dict[str, int] = {name: 0 for name in estimator_labels}
         self.last_reset_reason = ""
         self._resets_reported: dict[str, int] = dict(self.estimator_resets)
-        self.commands = {"published": 0, "zero": 0, "clipped": 0, "non_finite": 0}
+        self.commands = {"published": 0, "zero": 0, "clipped": 0, "non_finite": 0,
+                         "repeat": 0}
         self._last_variances: dict[str, np.ndarray] = {}
         self._non_finite_reported = 0
 

@@ -8,7 +8,9 @@ Rules (documented in docs/design.md, section "aicon_node"):
 
 * **Stamps** (per topic, :class:`StampGate`): a zero stamp is replaced by the receive time on the
   node clock and counted (``zero_stamp``); a stamp equal to the last accepted one is a duplicate and
-  dropped (``duplicate``); a stamp older than the last accepted one is dropped (``out_of_order``).
+  dropped (``duplicate``; the node repeats the command it already sent for that stamp, since a
+  lock-step sender re-sends only when that command was lost); a stamp older than the last
+  accepted one is dropped (``out_of_order``).
   After ``reset_after`` consecutive older stamps the source is taken to have restarted its clock
   (episode reset, bag loop): the stamp is accepted, ``time_reset`` is counted and the node resets
   the filter.
