@@ -1,7 +1,7 @@
 """Bag benchmarks: recorder throughput without loss vs the real graph's rate, writer cost,
 and analysis time for many bags.
 
-    python benchmarks/bench_bag.py [--rates 1000 2000 ... 6000] [--seconds 3] [--bags 100]
+    python benchmarks/bench_bag.py [--rates 2000 3000 4000 6000 8000] [--seconds 3] [--bags 100]
                                    [--graph-steps 300 | --graph-rate STEPS_PER_S]
 
 Graph: one real lock-step episode, `aicon-run base --steps 300 --quiet --no-plot`; its recorder
@@ -77,6 +77,9 @@ def publish_mix(node, steps_per_s: float, seconds: float, am) -> tuple[int, int]
         if time.monotonic() > deadline:
             raise TimeoutError('recorder did not subscribe to every topic')
         time.sleep(0.02)
+    # A writer sees the match before the reader may have matched it back: samples sent in
+    # between never reach a volatile reader (a start-up artefact, not throughput).
+    time.sleep(0.5)
     # Serialized once; per step only the stamp (CDR bytes 4..12, little endian) changes, and
     # publish(bytes) skips serialization: the publisher must outrun the recorder.
     templates = [serialize_message(m) for m in make_msgs(0)]
@@ -161,6 +164,22 @@ def bench_writer(n: int = 30000) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def missing_steps(bag: Path, n_steps: int) -> str:
+    """Where the losses are: per topic, how many steps are missing and their range."""
+    from aicon_ros.bag.reader import open_reader
+
+    seen: dict[str, set[int]] = {}
+    with open_reader(bag) as reader:
+        for conn, stamp, _ in reader.messages():
+            seen.setdefault(conn.topic, set()).add((stamp - 10**9) // 50_000_000)
+    parts = []
+    for topic, steps in sorted(seen.items()):
+        gone = sorted(set(range(n_steps)) - steps)
+        if gone:
+            parts.append(f'{topic} {len(gone)} (steps {gone[0]}..{gone[-1]})')
+    return '; '.join(parts)
+
+
 def bench_recorder(rates, seconds, graph_msgs_per_s):
     import rclpy
 
@@ -180,9 +199,9 @@ def bench_recorder(rates, seconds, graph_msgs_per_s):
           f'ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}):')
     print(f'{"steps/s asked":>14} {"achieved":>9} {"msgs/s":>9} {"MB/s":>7} {"sent":>7} '
           f'{"written":>8} {"lost":>5}')
-    best = None
+    best, clean = None, True  # best: the highest rate with it and every lower rate lossless
     try:
-        for rate in rates:
+        for rate in sorted(rates):
             bag = tmp / f'r{rate}'
             proc = subprocess.Popen([sys.executable, '-m', 'aicon_ros.bag.cli', 'record', '-a',
                                      '-o', str(bag), '--discovery-period', '0.05'], env=env,
@@ -204,16 +223,20 @@ def bench_recorder(rates, seconds, graph_msgs_per_s):
                     proc.wait()
             written = bag_info(bag).message_count
             lost = sent - written
+            where = missing_steps(bag, sent // 8) if lost > 0 else ''
+
             dt = sent / 8 / achieved
             print(f'{rate:>14g} {achieved:>9.0f} {sent / dt:>9.0f} {nbytes / dt / 1e6:>7.2f} '
-                  f'{sent:>7} {written:>8} {lost:>5}')
-            if lost <= 0:
+                  f'{sent:>7} {written:>8} {lost:>5}  {where}')
+            if lost > 0:
+                clean = False
+            elif clean:
                 best = (achieved, sent / dt, nbytes / dt / 1e6)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     if best:
-        print(f'highest rate without loss: {best[0]:.0f} steps/s = {best[1]:.0f} msgs/s, '
-              f'{best[2]:.2f} MB/s')
+        print(f'highest rate without loss (and none below): {best[0]:.0f} steps/s = '
+              f'{best[1]:.0f} msgs/s, {best[2]:.2f} MB/s')
         if graph_msgs_per_s:
             print(f'recorder lossless msgs/s / graph msgs/s = {best[1]:.0f} / '
                   f'{graph_msgs_per_s:.0f} = {best[1] / graph_msgs_per_s:.1f}x (target >= 10x)')
@@ -248,7 +271,7 @@ def bench_analysis(n_bags: int):
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument('--rates', type=float, nargs='+', default=[1000, 2000, 3000, 4000, 5000, 6000])
+    p.add_argument('--rates', type=float, nargs='+', default=[2000, 3000, 4000, 6000, 8000])
     p.add_argument('--seconds', type=float, default=3.0)
     p.add_argument('--bags', type=int, default=100)
     p.add_argument('--graph-steps', type=int, default=300,
