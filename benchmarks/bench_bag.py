@@ -12,7 +12,7 @@ mix (per control step: velocity, visual_measurements, ground_truth/robot + targe
 aicon/status, cmd_vel, /clock: 8 messages, serialized once, stamps patched) at each rate in turn,
 then compares what was sent with what the bag holds. Reports messages/s and MB/s (serialized)
 per rate, the highest rate without loss and the ratio to the graph's msg/s (target >= 10x).
-Writer: BagWriter's MCAP fast path vs rosbags' own write, us per message; the bytes must match.
+Writer: rosbags' MCAP write through BagWriter, us per message.
 Analysis: writes --bags synthetic 300-step bags and times `aicon-analyze` over all of them.
 Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an own ROS_DOMAIN_ID; stops its processes.
 """
@@ -20,7 +20,6 @@ Sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and an own ROS_DOMAIN_ID; stops its
 from __future__ import annotations
 
 import argparse
-import hashlib
 import os
 import re
 import shutil
@@ -131,7 +130,7 @@ def bench_graph(steps: int) -> float | None:
 
 
 def bench_writer(n: int = 30000) -> None:
-    """BagWriter's MCAP fast path vs rosbags' write: us per message; the files must be equal."""
+    """rosbags' MCAP write through BagWriter (zstd chunks): us per message."""
     from geometry_msgs.msg import TwistStamped
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
@@ -141,25 +140,15 @@ def bench_writer(n: int = 30000) -> None:
     payloads = [serialize_message(Odometry()), serialize_message(TwistStamped())]
     tmp = Path(tempfile.mkdtemp(prefix='bench_bag_writer_'))
     try:
-        result = {}
-        for fast in (True, False):
-            path = tmp / str(fast) / 'bag'  # same name: the name is inside the files
-            with BagWriter(path, flush_interval_s=None) as bag:
-                bag.add_topic('/a', 'nav_msgs/msg/Odometry', qos=[make_qos()])
-                bag.add_topic('/b', 'geometry_msgs/msg/TwistStamped', qos=[make_qos()])
-                bag._fast = bag._fast and fast
-                t0 = time.perf_counter()
-                for k in range(n):
-                    bag.write('/a', 10**9 + (k ^ 5), payloads[0])  # some out-of-order times
-                    bag.write('/b', 10**9 + k, payloads[1])
-                dt = (time.perf_counter() - t0) / (2 * n)
-            digest = hashlib.sha1((path / 'bag.mcap').read_bytes()
-                                  + (path / 'metadata.yaml').read_bytes()).hexdigest()
-            result[fast] = (dt, digest)
-        same = result[True][1] == result[False][1]
-        print(f'writer: {1e6 * result[True][0]:.2f} us/msg (fast path) vs '
-              f'{1e6 * result[False][0]:.2f} us/msg (rosbags write), zstd chunks; bag files '
-              + ('identical' if same else 'DIFFER (bug)'))
+        with BagWriter(tmp / 'bag', flush_interval_s=None) as bag:
+            bag.add_topic('/a', 'nav_msgs/msg/Odometry', qos=[make_qos()])
+            bag.add_topic('/b', 'geometry_msgs/msg/TwistStamped', qos=[make_qos()])
+            t0 = time.perf_counter()
+            for k in range(n):
+                bag.write('/a', 10**9 + k, payloads[0])
+                bag.write('/b', 10**9 + k, payloads[1])
+            dt = (time.perf_counter() - t0) / (2 * n)
+        print(f'writer: {1e6 * dt:.2f} us/msg (rosbags MCAP writer, zstd chunks)')
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -42,11 +42,6 @@ DEFAULT_FLUSH_INTERVAL_S = 1.0
 _STAMP_FIRST_TYPES = ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
 _TIME_LE = struct.Struct('<iI')
 _TIME_BE = struct.Struct('>iI')
-# MCAP Message record head: opcode 0x05, uint64 record length, uint16 channel id, uint32
-# sequence (0, as rosbags), uint64 log time, uint64 publish time; the payload follows.
-_MCAP_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
-_MCAP_MESSAGE_FIXED = _MCAP_MESSAGE_HEAD.size - 9  # the record length without the payload
-_MCAP_CHUNK_LIMIT = 2**20  # rosbags closes a chunk past 1 MiB
 
 
 def stamp_first(typestore: Typestore, msgtype: str) -> bool:
@@ -158,7 +153,6 @@ class BagWriter:
         self.counts: dict[str, int] = {}
         self.total = 0  # messages written, all topics
         self._open = False
-        self._fast = False
         self._last_flush = time.monotonic()
         self._chunks_flushed = 0
 
@@ -172,7 +166,6 @@ class BagWriter:
             original_close(version, _set_distro(metadata, None).strip())
 
         storage.close = close_with_distro
-        self._fast = _fast_path_ok(self._writer)
         self._open = True
         return self
 
@@ -249,41 +242,10 @@ class BagWriter:
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
         """Append one serialized (CDR) message with its log time."""
         conn = self._connections[topic]
-        if self._fast:
-            self._write_mcap(conn.id, int(timestamp_ns), data)
-        else:
-            self._writer.write(conn, int(timestamp_ns), data)
+        self._writer.write(conn, int(timestamp_ns), data)
         self.counts[topic] += 1
         self.total += 1
         self._maybe_flush()
-
-    def _write_mcap(self, cid: int, ts: int, data: bytes | memoryview) -> None:
-        """rosbags' `Writer.write` + `McapWriter.write` (storage compression), same bytes and
-        bookkeeping, with one struct.pack instead of seven small writes and a BytesIO per
-        message: the recorder's hot path (measured 3.3 -> 1.3 us per message, same bytes)."""
-        writer = self._writer
-        storage = writer.storage
-        chunk = storage.chunk
-        writer.counts[cid] += 1
-        storage.channel_stats[cid] += 1
-        if ts < writer.min_timestamp:
-            writer.min_timestamp = ts
-        if ts > writer.max_timestamp:
-            writer.max_timestamp = ts
-        if ts < storage.message_start_time:
-            storage.message_start_time = ts
-        if ts > storage.message_end_time:
-            storage.message_end_time = ts
-        if ts < chunk.message_start_time:
-            chunk.message_start_time = ts
-        if ts > chunk.message_end_time:
-            chunk.message_end_time = ts
-        bio = chunk.bio
-        chunk.msgs[cid].append((ts, bio.tell()))
-        bio.write(_MCAP_MESSAGE_HEAD.pack(0x05, _MCAP_MESSAGE_FIXED + len(data), cid, 0, ts, ts))
-        bio.write(data)
-        if bio.tell() > _MCAP_CHUNK_LIMIT:
-            storage.close_chunk()
 
     def write_received(self, topic: str, receive_time_ns: int, data: bytes | memoryview) -> int:
         """Write with the log-time rule; returns the log time used."""
@@ -320,23 +282,6 @@ class BagWriter:
         """Time-based flush for idle periods (call from a timer)."""
         if self._open:
             self._maybe_flush()
-
-
-def _fast_path_ok(writer: Writer) -> bool:
-    """True when `writer` has the rosbags 0.11 layout `BagWriter._write_mcap` reproduces
-    (MCAP storage, no per-message compression); otherwise rosbags' own write is used."""
-    from rosbags.rosbag2.storage_mcap import McapWriter
-
-    storage = writer.storage
-    return (
-        type(storage) is McapWriter
-        and writer.compression_mode != CompressionMode.MESSAGE
-        and all(hasattr(writer, a) for a in ('counts', 'min_timestamp', 'max_timestamp'))
-        and all(hasattr(storage, a) for a in ('chunk', 'channel_stats', 'message_start_time',
-                                               'message_end_time', 'close_chunk'))
-        and all(hasattr(storage.chunk, a) for a in ('bio', 'msgs', 'message_start_time',
-                                                     'message_end_time'))
-    )
 
 
 def normalize_type(msgtype: str) -> str:
