@@ -386,9 +386,10 @@ def make_node():
             self.core.step(cmd)
             self._publish_step()
             if self.core.k >= self.episode_steps:
-                self.end_pub.publish(UInt64(data=self.core.episode))
+                # log first: a runner may stop this process as soon as episode_end arrives
                 self.get_logger().info(f"episode {self.core.episode} ended after "
                                        f"{self.core.k} steps; counts {self.counts}")
+                self.end_pub.publish(UInt64(data=self.core.episode))
                 if self.p["auto_reset"]:
                     self.core.reset(self.p["reset_clock"])
                     self._publish_step()
