@@ -34,7 +34,7 @@ the same visual and edge channels under ``obstacle{i}/``. All channels always ex
 sensor only masks its channels, so one model configuration never retraces across scenarios.
 A masked channel holds its last value (update rate < control rate, drop-outs, out of FOV).
 
-Defaults (paper silent → thesis simulator, /work/shared/notes/aicon-method.md, or our choice):
+Defaults (paper silent → thesis simulator, the project notes on the method, or our choice):
 dt 0.05 s; speed 8 m/s (xy norm); yaw rate 3 rad/s; start 20 m from the target at a uniformly
 random bearing, robot facing the target (yaw offset 0, our choice: with a restricted FOV the
 target must be visible at the start); target radius 1 m at the origin, stationary; visual noise
