@@ -71,14 +71,20 @@ def main():
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--pin", type=int, default=None, help="run on this CPU only")
+    ap.add_argument("--async-dispatch", action="store_true",
+                    help="keep JAX's asynchronous CPU dispatch (aicon_node turns it off: a "
+                    "controller waits for every result, and the hand-off to XLA's thread costs "
+                    "more than the step on 2 cores)")
     args = ap.parse_args()
+    if not args.async_dispatch:
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
 
     print(
         f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs (using "
         f"{sorted(os.sched_getaffinity(0))}), load average {os.getloadavg()[0]:.2f}, "
-        f"model {args.model!r}"
+        f"model {args.model!r}, CPU dispatch {'async' if args.async_dispatch else 'sync'}"
     )
     model = core.load_model(args.model)
     params = model.default_params()
