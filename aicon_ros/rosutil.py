@@ -47,12 +47,14 @@ def spin_until(executor, future=None, slice_sec: float = 1.0) -> None:
         executor.spin_until_future_complete(target, timeout_sec=slice_sec)
 
 
-def run_node(node_factory: Callable[[], object], args: list[str] | None = None) -> int:
+def run_node(node_factory: Callable[[], object], args: list[str] | None = None,
+             executor_factory: Callable[[], object] | None = None) -> int:
     """Init rclpy with `args` (so --ros-args apply), spin the node, shut down; return exit code.
 
     The node may carry `finished`, an rclpy Future: spinning then stops when it completes and
     its int result is the exit code. Otherwise the node spins until Ctrl-C / SIGTERM (exit 0).
     A factory that raises (bad parameters, ...) is reported on stderr and gives exit code 1.
+    `executor_factory` overrides the executor (default: `make_executor()`).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -63,7 +65,7 @@ def run_node(node_factory: Callable[[], object], args: list[str] | None = None) 
     code = 0
     try:
         node = node_factory()
-        executor = make_executor()
+        executor = (executor_factory or make_executor)()
         executor.add_node(node)
         finished = getattr(node, "finished", None)
         spin_until(executor, finished)

@@ -219,7 +219,7 @@ def make_node():
             self.counts = {"stale": 0, "future": 0, "non_finite": 0, "timeout": 0,
                            "after_end": 0, "resent": 0}
             self._warned = set()
-            self.finished = False
+            self.episode_over = False
             self.latest = None  # (stamp_ns, receive_ns, command) realtime mode
             self._make_io(sc)
             self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -323,7 +323,7 @@ def make_node():
                 return
             if not self._started:
                 return  # nothing published yet: no step to answer
-            if self.finished:
+            if self.episode_over:
                 self.counts["after_end"] += 1
                 return
             now = self.core.now_ns
@@ -335,7 +335,7 @@ def make_node():
             self._advance(cmd)
 
         def _on_tick(self):
-            if self.finished:
+            if self.episode_over:
                 return
             cmd = None
             if self.latest is not None:
@@ -351,7 +351,7 @@ def make_node():
             self._advance(cmd)
 
         def _on_watch(self):
-            if self.finished:
+            if self.episode_over:
                 return
             if not self._started:
                 now = time.monotonic()
@@ -394,11 +394,11 @@ def make_node():
                     self.core.reset(self.p["reset_clock"])
                     self._publish_step()
                 else:
-                    self.finished = True
+                    self.episode_over = True
 
         def _on_reset(self, _req, resp):
             self.core.reset(self.p["reset_clock"])
-            self.finished = False
+            self.episode_over = False
             self.latest = None
             self._started = True
             self._publish_step()
@@ -511,30 +511,11 @@ def main(args=None) -> int:
     """Console script ``aicon-sim``. A SingleThreadedExecutor, not the EventsExecutor: the
     realtime mode needs its steady-clock timer, which the EventsExecutor did not fire reliably
     here (docs/design.md, Bags)."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
 
-    rclpy.init(args=args)
-    node = None
-    executor = None
-    code = 0
-    try:
-        node = make_node()()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    except Exception as exc:  # bad parameters, bad scenario: one clear line, exit code 1
-        print(f"[sim_node] error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        code = 1
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    from aicon_ros.rosutil import run_node
+
+    return run_node(make_node(), args, executor_factory=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":
