@@ -92,6 +92,14 @@ def find_scenario(name):
     raise FileNotFoundError(f"scenario {name!r} not found in config/scenarios/")
 
 
+def model_for_scenario(scenario: str, actuation: str) -> str:
+    """The model named like the scenario (e4_fov, e1_accel_no_vel, ...) if config/models has
+    one, else the default model of the scenario's actuation."""
+    from aicon_ros.core.models import model_names
+
+    return scenario if scenario in model_names() else model_for_actuation(actuation)
+
+
 def model_for_actuation(actuation: str) -> str:
     """Default model of a scenario's actuation: base, or the first E1/E2 model in config."""
     if actuation == "velocity":
@@ -404,7 +412,7 @@ def main(argv=None) -> int:
         return 2
     actuation = sc.params.static.actuation
     try:
-        model = args.model or model_for_actuation(actuation)
+        model = args.model or model_for_scenario(sc.name, actuation)
     except FileNotFoundError as exc:
         print(f"aicon-run: {exc}", file=sys.stderr)
         return 2
