@@ -146,27 +146,17 @@ def main():
     )
 
     try:
+        from aicon_ros.experiment import episode_batch
         from sim_node import world as W
     except ImportError:
         W = None
     if W is not None and args.model == "base":
         wp = W.default_params()
+        run = episode_batch(model, args.steps)
 
-        def loop(key):
-            ws = W.init_world(key, wp)
-            m, k = W.observe(ws, wp)
+        def closed(keys):
+            return run(keys, params, wp)["d"]
 
-            def body(c, _):
-                ws, st, m, k = c
-                st, action, info = model._step(st, m, k, params)
-                ws, m, k = W.world_step(ws, action, wp)
-                return (ws, st, m, k), W.truth(ws)["target_distance"]
-
-            return jax.lax.scan(
-                body, (ws, model.init_state(params), m, k), None, length=args.steps
-            )[1]
-
-        closed = core.jit(jax.vmap(loop))
         t0 = time.perf_counter()
         jax.block_until_ready(closed(keys))
         t_cc = time.perf_counter() - t0

@@ -11,42 +11,16 @@ import pytest
 import aicon_ros.core as core
 import jax
 import jax.numpy as jnp
-from sim_node import world as W
+from aicon_ros.experiment import episode_batch
 from sim_node.scenario import load_scenario, resolve_scenario_path
 
 SEEDS, STEPS = 20, 300
 
 
-def closed_loop(model, steps=STEPS):
-    """Jitted f(keys, params, world_params) -> per-step true distance, estimate, action."""
-
-    def run(key, params, wp):
-        ws = W.init_world(key, wp)
-        meas, mask = W.observe(ws, wp)
-
-        def body(carry, _):
-            ws, st, meas, mask = carry
-            st, action, info = model._step(st, meas, mask, params)
-            d_true = W.truth(ws)["target_distance"]
-            ws, meas, mask = W.world_step(ws, action, wp)
-            out = {
-                "d": d_true,
-                "d_hat": st.beliefs["target"].mean[1],
-                "action": action,
-                "reset": jnp.any(info["reset"]),
-            }
-            return (ws, st, meas, mask), out
-
-        init = (ws, model.init_state(params), meas, mask)
-        return jax.lax.scan(body, init, None, length=steps)[1]
-
-    return core.jit(jax.vmap(run, (0, None, None)))
-
-
 @pytest.fixture(scope="module")
 def runner():
     model = core.load_model("base")
-    return model, closed_loop(model)
+    return model, episode_batch(model, STEPS)
 
 
 @pytest.mark.parametrize("scenario", ["base", "moving_target"])

@@ -8,7 +8,7 @@ import pytest
 import aicon_ros.core as core
 import jax
 import jax.numpy as jnp
-from sim_node import world as W
+from aicon_ros.experiment import episode_batch
 from sim_node.scenario import load_scenario, resolve_scenario_path
 
 SEEDS, STEPS = 6, 300
@@ -16,33 +16,11 @@ SEEDS, STEPS = 6, 300
 
 def run_closed_loop(model, scen, **overrides):
     params = model.default_params(d_desired=scen.desired_distance, **overrides)
-    wp = scen.params
-
-    def run(key, params):
-        ws = W.init_world(key, wp)
-        meas, mask = W.observe(ws, wp)
-
-        def body(carry, _):
-            ws, st, meas, mask = carry
-            st, action, info = model._step(st, meas, mask, params)
-            d_true = W.truth(ws)["target_distance"]
-            ws, meas, mask = W.world_step(ws, action, wp)
-            seen = mask.get("target/theta", False) | mask.get("target/edges", False)
-            out = {
-                "d": d_true,
-                "collided": jnp.any(ws.ever_collided),
-                "seen": seen,
-                "reset": jnp.any(info["reset"]),
-            }
-            return (ws, st, meas, mask), out
-
-        return jax.lax.scan(body, (ws, model.init_state(params), meas, mask), None, length=STEPS)[1]
-
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(SEEDS) + 7)
-    fn = _compiled.get((model, id(wp)))
+    fn = _compiled.get(model)
     if fn is None:  # params are an argument: other values reuse the compiled loop
-        fn = _compiled[(model, id(wp))] = core.jit(jax.vmap(run, (0, None)))
-    return jax.tree.map(np.asarray, fn(keys, params))
+        fn = _compiled[model] = episode_batch(model, STEPS)
+    return jax.tree.map(np.asarray, fn(keys, params, scen.params))
 
 
 _compiled = {}
