@@ -48,22 +48,38 @@ def ros_env(env_extra: dict[str, str] | None = None) -> dict[str, str]:
     return env
 
 
-def require_rclpy():
-    """Import rclpy, or skip the test; under `make test` (AICON_REQUIRE_ROS=1) fail instead."""
+def aicon_run(out, *args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
+    """One `aicon-run ... --out OUT --quiet` in this run's isolated environment; fails the
+    test with its output unless it exits 0."""
+    proc = subprocess.run([script("aicon-run"), *args, "--out", str(out), "--quiet"],
+                          env=ros_env(), capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc
+
+
+def require(module: str):
+    """Import `module`, or skip the test; under `make test` (AICON_REQUIRE_ROS=1) fail instead."""
+    import importlib
+
     import pytest
 
     try:
-        import rclpy
+        return importlib.import_module(module)
     except ImportError as exc:
         if os.environ.get("AICON_REQUIRE_ROS") == "1":
             raise
-        pytest.skip(f"rclpy not available: {exc}")
-    return rclpy
+        pytest.skip(f"{module} not available: {exc}")
+
+
+def require_rclpy():
+    """`require("rclpy")`."""
+    return require("rclpy")
 
 
 def wait_for(predicate: Callable[[], object], timeout: float, interval: float = 0.05,
-             what: str = "condition"):
-    """Poll `predicate` until it returns something truthy (returned); TimeoutError otherwise."""
+             what: str = "condition", idle: Callable[[], object] | None = None):
+    """Poll `predicate` until it returns something truthy (returned); TimeoutError otherwise.
+    Between polls: `idle()` if given (e.g. spin once), else sleep `interval`."""
     deadline = time.monotonic() + timeout
     while True:
         value = predicate()
@@ -71,7 +87,10 @@ def wait_for(predicate: Callable[[], object], timeout: float, interval: float = 
             return value
         if time.monotonic() >= deadline:
             raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
-        time.sleep(interval)
+        if idle is not None:
+            idle()
+        else:
+            time.sleep(interval)
 
 
 def python_cmd(code: str) -> list[str]:
@@ -155,14 +174,8 @@ class RosTestNode:
     def spin_until(self, predicate: Callable[[], object], timeout: float,
                    what: str = "condition"):
         """Spin until `predicate()` is truthy (returned); TimeoutError after `timeout` s."""
-        deadline = time.monotonic() + timeout
-        while True:
-            value = predicate()
-            if value:
-                return value
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f"timed out after {timeout:g} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.05)
+        return wait_for(predicate, timeout, what=what,
+                        idle=lambda: self.executor.spin_once(timeout_sec=0.05))
 
     def close(self) -> None:
         self.executor.shutdown()

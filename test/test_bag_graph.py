@@ -7,11 +7,10 @@ import ast
 import os
 import re
 import signal
-import subprocess
 import sys
 from collections import Counter
 
-from rosenv import require_rclpy, ros_env, script, spawn, wait_for
+from rosenv import aicon_run, require_rclpy, spawn, wait_for
 
 from aicon_ros.bag.reader import open_reader, read_topics
 
@@ -29,10 +28,7 @@ def _recorder_counts(text: str) -> dict[str, tuple[int, int]]:
 def test_aicon_run_bag_has_every_message_of_the_episode(tmp_path):
     require_rclpy()
     out = tmp_path / 'run'
-    proc = subprocess.run([script('aicon-run'), 'base', '--steps', str(STEPS), '--out', str(out),
-                           '--quiet', '--no-plot'], env=ros_env(), capture_output=True, text=True,
-                          timeout=240)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    proc = aicon_run(out, 'base', '--steps', str(STEPS), '--no-plot')
     assert f'aicon-run: bag  {out / "bag"}' in proc.stdout
 
     rec = _recorder_counts((out / 'recorder.log').read_text())

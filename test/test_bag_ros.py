@@ -12,7 +12,7 @@ import pytest
 from bagutil import twist_stamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosenv import fill_message, require_rclpy, spawn, wait_for
+from rosenv import fill_message, require, require_rclpy, spawn, wait_for
 from ruamel.yaml import YAML
 
 from aicon_ros.bag.reader import open_reader, read_topics
@@ -21,16 +21,6 @@ from aicon_ros.bag.typestore import build_typestore
 from aicon_ros.bag.writer import write_messages
 
 BAG_CMD = [sys.executable, '-m', 'aicon_ros.bag.cli']
-
-
-def _aicon_msgs_or_skip():
-    try:
-        import aicon_msgs.msg as m
-    except ImportError as exc:
-        if os.environ.get('AICON_REQUIRE_ROS') == '1':
-            raise
-        pytest.skip(f'aicon_msgs not installed: {exc}')
-    return m
 
 
 def _same(published, decoded, path='msg'):
@@ -80,7 +70,7 @@ def test_round_trip_live_to_bag(tmp_path, probe):
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import UInt64
 
-    am = _aicon_msgs_or_skip()
+    am = require('aicon_msgs.msg')
     node = p.node
     latched = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

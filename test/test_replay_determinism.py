@@ -3,10 +3,8 @@ from the bag into a fresh aicon_node, give back the recorded commands."""
 
 from __future__ import annotations
 
-import subprocess
-
 import numpy as np
-from rosenv import require_rclpy, ros_env, ros_node, script, spawn
+from rosenv import aicon_run, require_rclpy, ros_node, script, spawn
 
 from aicon_ros.bag.info import bag_info
 from aicon_ros.bag.reader import read_topics
@@ -22,10 +20,7 @@ def _commands(items):
 def test_lockstep_replay_reproduces_recorded_cmd_vel(tmp_path):
     require_rclpy()
     out = tmp_path / 'run'
-    proc = subprocess.run([script('aicon-run'), 'base', '--steps', str(STEPS), '--out', str(out),
-                           '--quiet', '--no-plot'], env=ros_env(), capture_output=True, text=True,
-                          timeout=240)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    aicon_run(out, 'base', '--steps', str(STEPS), '--no-plot')
     bag = out / 'bag'
     custom = bag_info(bag).custom_data
     recorded = _commands(read_topics(bag, ['/cmd_vel'])['/cmd_vel'])
