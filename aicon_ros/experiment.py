@@ -32,7 +32,7 @@ def episode(model, steps: int):
 
         def body(carry, _):
             ws, st, meas, mask = carry
-            st, action, info = model._step(st, meas, mask, params)
+            st, action, info = model.step_fn(st, meas, mask, params)
             out = {
                 "d": W.truth(ws)["target_distance"],
                 "d_hat": st.beliefs["target"].mean[d_index],

@@ -125,7 +125,7 @@ def main():
             m, k = measurements(theta, d, st.action + n)
             m = {c: m[c] for c in model.channels}
             k = {c: k[c] for c in model.channels}
-            st, action, info = model._step(st, m, k, params)
+            st, action, info = model.step_fn(st, m, k, params)
             return st, info["goal"]
 
         return jax.lax.scan(body, model.init_state(params), noise)[1]

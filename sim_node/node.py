@@ -51,6 +51,8 @@ import numpy as np
 
 from aicon_ros.nodes.params import ParamSpec, descriptor, validate
 
+VAR_SUFFIX = ":var"  # sim_node.world's key suffix of a channel's reported noise variance
+
 P = ParamSpec
 SIM_PARAMS = (
     P("scenario", "base", "scenario: a name from config/scenarios/ or a YAML path",
@@ -474,10 +476,14 @@ def make_node():
                     m.kind = (VisualMeasurement.KIND_TARGET if i == 0
                               else VisualMeasurement.KIND_OBSTACLE)
                     m.visible = bool(mask[f"{obj}/theta"])
-                    vals = ([float(meas[f"{obj}/{c}"]) for c in
-                             ("theta", "phi", "theta_dot", "phi_dot")] if m.visible
+                    chans = ("theta", "phi", "theta_dot", "phi_dot")
+                    vals = ([float(meas[f"{obj}/{c}"]) for c in chans] if m.visible
                             else [nan] * 4)
                     (m.bearing, m.visual_angle, m.bearing_rate, m.visual_angle_rate) = vals
+                    # the sensor's own noise model (0: exact, i.e. unknown to the receiver)
+                    (m.bearing_variance, m.visual_angle_variance, m.bearing_rate_variance,
+                     m.visual_angle_rate_variance) = ([float(meas[f"{obj}/{c}{VAR_SUFFIX}"])
+                                                      for c in chans] if m.visible else [0.0] * 4)
                     arr.measurements.append(m)
                 self.vis_pub.publish(arr)
             if self.cam_pub is not None:
@@ -494,6 +500,9 @@ def make_node():
                     r = meas[f"{obj}/edges_dot"] if m.visible else (nan, nan)
                     m.right_edge, m.left_edge = float(e[0]), float(e[1])
                     m.right_edge_rate, m.left_edge_rate = float(r[0]), float(r[1])
+                    if m.visible:  # one variance per pair in the message: the larger edge's
+                        m.edge_variance = float(max(meas[f"{obj}/edges{VAR_SUFFIX}"]))
+                        m.edge_rate_variance = float(max(meas[f"{obj}/edges_dot{VAR_SUFFIX}"]))
                     arr.measurements.append(m)
                 self.cam_pub.publish(arr)
             if self.tv_pub is not None:

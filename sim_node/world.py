@@ -63,6 +63,7 @@ FRAME_WORLD, FRAME_LINE_OF_SIGHT, FRAME_ROBOT_HEADING = 0, 1, 2
 KICK_ROBOT, KICK_TARGET = 0, 1
 VISUAL_CHANNELS = ("theta", "phi", "theta_dot", "phi_dot")
 EDGE_CHANNELS = ("edges", "edges_dot")
+VAR_SUFFIX = ":var"  # key suffix of a channel's reported noise variance (as the core reads it)
 PAD_ROWS = 4  # schedules are padded to at least this many rows so small edits do not retrace
 _EPS = 1e-12
 
@@ -506,8 +507,27 @@ def _measure(state, params, key, held):
         mask[f"{obj}/edges"] = cam_ok[j]
         mask[f"{obj}/edges_dot"] = cam_ok[j]
     if held is not None:
-        meas = {k: jnp.where(mask[k], v, held[k]) for k, v in meas.items()}
+        meas = {k: jnp.where(mask[k], v, held[k]) for k, v in meas.items() if k in mask}
+    # The noise variance each sensor reports with its values: its nominal model evaluated at
+    # the value it reports (what a driver knows; bias and noise windows are disturbances it
+    # does not know of).
+    var = {"vel": _nominal_var(params.vel_sensor, meas["vel"]),
+           "target/vel": _nominal_var(params.target_vel_sensor, meas["target/vel"])}
+    for j in range(n_obj):
+        obj = "target" if j == 0 else f"obstacle{j - 1}"
+        v = _nominal_var(params.visual_sensor,
+                         jnp.stack([meas[f"{obj}/{c}"] for c in VISUAL_CHANNELS]))
+        for c, name in enumerate(VISUAL_CHANNELS):
+            var[f"{obj}/{name}"] = v[c]
+        e = _nominal_var(params.camera_sensor,
+                         jnp.concatenate([meas[f"{obj}/edges"], meas[f"{obj}/edges_dot"]]))
+        var[f"{obj}/edges"], var[f"{obj}/edges_dot"] = e[:2], e[2:]
+    meas.update({k + VAR_SUFFIX: v for k, v in var.items()})
     return meas, mask
+
+
+def _nominal_var(sp, x):
+    return sp.abs_std**2 + (sp.rel_std * x) ** 2
 
 
 def observe(state, params, key=None):

@@ -60,7 +60,25 @@ def test_complete_set_and_channels():
     assert a.complete_stamp() is None
     meas, mask, stamp = a.take()
     assert stamp is None and not any(mask.values())
-    assert set(meas) == set(BASE) and meas["vel"].shape == (3,)
+    assert set(meas) == set(BASE) | {k + ":var" for k in BASE} and meas["vel"].shape == (3,)
+
+
+def test_reported_variances_reach_the_core_unknown_ones_stay_nan():
+    a = MeasurementAssembler(BASE)
+    a.add_velocity(50 * MS, 1, 1.0, -0.5, 0.2)  # TwistStamped: no covariance
+    a.add_visual(50 * MS, 2, [VisualObject(0, 0, True, 0.3, 0.1, 0.01, 0.002,
+                                           4e-4, 1e-6, float("nan"), 0.0)])
+    meas, mask, _ = a.take(50 * MS)
+    assert float(meas["target/theta:var"]) == pytest.approx(4e-4)
+    assert float(meas["target/phi:var"]) == pytest.approx(1e-6)
+    assert np.isnan(meas["vel:var"]).all() and meas["vel:var"].shape == (3,)
+    # NaN and 0 are handed on as the message said; the core treats both as "not reported"
+    assert np.isnan(meas["target/theta_dot:var"]) and float(meas["target/phi_dot:var"]) == 0.0
+    a.add_velocity(100 * MS, 3, 1.0, -0.5, 0.2)
+    a.add_visual(100 * MS, 4, [VisualObject(0, 0, True, 0.3, 0.1, 0.01, 0.002, 4e-4)])
+    z, var, valid, _ = a.take_flat(100 * MS)
+    assert z.shape == var.shape == (7,) and valid.all()
+    assert var[3] == pytest.approx(4e-4) and np.isnan(var[:3]).all() and np.isnan(var[4:]).all()
 
 
 def test_bad_values_are_masked_per_channel_and_counted():
@@ -70,7 +88,7 @@ def test_bad_values_are_masked_per_channel_and_counted():
     meas, mask, _ = a.take(MS)
     assert not mask["vel"] and not mask["target/theta"] and not mask["target/theta_dot"]
     assert mask["target/phi"] and mask["target/phi_dot"]  # the good channels survive
-    assert all(np.all(np.isfinite(v)) for v in meas.values())
+    assert all(np.all(np.isfinite(v)) for k, v in meas.items() if not k.endswith(":var"))
     counts = a.reject_counts()
     assert counts[VELOCITY]["non_finite"] == 1
     assert counts[VISUAL]["non_finite"] == 1

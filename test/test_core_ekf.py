@@ -1,4 +1,5 @@
-"""EKF building blocks against independent references (numpy Kalman filter, explicit EKF)."""
+"""EKF building blocks against independent references (numpy Kalman filter, explicit EKF,
+joint update by hand, Gauss-Newton MAP)."""
 
 import numpy as np
 import pytest
@@ -7,9 +8,12 @@ import aicon_ros.core  # noqa: F401 - enables float64
 import jax
 import jax.numpy as jnp
 from aicon_ros.core import ekf
-from aicon_ros.core.gaussian import Belief
 
 PARAMS = {"dt": jnp.asarray(0.1)}
+
+
+def _idx(n, sizes=None):
+    return (np.arange(n, dtype=np.int32), tuple(sizes or (n,)))
 
 
 def _kf_reference(x, p, a, b, u, q, c, r, z, dt):
@@ -32,24 +36,24 @@ def test_linear_gaussian_model_equals_independent_kalman_filter():
     q = np.array([0.1, 0.2, 0.05, 0.3])
     r = np.array([0.3, 0.1])
 
-    def forward(x, inputs, params):
-        return jnp.asarray(a) @ x + jnp.asarray(b) @ inputs[0]
-
     def constraint(states, z, params):
         return jnp.asarray(c) @ states[0] - z
 
     x_ref, p_ref = rng.normal(size=n), np.diag([1.0, 2.0, 0.5, 3.0])
-    bel = Belief(jnp.asarray(x_ref), jnp.asarray(p_ref))
+    mean, cov = jnp.asarray(x_ref), jnp.asarray(p_ref)
     for _ in range(20):
         u, z = rng.normal(size=2), rng.normal(size=m)
         x_ref, p_ref = _kf_reference(x_ref, p_ref, a, b, u, q, c, r, z, 0.1)
-        bel = ekf.predict(bel, forward, [jnp.asarray(u)], [None], jnp.asarray(q), PARAMS, 0.0)
-        (bel,), ok = ekf.implicit_update(
-            (bel,), constraint, jnp.asarray(z), jnp.asarray(r), PARAMS, True, 0.0
-        )
+
+        def forward(x, w, u=u):
+            return jnp.asarray(a) @ x + jnp.asarray(b) @ jnp.asarray(u) + w
+
+        mean, cov = ekf.predict(mean, cov, forward, jnp.asarray(q**2 * 0.1), 0.0)
+        mean, cov, ok, _, _ = ekf.update(mean, cov, _idx(n), constraint, PARAMS, jnp.asarray(z),
+                                         jnp.asarray(r), True, 0.0)
         assert bool(ok)
-    np.testing.assert_allclose(bel.mean, x_ref, rtol=1e-9, atol=1e-10)
-    np.testing.assert_allclose(bel.cov, p_ref, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(mean, x_ref, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(cov, p_ref, rtol=1e-9, atol=1e-10)
 
 
 def _visual_angle(x):
@@ -66,77 +70,78 @@ def test_implicit_constraint_equals_explicit_ekf(sign):
     def constraint(states, zz, params):
         return sign * (_visual_angle(states[0])[None] - zz)
 
-    (post,), _ = ekf.implicit_update(
-        (Belief(x, p),), constraint, jnp.array([z]), jnp.array([r]), PARAMS, True, 0.0
-    )
+    mean, cov, _, _, _ = ekf.update(x, p, _idx(2), constraint, PARAMS, jnp.array([z]),
+                                    jnp.array([r]), True, 0.0)
     h = np.asarray(jax.grad(_visual_angle)(x))[None, :]
     s = h @ np.asarray(p) @ h.T + r**2
     k = np.asarray(p) @ h.T / s
     x_ref = np.asarray(x) + (k * (z - float(_visual_angle(x))))[:, 0]
     p_ref = (np.eye(2) - k @ h) @ np.asarray(p)
-    np.testing.assert_allclose(post.mean, x_ref, rtol=1e-12)
-    np.testing.assert_allclose(post.cov, p_ref, rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(mean, x_ref, rtol=1e-12)
+    np.testing.assert_allclose(cov, p_ref, rtol=1e-10, atol=1e-14)
 
 
-def test_two_estimator_interconnection_reduces_both_and_equals_joint_update():
-    """c = x1 + x2 - z over two 2-state estimators: both shrink, and means and marginal
-    covariances equal the joint EKF update with a block-diagonal prior."""
-    m1, p1 = jnp.array([1.0, 0.5]), jnp.array([[2.0, 0.4], [0.4, 1.0]])
-    m2, p2 = jnp.array([-0.5, 2.0]), jnp.array([[1.5, -0.2], [-0.2, 0.7]])
+def test_interconnection_of_two_estimators_is_the_joint_update_cross_covariance_kept():
+    """c = x1[0] * x2[1] + x2[0] - z touching states 0 and 2..3 of a 5-state joint belief with
+    correlations: equal to the joint EKF update by hand, untouched state 4 moves through its
+    correlation, the new cross-covariance is kept."""
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(5, 5))
+    p = a @ a.T + np.eye(5)
+    x = np.array([1.0, 0.5, -0.5, 2.0, 0.3])
     z, r = jnp.array([0.9]), jnp.array([0.2])
+    index = (np.array([0, 1, 2, 3], dtype=np.int32), (2, 2))
 
     def constraint(states, zz, params):
         return (states[0][0] * states[1][1] + states[1][0])[None] - zz
 
-    (b1, b2), ok = ekf.implicit_update(
-        (Belief(m1, p1), Belief(m2, p2)), constraint, z, r, PARAMS, True, 0.0
-    )
+    mean, cov, ok, _, _ = ekf.update(jnp.asarray(x), jnp.asarray(p), index, constraint, PARAMS,
+                                     z, r, True, 0.0)
     assert bool(ok)
-    assert np.all(np.diag(b1.cov) < np.diag(p1)) and np.all(np.diag(b2.cov) < np.diag(p2))
-    # Joint reference.
-    xj = np.concatenate([m1, m2])
-    pj = np.zeros((4, 4))
-    pj[:2, :2], pj[2:, 2:] = p1, p2
-    h = np.array([[m2[1], 0.0, 1.0, m1[0]]])
-    s = h @ pj @ h.T + r[0] ** 2
-    k = pj @ h.T / s
-    res = float(m1[0] * m2[1] + m2[0] - z[0])
-    xj = xj - k[:, 0] * res
-    pj = (np.eye(4) - k @ h) @ pj
-    np.testing.assert_allclose(np.concatenate([b1.mean, b2.mean]), xj, rtol=1e-12)
-    np.testing.assert_allclose(b1.cov, pj[:2, :2], rtol=1e-10, atol=1e-14)
-    np.testing.assert_allclose(b2.cov, pj[2:, 2:], rtol=1e-10, atol=1e-14)
-    assert np.abs(pj[:2, 2:]).max() > 1e-3  # the dropped cross-covariance is real
+    h = np.array([[x[3], 0.0, 1.0, x[0], 0.0]])
+    s = h @ p @ h.T + r[0] ** 2
+    k = p @ h.T / s
+    res = float(x[0] * x[3] + x[2] - z[0])
+    np.testing.assert_allclose(mean, x - k[:, 0] * res, rtol=1e-12)
+    np.testing.assert_allclose(cov, (np.eye(5) - k @ h) @ p, rtol=1e-10, atol=1e-13)
+    assert abs(float(mean[4] - x[4])) > 1e-4  # correlated, unconnected state moved
 
 
 def test_masked_or_degenerate_update_is_skipped_without_nan():
-    bel = Belief(jnp.array([1.0, 2.0]), jnp.eye(2))
+    mean, cov = jnp.array([1.0, 2.0]), jnp.eye(2)
 
     def constraint(states, z, params):
         return states[0][:1] - z
 
-    (post,), ok = ekf.implicit_update(
-        (bel,), constraint, jnp.array([5.0]), jnp.array([0.1]), PARAMS, False, 0.0
-    )
+    m2, c2, ok, _, _ = ekf.update(mean, cov, _idx(2), constraint, PARAMS, jnp.array([5.0]),
+                                  jnp.array([0.1]), False, 0.0)
     assert not bool(ok)
-    np.testing.assert_array_equal(post.mean, bel.mean)
+    np.testing.assert_array_equal(m2, mean)
+    np.testing.assert_array_equal(c2, cov)
     # Zero-variance prior and zero noise: S = 0, the update must be refused, not NaN.
-    zero = Belief(jnp.array([1.0, 2.0]), jnp.zeros((2, 2)))
-    (post,), ok = ekf.implicit_update(
-        (zero,), constraint, jnp.array([5.0]), jnp.array([0.0]), PARAMS, True, 0.0
-    )
+    m2, c2, ok, _, _ = ekf.update(mean, jnp.zeros((2, 2)), _idx(2), constraint, PARAMS,
+                                  jnp.array([5.0]), jnp.array([0.0]), True, 0.0, iterations=3)
     assert not bool(ok)
-    assert np.all(np.isfinite(post.mean)) and np.all(np.isfinite(post.cov))
+    assert np.all(np.isfinite(m2)) and np.all(np.isfinite(c2))
 
 
-def test_predict_adds_input_covariance_and_small_solver_matches_numpy():
-    def forward(x, inputs, params):
-        return x + inputs[0] * params["dt"]
+def test_predict_passes_an_input_estimators_noise_on_with_its_correlation():
+    """x2' = x2 + x1' dt reads x1's *predicted* (noisy) state: P' = G diag(q) G^T with
+    G = [[I, 0], [dt I, I]] plus the propagated prior, so x1 and x2 become correlated."""
+    dt = 0.1
 
-    bel = Belief(jnp.zeros(2), jnp.eye(2))
-    pu = jnp.array([[0.5, 0.1], [0.1, 0.3]])
-    out = ekf.predict(bel, forward, [jnp.ones(2)], [pu], jnp.zeros(2), PARAMS, 0.0)
-    np.testing.assert_allclose(out.cov, np.eye(2) + 0.01 * np.asarray(pu), rtol=1e-12)
+    def forward(x, w):
+        x1 = x[:2] + w[:2]
+        x2 = x[2:] + x1 * dt + w[2:]
+        return jnp.concatenate([x1, x2])
+
+    p0 = np.diag([0.5, 0.3, 1.0, 2.0])
+    q = np.array([0.2, 0.1, 0.01, 0.02])
+    mean, cov = ekf.predict(jnp.ones(4), jnp.asarray(p0), forward, jnp.asarray(q), 0.0)
+    f = np.block([[np.eye(2), np.zeros((2, 2))], [dt * np.eye(2), np.eye(2)]])
+    np.testing.assert_allclose(mean, [1.0, 1.0, 1.1, 1.1])
+    np.testing.assert_allclose(cov, f @ p0 @ f.T + f @ np.diag(q) @ f.T, rtol=1e-12)
+    assert cov[0, 2] > 0.0
     rng = np.random.default_rng(1)
     for m in (1, 2, 3, 5):
         a = rng.normal(size=(m, m))
@@ -145,3 +150,69 @@ def test_predict_adds_input_covariance_and_small_solver_matches_numpy():
         np.testing.assert_allclose(
             ekf.solve_spd(jnp.asarray(s), jnp.asarray(b)), np.linalg.solve(s, b), rtol=1e-10
         )
+
+
+def test_iterated_update_reaches_the_posterior_mode_of_a_nonlinear_constraint():
+    """phi = 2 asin(r/d) seen from a broad prior on [d, r]: one EKF step stays far from the mode
+    of the posterior; the iterated update (Gauss-Newton) lands on it (numpy Newton reference)."""
+    x0 = np.array([15.0, 1.0])
+    p0 = np.diag([10.0**2, 0.5**2])
+    z, r = 2.0 * np.arcsin(1.0 / 20.0), 0.002
+
+    def constraint(states, zz, params):
+        d, rr = states[0][0], states[0][1]
+        return 2.0 * jnp.arcsin(rr / d)[None] - zz
+
+    def neg_log_post(x):
+        dx = x - x0
+        c = 2.0 * np.arcsin(x[1] / x[0]) - z
+        return 0.5 * dx @ np.linalg.solve(p0, dx) + 0.5 * c * c / r**2
+
+    one, _, _, _, _ = ekf.update(jnp.asarray(x0), jnp.asarray(p0), _idx(2), constraint, PARAMS,
+                                 jnp.array([z]), jnp.array([r]), True, 0.0)
+    it, _, _, _, _ = ekf.update(jnp.asarray(x0), jnp.asarray(p0), _idx(2), constraint, PARAMS,
+                                jnp.array([z]), jnp.array([r]), True, 0.0, iterations=6)
+    # Reference mode by Newton iterations on the numpy objective (finite-difference Hessian).
+    x = np.asarray(it, dtype=float).copy()
+    for _ in range(20):
+        e = 1e-5
+        g = np.array([(neg_log_post(x + e * v) - neg_log_post(x - e * v)) / (2 * e)
+                      for v in np.eye(2)])
+        hess = np.array([[(neg_log_post(x + e * (u + v)) - neg_log_post(x + e * (u - v))
+                           - neg_log_post(x - e * (u - v)) + neg_log_post(x - e * (u + v)))
+                          / (4 * e * e) for v in np.eye(2)] for u in np.eye(2)])
+        x = x - np.linalg.solve(hess, g)
+    assert neg_log_post(np.asarray(it)) < neg_log_post(np.asarray(one))
+    np.testing.assert_allclose(np.asarray(it), x, rtol=1e-4)
+    assert abs(float(one[0]) - x[0]) > 10 * abs(float(it[0]) - x[0])
+
+
+def test_innovation_above_the_gate_adds_manoeuvre_noise_to_every_connected_state():
+    """A bearing innovation of 40 sigma on [theta, d, r]: the update first inflates the
+    belief by beta * Q_m so that the NIS equals the gate, including d and r which the bearing
+    does not see; below the gate the update is the plain EKF update."""
+    mean = jnp.array([0.0, 10.0, 1.0])
+    cov = jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2)
+    man = jnp.array([0.01, 0.1, 0.05])
+
+    def bearing(states, z, params):
+        return states[0][:1] - z
+
+    def run(z, gate):
+        return ekf.update(mean, cov, _idx(3), bearing, PARAMS, jnp.array([z]), jnp.array([0.01]),
+                          True, 0.0, gate=gate, manoeuvre=man, inflation_max=1e6)
+
+    _, c_far, _, nis, beta = run(0.4, 9.0)
+    s = 0.01**2 + 0.01**2
+    assert float(nis) == pytest.approx(0.4**2 / s)
+    assert float(beta) == pytest.approx((0.4**2 / s / 9.0 - 1.0) * s / 0.01**2)
+    # After inflation the NIS is exactly the gate: S' = s + beta m_theta^2 = 0.16 / 9.
+    np.testing.assert_allclose(0.01**2 + 0.01**2 + float(beta) * 0.01**2, 0.4**2 / 9.0)
+    prior_d = float(cov[1, 1]) + float(beta) * 0.1**2
+    np.testing.assert_allclose(c_far[1, 1], prior_d, rtol=1e-9)  # d not seen: inflated only
+    assert float(c_far[2, 2]) > 100 * float(cov[2, 2])
+    m_near, c_near, _, _, beta_near = run(0.02, 9.0)
+    m_plain, c_plain, _, _, _ = run(0.02, None)
+    assert float(beta_near) == 0.0
+    np.testing.assert_allclose(m_near, m_plain)
+    np.testing.assert_allclose(c_near, c_plain)

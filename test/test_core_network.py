@@ -44,9 +44,8 @@ def moving_state(base):
     state = base.init_state(params)._replace(action=jnp.array([2.0, 3.0, 0.1]))
     for k in range(5):
         meas = geometry_measurements(0.4 - 0.01 * k, 14.0 - 0.1 * k, [2.0, 3.0, 0.1])
-        post, _, zs, applied, _ = base.filter(state, meas, ALL_VALID, params)
-        state = state._replace(beliefs=post)
-    return state, zs, applied, params
+        state, _, obs, info = base.filter(state, meas, ALL_VALID, params)
+    return state, obs, info["applied"], params
 
 
 def test_step_traces_once_over_100_steps_with_changing_inputs_masks_and_params(base):
@@ -71,16 +70,16 @@ def test_masked_channel_skips_its_interconnection(base):
     state = base.init_state(params)
     meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
     mask = dict(ALL_VALID, **{"target/theta_dot": jnp.asarray(False)})
-    post, pred, _, applied, reset = base.filter(state, meas, mask, params)
+    post, pred, _, info = base.filter(state, meas, mask, params)
+    applied = info["applied"]
     names = base.interconnection_names
     assert not bool(applied[names.index("R3")])
     assert all(bool(applied[names.index(n)]) for n in ("vel", "theta", "phi", "R4"))
-    assert not np.any(reset)
+    assert not np.any(info["reset"])
     nothing = {k: jnp.asarray(False) for k in CHANNELS}
-    post, pred, _, applied, _ = base.filter(state, meas, nothing, params)
-    assert not np.any(applied)
-    for name in base.estimator_names:
-        np.testing.assert_array_equal(post[name].cov, pred[name].cov)
+    post, pred, _, info = base.filter(state, meas, nothing, params)
+    assert not np.any(info["applied"])
+    np.testing.assert_array_equal(post.cov, pred.cov)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf, 1e9])
@@ -100,13 +99,15 @@ def test_non_finite_or_huge_measurements_are_masked(base, bad):
 def test_non_finite_state_resets_to_prior_with_flag(base):
     params = base.default_params()
     state = base.init_state(params)
-    bad = dict(state.beliefs)
-    bad["target"] = bad["target"]._replace(mean=bad["target"].mean.at[1].set(jnp.nan))
+    d = base.slices["target"][0] + base.labels["target"].index("d")
+    bad = state._replace(mean=state.mean.at[d].set(jnp.nan))
     meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
-    new, action, info = base.step(state._replace(beliefs=bad), meas, ALL_VALID, params)
+    new, action, info = base.step(bad, meas, ALL_VALID, params)
     reset = dict(zip(base.estimator_names, np.asarray(info["reset"])))
     assert reset["target"] and not reset["robot"]
-    np.testing.assert_allclose(new.beliefs["target"].mean, params["prior_mean_target"])
+    # Reset before the update: the target restarts from its prior with this tick's data.
+    fresh, _, _ = base.step(state, meas, ALL_VALID, params)
+    np.testing.assert_allclose(new.beliefs["target"].mean, fresh.beliefs["target"].mean)
     assert np.all(np.isfinite(action))
 
 
@@ -135,11 +136,9 @@ def test_ten_thousand_random_steps_keep_covariances_spd(base):
 
     def body(state, key):
         meas, mask = draw(key)
-        state, action, info = base._step(state, meas, mask, params)
-        checks = []
-        for b in state.beliefs.values():
-            checks.append(jnp.max(jnp.abs(b.cov - b.cov.T)))
-            checks.append(-jnp.min(jnp.linalg.eigvalsh(b.cov)))
+        state, action, info = base.step_fn(state, meas, mask, params)
+        checks = [jnp.max(jnp.abs(state.cov - state.cov.T)),
+                  -jnp.min(jnp.linalg.eigvalsh(state.cov))]
         finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state)]))
         return state, (jnp.stack(checks), finite, jnp.any(info["reset"]), action)
 
@@ -157,7 +156,7 @@ def test_ten_thousand_random_steps_keep_covariances_spd(base):
 
 def test_action_gradient_matches_central_finite_differences(base, moving_state):
     state, zs, applied, params = moving_state
-    beliefs = state.beliefs
+    beliefs = state
     a0 = state.action
     (_, _), grad = base.goal_and_gradient(a0, beliefs, zs, applied, params)
     reverse = base.action_gradient(a0, beliefs, zs, applied, params)
@@ -177,32 +176,25 @@ def test_action_gradient_matches_central_finite_differences(base, moving_state):
 def test_lookahead_equals_feeding_expected_measurements(base, moving_state):
     """Skipping the mean correction == feeding each interconnection the measurement it expects
     (one Newton step gives it exactly for our affine-in-z constraints)."""
-    state, zs, applied, params = moving_state
+    state, obs, applied, params = moving_state
     a = jnp.array([1.0, -2.0, 0.3])
-    pred = base._predict(state.beliefs, a, params)
-    fast, _ = base._update(pred, zs, applied, params, innovation=False)
-    beliefs = dict(pred)
-    for ic in base.spec.interconnections:
-        z = jnp.concatenate([jnp.reshape(zs[ch], (-1,)) for ch in ic.channels])
+    pm, pc = base._predict(state.mean, state.cov, a, params)
+    _, fast, _, _, _ = base._update(pm, pc, obs, applied, params, innovation=False)
+    mean, cov = pm, pc
+    for k, ic in enumerate(base.spec.interconnections):
+        idx, sizes = base._ic_index[k]
+        parts = np.split(np.asarray(idx), np.cumsum(sizes)[:-1])
         res, _, g = ekf.linearize_constraint(
-            ic.constraint, tuple(beliefs[n].mean for n in ic.estimators), z, params
+            ic.constraint, tuple(mean[i] for i in parts), obs.z[k], params
         )
-        z_exp = z - jnp.linalg.solve(g, res)
-        new, ok = ekf.implicit_update(
-            tuple(beliefs[n] for n in ic.estimators),
-            ic.constraint,
-            z_exp,
-            params[ic.noise],
-            params,
-            True,
-            params["cov_floor"],
-        )
-        assert bool(ok)
-        beliefs.update(zip(ic.estimators, new))
-    for name in base.estimator_names:
-        np.testing.assert_allclose(fast[name].mean, beliefs[name].mean, atol=1e-12)
-        np.testing.assert_allclose(fast[name].cov, beliefs[name].cov, rtol=1e-9, atol=1e-14)
-    assert float(fast["target"].cov[1, 1]) < float(pred["target"].cov[1, 1])
+        z_exp = obs.z[k] - jnp.linalg.solve(g, res)
+        mean2, cov, ok, nis, _ = ekf.update(mean, cov, base._ic_index[k], ic.constraint, params,
+                                            z_exp, obs.std[k], True, params["cov_floor"])
+        assert bool(ok) and float(nis) < 1e-12
+        np.testing.assert_allclose(mean2, mean, atol=1e-12)
+    np.testing.assert_allclose(fast, cov, rtol=1e-9, atol=1e-14)
+    d = base.slices["target"][0] + 1
+    assert float(fast[d, d]) < float(pc[d, d])
 
 
 def test_contributions_flag_gives_same_action_and_leave_one_out_rows(base):
@@ -220,8 +212,8 @@ def test_contributions_flag_gives_same_action_and_leave_one_out_rows(base):
     np.testing.assert_allclose(c[names.index("R4")], 0.0, atol=1e-12)  # not applied: none
     assert np.abs(c[names.index("R3")]).max() > 1e-6
     # Leave-one-out by hand for R3.
-    post, _, zs, applied, _ = base.filter(state, meas, mask, params)
-    drop = applied.at[names.index("R3")].set(False)
+    post, _, zs, info = base.filter(state, meas, mask, params)
+    drop = info["applied"].at[names.index("R3")].set(False)
     g_drop = base.action_gradient(state.action, post, zs, drop, params)
     np.testing.assert_allclose(
         c[names.index("R3")], i2["action_gradient"] - g_drop, rtol=1e-8, atol=1e-12
@@ -230,13 +222,14 @@ def test_contributions_flag_gives_same_action_and_leave_one_out_rows(base):
 
 def test_goal_terms_sum_to_goal_and_exact_expectation(base, moving_state):
     state, zs, applied, params = moving_state
-    goal, terms = base.lookahead_goal(state.action, state.beliefs, zs, applied, params)
+    goal, terms = base.lookahead_goal(state.action, state, zs, applied, params)
     assert set(terms) == set(base.goal_names)
     np.testing.assert_allclose(sum(terms.values()), goal, rtol=1e-12)
     p = base.default_params(w_distance_error=1.0, w_distance_variance=1.0, w_distance_std=0.0)
-    goal, _ = base.lookahead_goal(state.action, state.beliefs, zs, applied, p)
-    pred = base._predict(state.beliefs, state.action, p)
-    post, _ = base._update(pred, zs, applied, p, innovation=False)
+    goal, _ = base.lookahead_goal(state.action, state, zs, applied, p)
+    pm, pc = base._predict(state.mean, state.cov, state.action, p)
+    mean, cov, _, _, _ = base._update(pm, pc, zs, applied, p, innovation=False)
+    post = base.marginals(mean, cov)
     mu, var = post["target"].mean[1], post["target"].cov[1, 1]
     np.testing.assert_allclose(goal, (mu - p["d_desired"]) ** 2 + var, rtol=1e-12)
 

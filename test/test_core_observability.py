@@ -35,17 +35,21 @@ def base():
     return load_model("base")
 
 
-def final_sigma_d(model, velocity, r3, r4, steps=20):
-    # Target velocity known to be ~0: otherwise relative motion of an unknown target blurs
-    # parallax and divergence alike (the filter learns it over time through R2).
-    # Rate channels assumed as accurate as the exact measurements fed here (0.01 rad/s).
+def final_sigma_d(model, velocity, r3, r4, steps=1):
+    """sigma_d after `steps` ticks of exact measurements while moving with `velocity`, from a
+    belief centred on the truth with sigma_d = 3 m (target velocity known to be ~0: otherwise
+    relative motion of an unknown target blurs parallax and divergence alike). One tick shows
+    the information each regularity carries at this instant; over many ticks the bearing and
+    the visual angle themselves integrate the same parallax and divergence."""
     params = model.default_params(
-        prior_std_target=[3.14159, 10.0, 0.05, 0.05, 0.5],
-        q_target=[0.01, 0.05, 0.01, 0.01, 0.01],
-        sigma_theta_dot=0.01,
-        sigma_phi_dot=0.01,
+        sigma_theta_dot=0.001,
+        sigma_phi_dot=0.001,
     )
-    state = model.init_state(params)._replace(action=jnp.asarray([*velocity, 0.0], dtype=F64))
+    robot = Belief(jnp.asarray([*velocity, 0.0], dtype=F64), jnp.eye(3) * 0.01**2)
+    target = Belief(jnp.asarray([0.0, 15.0, 0.0, 0.0, 1.0, 0.0], dtype=F64),
+                    jnp.diag(jnp.asarray([0.02, 3.0, 0.05, 0.05, 0.2, 0.001]) ** 2))
+    state = model.state_from_beliefs({"robot": robot, "target": target},
+                                     jnp.asarray([*velocity, 0.0], dtype=F64))
     mask = {
         "vel": ON,
         "target/theta": ON,
@@ -58,8 +62,7 @@ def final_sigma_d(model, velocity, r3, r4, steps=20):
     for _ in range(steps):
         robot = robot + np.asarray(velocity) * dt
         meas = exact_channels(robot, velocity, [15.0, 0.0], 1.0)
-        post, _, _, _, _ = model.filter(state, meas, mask, params)
-        state = state._replace(beliefs=post)
+        state, _, _, _ = model.filter(state, meas, mask, params)
     return float(np.sqrt(state.beliefs["target"].cov[1, 1]))
 
 
@@ -70,38 +73,39 @@ def test_lateral_motion_with_r3_alone_makes_distance_observable(base):
     with_r3 = final_sigma_d(base, LATERAL, r3=True, r4=False)
     without = final_sigma_d(base, LATERAL, r3=False, r4=False)
     r4_only = final_sigma_d(base, LATERAL, r3=False, r4=True)
-    assert with_r3 < 0.3 * without and with_r3 < 1.0
-    assert without > 3.0  # phi alone only gives r/d, with r uncertain
-    assert r4_only > 0.7 * without  # lateral motion carries (almost) no divergence information
+    assert with_r3 < 0.4 * without and with_r3 < 1.0
+    assert without > 1.8  # phi alone only gives r/d, with r uncertain (prior sigma_d 3 m)
+    assert r4_only > 0.95 * without  # lateral motion carries (almost) no divergence information
 
 
 def test_approach_with_r4_alone_makes_distance_observable(base):
     with_r4 = final_sigma_d(base, APPROACH, r3=False, r4=True)
     without = final_sigma_d(base, APPROACH, r3=False, r4=False)
     r3_only = final_sigma_d(base, APPROACH, r3=True, r4=False)
-    assert with_r4 < 0.3 * without and with_r4 < 1.5
-    assert without > 3.0
-    assert r3_only > 0.8 * without  # no lateral motion: no parallax
+    assert with_r4 < 0.4 * without and with_r4 < 1.0
+    assert without > 1.8
+    assert r3_only > 0.95 * without  # no lateral motion: no parallax
 
 
-def uncertainty_gradient(model, radius, d=8.0, action=(2.0, 2.0, 0.0)):
-    """d(sigma_d^2 after the look-ahead)/d action at a belief with target straight ahead
-    (x = longitudinal, y = lateral); error term switched off as in the paper's Fig. 5."""
+def uncertainty_gradient(model, radius, d=12.0, action=(2.0, 2.0, 0.0)):
+    """d(sigma_d^2 after the look-ahead)/d action (x = longitudinal, y = lateral); error term
+    switched off as in the paper's Fig. 5. The belief is one the filter holds mid-episode about
+    a stationary target straight ahead (velocities known to a few cm/s, size to 5 %); the
+    channels report the testbed sensor's noise (2 % of each rate and of phi)."""
     params = model.default_params(w_distance_error=0.0, w_distance_variance=1.0, w_distance_std=0.0)
     beliefs = {
-        "robot": Belief(
-            jnp.asarray(action, dtype=F64), jnp.diag(jnp.asarray([0.1, 0.1, 0.1]) ** 2)
-        ),
+        "robot": Belief(jnp.asarray(action, dtype=F64), jnp.eye(3) * 0.01**2),
         "target": Belief(
-            jnp.asarray([0.0, d, 0.0, 0.0, radius], dtype=F64),
-            jnp.diag(jnp.asarray([0.05, 2.0, 0.3, 0.3, 0.05 * radius]) ** 2),
+            jnp.asarray([0.0, d, 0.0, 0.0, radius, 0.0], dtype=F64),
+            jnp.diag(jnp.asarray([0.02, 2.0, 0.05, 0.05, 0.05 * radius, 0.001]) ** 2),
         ),
     }
     meas = exact_channels(np.zeros(2), action[:2], [d, 0.0], radius)
-    zs = {ch: meas[ch] for ch in model.channels}
-    enabled = jnp.ones(len(model.interconnection_names), dtype=bool)
+    for ch in ("target/phi", "target/theta_dot", "target/phi_dot"):
+        meas[ch + ":var"] = jnp.asarray((0.02 * float(meas[ch])) ** 2)
+    obs, enabled = model.observe(meas, {ch: ON for ch in model.channels}, params)
     a = jnp.asarray(action, dtype=F64)
-    _, grad = model.goal_and_gradient(a, beliefs, zs, enabled, params)
+    _, grad = model.goal_and_gradient(a, beliefs, obs, enabled, params)
     return np.asarray(grad)
 
 

@@ -145,3 +145,20 @@ def test_determinism_and_vmap_equals_single():
             np.testing.assert_allclose(a, c[i], rtol=0, atol=1e-12)
     # different seeds really differ (random start bearing)
     assert not np.allclose(batched[0][0], batched[0][1])
+
+
+def test_sensors_report_their_nominal_noise_variance_not_the_disturbances():
+    """Each channel comes with "<channel>:var" = abs_std^2 + (rel_std * reported value)^2 of
+    its sensor: what a driver knows. A noise window (a disturbance) leaves it unchanged."""
+    p = W.default_params()
+    p = p._replace(visual_sensor=p.visual_sensor._replace(
+        noise_windows=W._windows([[0.0, 100.0, 5.0]], 3)))
+    s = init_world(jax.random.PRNGKey(3), p)
+    for _ in range(3):
+        s, meas, mask = jax.jit(W.world_step)(s, jnp.array([2.0, 1.0, 0.2]), p)
+    assert float(meas["target/theta" + W.VAR_SUFFIX]) == pytest.approx(0.02**2)
+    for ch in ("phi", "theta_dot", "phi_dot"):
+        z = float(meas[f"target/{ch}"])
+        assert float(meas[f"target/{ch}" + W.VAR_SUFFIX]) == pytest.approx((0.02 * z) ** 2)
+    np.testing.assert_allclose(meas["vel" + W.VAR_SUFFIX], [0.01**2] * 3)
+    assert meas["target/edges" + W.VAR_SUFFIX].shape == (2,)

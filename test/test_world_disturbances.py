@@ -144,7 +144,8 @@ def test_obstacles_start_frame_channels_and_collisions():
     np.testing.assert_allclose(s0.obstacle_pos, [[0.0, 10.0], [50.0, 50.0]], atol=1e-12)
     # Drive straight at the target through obstacle 0 (robot faces the target).
     states, meas, mask = scan_run(p, [[4.0, 0.0, 0.0]] * 60)
-    assert set(meas) == set(W.channel_names(2))
+    names = set(W.channel_names(2))
+    assert set(meas) == names | {n + W.VAR_SUFFIX for n in names}
     y = states.pose[:, 1]
     hit = np.abs(y - 10.0) < 1.0 + 0.3
     np.testing.assert_array_equal(states.collided[:, 1], hit)

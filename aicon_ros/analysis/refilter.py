@@ -57,22 +57,6 @@ class RefilterResult:
         }
 
 
-def _visual_objects(msg):
-    from aicon_ros.nodes.inputs import VisualObject
-
-    return [VisualObject(int(m.object_id), int(m.kind), bool(m.visible), float(m.bearing),
-                         float(m.visual_angle), float(m.bearing_rate), float(m.visual_angle_rate))
-            for m in msg.measurements]
-
-
-def _camera_objects(msg):
-    from aicon_ros.nodes.inputs import CameraObject
-
-    return [CameraObject(int(m.object_id), int(m.kind), bool(m.visible), float(m.right_edge),
-                         float(m.left_edge), float(m.right_edge_rate), float(m.left_edge_rate))
-            for m in msg.measurements]
-
-
 def _stamp(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
@@ -80,10 +64,10 @@ def _stamp(msg) -> int:
 def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
                   required=('velocity', 'visual_measurements'), estimator='target', label='d'):
     """(stamps, measurement list, mask list, previous actions, recorded d/σ, d_true) per tick."""
-    from aicon_ros.nodes.inputs import MeasurementAssembler
+    from aicon_ros.nodes import inputs
 
     shapes = {ch: (() if n == 1 else (n,)) for ch, n in channels.items()}
-    asm = MeasurementAssembler(shapes, required_topics=tuple(required))
+    asm = inputs.MeasurementAssembler(shapes, required_topics=tuple(required))
     ticks, meas_list, mask_list = [], [], []
     actions: dict[int, np.ndarray] = {}
     cmd_actions: dict[int, np.ndarray] = {}
@@ -103,9 +87,9 @@ def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
             elif key == 'target/velocity':
                 asm.add_target_velocity(stamp, log_ns, msg.twist.linear.x, msg.twist.linear.y)
             elif key == 'visual_measurements':
-                asm.add_visual(stamp, log_ns, _visual_objects(msg))
+                asm.add_visual(stamp, log_ns, inputs.visual_objects(msg))
             else:
-                asm.add_camera(stamp, log_ns, _camera_objects(msg))
+                asm.add_camera(stamp, log_ns, inputs.camera_objects(msg))
             done = asm.complete_stamp()
             if done is not None:
                 meas, mask, answered = asm.take(done)
@@ -134,7 +118,7 @@ def refilter(bag: str | os.PathLike[str], model_name: str = 'base', *, namespace
     import jax
     import jax.numpy as jnp
 
-    from aicon_ros.core import NetworkState, load_model
+    from aicon_ros.core import load_model
     from aicon_ros.core.network import jit
 
     model = load_model(model_name)
@@ -157,16 +141,16 @@ def refilter(bag: str | os.PathLike[str], model_name: str = 'base', *, namespace
           jnp.asarray(prev))
     e = model.labels[estimator].index(label)
 
-    def body(beliefs, x):
+    def body(state, x):
         meas, mask, a_prev = x
         # the un-jitted filter: the compiled entry points may not be nested in another jit
-        post, _pred, _z, applied, _reset = model._filter(
-            NetworkState(beliefs, a_prev), meas, mask, params)
-        b = post[estimator]
-        return post, (b.mean[e], jnp.sqrt(b.cov[e, e]), applied)
+        post, _pred, _obs, info = model.filter_fn(state._replace(action=a_prev), meas, mask,
+                                                  params)
+        b = post.beliefs[estimator]
+        return post, (b.mean[e], jnp.sqrt(b.cov[e, e]), info["applied"])
 
-    run = jit(lambda b0, xs: jax.lax.scan(body, b0, xs))
-    _, (d, s, applied) = run(model.init_state(params).beliefs, xs)
+    run = jit(lambda s0, xs: jax.lax.scan(body, s0, xs))
+    _, (d, s, applied) = run(model.init_state(params), xs)
     ticks_arr = np.asarray(ticks, dtype=np.int64)
     rec = np.array([recorded.get(int(t), (math.nan, math.nan)) for t in ticks_arr])
     d_true = np.full(len(ticks), math.nan)

@@ -1,25 +1,34 @@
-"""Extended Kalman filter pieces: predict through a differentiable forward model, and the
-implicit-constraint update used by every active interconnection.
+"""Extended Kalman filter pieces over the network's joint state: predict through the composed
+forward models, and the implicit-constraint update used by every active interconnection.
 
-Cross-correlations: the network keeps one Gaussian per estimator and no cross-covariances.
-An interconnection c(x_1..x_M, z) = 0 updates every connected estimator i with
+The network keeps one mean per estimator and ONE joint covariance P over all of them (8 states
+for the base model, 23 with three obstacles). An interconnection c(x_1..x_M, z) = 0 touches a
+few estimators; with H = dc/dx (zero outside its estimators), G = dc/dz and R = diag(std^2):
 
-    H_i = dc/dx_i,  G = dc/dz,  S = sum_j H_j P_j H_j^T + G R G^T,
-    K_i = P_i H_i^T S^-1,  x_i <- x_i - K_i c,
-    P_i <- (I - K_i H_i) P_i (I - K_i H_i)^T + K_i N_i K_i^T
+    S = H P H^T + G R G^T,   K = P H^T S^-1,   x <- x - K c,
+    P <- (I - K H) P (I - K H)^T + K G R G^T K^T                         (Joseph form)
 
-with N_i = S - H_i P_i H_i^T (the other estimators' uncertainty plus sensor noise, as seen by
-estimator i; Joseph form). Because S is the same for every i, this is exactly the joint EKF
-update of the stacked state with a block-diagonal prior, after which the new cross-covariance
-blocks (-K_i H_j P_j) are discarded. Dropping them makes estimators slightly over-confident
-when the same information is reused by a later interconnection; it keeps every update local and
-cheap, which is what AICON's modular network relies on.
+This is the exact EKF update of the stacked state: every estimator correlated with the touched
+ones moves too, and information used once is never counted twice.
+
+Innovation check (manoeuvre detection). The constant-velocity and constant-size assumptions
+of R1/R2 are wrong whenever a target manoeuvres, grows, or the robot is pushed. Such a break
+shows as an innovation far outside its predicted spread: normalised innovation squared
+NIS = c^T S^-1 c above `gate`. The update then first adds manoeuvre noise to the connected
+estimators, P <- P + beta Q_m (Q_m = diag(m^2) over their states, zero elsewhere; `m` is each
+estimator's manoeuvre scale), with beta chosen so the inflated NIS equals the gate. Q_m spans
+every way the assumption can break (a jump in bearing, distance, velocity or size), not only
+the directions this interconnection sees: a target that starts to grow while the robot stands
+still shows only in phi_dot, which alone cannot tell growth from approach, and the filter must
+become unsure of both, so that the goal's uncertainty terms make the robot look (explore)
+instead of settling on the first explanation. beta is reported per interconnection
+(info["inflation"]).
 """
 
 import jax
 import jax.numpy as jnp
 
-from aicon_ros.core.gaussian import Belief, condition
+from aicon_ros.core.gaussian import condition
 
 
 # XLA on CPU runs every dot and LAPACK call as its own kernel (~0.5-2 us each for 5x5 matrices);
@@ -58,25 +67,17 @@ def solve_spd(s, b):
     return jnp.stack(x)
 
 
-def predict(belief: Belief, forward, inputs, input_covs, q_std, params, floor):
-    """EKF predict x' = f(x, inputs, params) with autodiff Jacobians.
-
-    P' = F P F^T + sum_u F_u P_u F_u^T + diag(q_std^2) dt. Inputs that are other estimators'
-    beliefs (input_covs[k] is not None) contribute their covariance as extra process noise (no
-    cross-covariances are kept); the action enters deterministically. q_std is a noise density
-    per sqrt(second), so the filter's behaviour does not change with dt.
-    """
-
-    def f(x, u):
-        return forward(x, u, params)
-
-    mean = f(belief.mean, tuple(inputs))
-    jac_x, jac_u = jax.jacfwd(f, argnums=(0, 1))(belief.mean, tuple(inputs))
-    cov = sandwich(jac_x, belief.cov) + jnp.diag(q_std**2) * params["dt"]
-    for ju, pu in zip(jac_u, input_covs):
-        if pu is not None:
-            cov = cov + sandwich(ju, pu)
-    return Belief(mean, condition(cov, floor))
+def predict(mean, cov, forward, q_var, floor):
+    """EKF predict of the joint state: x' = forward(x, w) at w = 0, with w the process noise
+    (one entry per state, added to each estimator's own prediction, so an estimator that reads
+    another's predicted state also receives that estimator's noise: the cross-covariance this
+    creates is kept). P' = F_x P F_x^T + F_w diag(q_var) F_w^T, Jacobians by autodiff.
+    `q_var` is the process noise variance of this step (density^2 * dt)."""
+    w0 = jnp.zeros_like(mean)
+    new = forward(mean, w0)
+    jac_x, jac_w = jax.jacfwd(forward, argnums=(0, 1))(mean, w0)
+    p = sandwich(jac_x, cov) + mm(jac_w * q_var[None, :], jac_w.T)
+    return new, condition(p, floor)
 
 
 def linearize_constraint(constraint, means, z, params):
@@ -98,51 +99,92 @@ def linearize_constraint(constraint, means, z, params):
     return res, hs, g
 
 
-def implicit_update(beliefs, constraint, z, noise_std, params, valid, floor, innovation=True):
-    """Update all connected beliefs simultaneously from the same pre-update values.
+def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
+           innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1):
+    """One interconnection on the joint state.
+
+    `index`: (joint indices of the connected estimators' states in the constraint's order,
+    sizes per estimator), static. `manoeuvre`: per connected state, the manoeuvre noise std
+    (innovation check above; None or gate None: no check). Returns
+    (mean, cov, applied, nis, beta).
 
     innovation=False is the look-ahead: the interconnection is fed the measurement it expects,
-    so c = 0 and only the covariances change. For constraints affine in z (all of ours; required
-    of any constraint, see docs/design.md) H_i does not depend on z, so this equals feeding the
-    expected measurement explicitly (tested).
+    so c = 0 and only the covariance changes (P - U S^-1 U^T). For constraints affine in z (all
+    of ours; required of any constraint, see docs/design.md) H does not depend on z, so this
+    equals feeding the expected measurement explicitly (tested).
+
+    iterations > 1: iterated EKF (Gauss-Newton on the posterior mode, relinearising the
+    constraint at each new estimate; the covariance uses the last linearisation). A broad prior
+    (the first seconds of an episode: distance known to +-10 m) linearised at its mean gives a
+    wrong and over-confident posterior; relinearising removes most of that error.
 
     The gain is stop-gradient'ed in the mean correction: differentiating K through c would let
     gradient descent pick actions that merely make the filter *believe* it is closer to the goal
     (the authors' framework does the same). With expected measurements c is zero anyway.
-    Returns (new beliefs tuple, applied flag).
     """
-    means = tuple(b.mean for b in beliefs)
-    res, hs, g = linearize_constraint(constraint, means, z, params)
+    idx, sizes = index
+
+    def lin(x):
+        parts, start = [], 0
+        for n in sizes:
+            parts.append(x[idx[start:start + n]])
+            start += n
+        res, hs, g = linearize_constraint(constraint, parts, z, params)
+        return res, jnp.concatenate(hs, axis=1), g
+
+    res, h, g = lin(mean)
     m = res.shape[0]
-    ph = [mm(b.cov, h.T) for h, b in zip(hs, beliefs)]  # P_i H_i^T
-    hph = [mm(h, u) for h, u in zip(hs, ph)]
-    s = sum(hph) + mm(g * noise_std**2, g.T)
-    s = 0.5 * (s + s.T)
+    u = mm(cov[:, idx], h.T)  # P H^T, N x m
+    a = mm(h, u[idx, :])  # H P H^T
+    a = 0.5 * (a + a.T)
+    b = mm(g * noise_std**2, g.T)  # G R G^T
+    b = 0.5 * (b + b.T)
+    s = a + b
     # An innovation variance this small means a degenerate belief with no sensor noise: refuse.
     s_ok = jnp.all(jnp.isfinite(s)) & jnp.all(jnp.diagonal(s) > 1e-30)
+    zero = jnp.zeros(())
     if not innovation:
-        # Look-ahead: P_i - U_i S^-1 U_i^T with U_i = P_i H_i^T. Equal to the Joseph form for the
-        # optimal gain, half the matrix products; the result only feeds the goal, never the
-        # stored belief, so the Joseph form's robustness is not needed here.
         valid = valid & s_ok
         s = jnp.where(valid, s, jnp.eye(m))
-        out = []
-        for b, u in zip(beliefs, ph):
-            cov = b.cov - mm(u, solve_spd(s, u.T))
-            cov = condition(cov, floor)
-            out.append(Belief(b.mean, jnp.where(valid, cov, b.cov)))
-        return tuple(out), valid
+        p = cov - mm(u, solve_spd(s, u.T))
+        return mean, jnp.where(valid, condition(p, floor), cov), valid, zero, zero
     valid = valid & s_ok & jnp.all(jnp.isfinite(res))
     # Where the update is skipped, compute on a harmless S so no NaN leaks into gradients.
     s = jnp.where(valid, s, jnp.eye(m))
     res = jnp.where(valid, res, 0.0)
-    out = []
-    for h, b, hp, u in zip(hs, beliefs, hph, ph):
-        gain = solve_spd(s, u.T).T  # P H^T S^-1 (S symmetric)
-        n = b.mean.shape[0]
-        mean = b.mean - mm(jax.lax.stop_gradient(gain), res)
-        a = jnp.eye(n) - mm(gain, h)
-        cov = sandwich(a, b.cov) + sandwich(gain, s - hp)
-        cov = condition(cov, floor)
-        out.append(Belief(jnp.where(valid, mean, b.mean), jnp.where(valid, cov, b.cov)))
-    return tuple(out), valid
+    nis = jnp.sum(res * solve_spd(s, res))
+    beta = zero
+    if gate is not None and manoeuvre is not None:
+        qm = jnp.asarray(manoeuvre) ** 2
+        c = mm(h * qm[None, :], h.T)  # H Q_m H^T
+        tc, ts = jnp.trace(c), jnp.trace(s)
+        # S + beta C has the gated NIS when C is proportional to S (exact for m = 1).
+        wanted = (nis / gate - 1.0) * ts / jnp.where(tc > 1e-300, tc, 1.0)
+        beta = jnp.where(valid & (nis > gate) & (tc > 1e-300),
+                         jnp.clip(wanted, 0.0, inflation_max), 0.0)
+        cov = cov.at[idx, idx].add(beta * qm)
+        u = mm(cov[:, idx], h.T)
+        s = jnp.where(valid, s + beta * c, jnp.eye(m))
+    n = mean.shape[0]
+    k = solve_spd(s, u.T).T  # P H^T S^-1
+    new_mean = mean - mm(jax.lax.stop_gradient(k), res)
+    for _ in range(iterations - 1):
+        # Constraint linearised at the current estimate x_i, evaluated at the prior mean:
+        # c(x_i) + H_i (mean - x_i); Gauss-Newton step from the prior.
+        res_i, h, g_i = lin(new_mean)
+        res_i = jnp.where(valid, res_i, 0.0)
+        h = jnp.where(valid, h, 0.0)
+        r_lin = res_i + mm(h, (mean - new_mean)[idx])
+        u = mm(cov[:, idx], h.T)
+        b = mm(g_i * noise_std**2, g_i.T)
+        b = 0.5 * (b + b.T)
+        s_i = 0.5 * (mm(h, u[idx, :]) + mm(h, u[idx, :]).T) + b
+        s_i = jnp.where(valid & jnp.all(jnp.diagonal(s_i) > 1e-30), s_i, jnp.eye(m))
+        k = solve_spd(s_i, u.T).T
+        new_mean = mean - mm(jax.lax.stop_gradient(k), r_lin)
+    h_full = jnp.zeros((m, n), h.dtype).at[:, idx].set(h)
+    i_kh = jnp.eye(n) - mm(k, h_full)
+    p = condition(sandwich(i_kh, cov) + sandwich(k, b), floor)
+    ok = valid & jnp.all(jnp.isfinite(new_mean))
+    return (jnp.where(ok, new_mean, mean), jnp.where(ok, p, cov), ok,
+            jnp.where(valid, nis, 0.0), beta)

@@ -159,6 +159,16 @@ def load_raw(name_or_path, _seen=()):
     return merged
 
 
+def _weighted_by(ic):
+    """`weighted_by: estimator.label` -> (estimator, label)."""
+    ref = ic.get("weighted_by")
+    if ref is None:
+        return None
+    if not isinstance(ref, str) or "." not in ref:
+        raise ValueError(f"interconnection {ic['name']!r}: weighted_by must be 'estimator.label'")
+    return tuple(ref.split(".", 1))
+
+
 def spec_from_dict(raw):
     try:
         regs = "aicon_ros.core.regularities"
@@ -172,6 +182,7 @@ def spec_from_dict(raw):
                 prior_mean=e["prior"]["mean"],
                 prior_std=e["prior"]["std"],
                 angles=tuple(e.get("angles", [])),
+                manoeuvre=e.get("manoeuvre"),
             )
             for e in raw["estimators"]
         )
@@ -182,6 +193,8 @@ def spec_from_dict(raw):
                 estimators=tuple(i["estimators"]),
                 channels=tuple(i["channels"]),
                 noise=i["noise"],
+                weight=_weighted_by(i),
+                floor=i.get("floor"),
             )
             for i in raw["interconnections"]
         )
@@ -213,6 +226,8 @@ def spec_from_dict(raw):
             goals=goals,
             channels=tuple(used),
             params=dict(raw.get("params", {})),
+            features=tuple(raw.get("features", ())),
+            iterations=int(raw.get("filter", {}).get("iterations", 1)),
         )
     except KeyError as e:
         raise ValueError(f"model {raw.get('name', '?')!r}: missing key {e}") from e

@@ -5,15 +5,23 @@ turns it into a CompiledModel whose `step(state, measurements, mask, params)` ru
 (docs/design.md, "Step order"):
 
 1. predict every estimator in configuration order with the action issued at t-1 (estimators
-   that take another estimator as input see its *predicted* belief);
-2. update with this tick's measurements: interconnections in configuration order, each
-   updating all its estimators at once from the same pre-update values (ekf.implicit_update);
+   that take another estimator as input see its *predicted* state, noise included);
+2. update with this tick's measurements: interconnections in configuration order, each an EKF
+   update of the joint state (ekf.update), with the innovation check that inflates the
+   covariance when an assumption breaks;
 3. act: a_t = project(leak * a_{t-1} - gain * grad_a g), g evaluated after a look-ahead from the
    posterior (predict with soft_saturate(a), then every interconnection applied in 2, fed its
    expected measurement), gradient taken at a = a_{t-1}.
 
+Beliefs: one mean per estimator and one joint covariance over all of them (NetworkState). Goals
+and messages see each estimator's marginal belief (`state.beliefs`).
+
 Structure (which estimators, interconnections, goals, channels) is static; every number is in
 the params pytree, so changing gains, noise or d_desired never retraces.
+
+Measurement noise: each interconnection has a configured std (params[noise]); a measurement
+dict may carry a per-channel variance under "<channel>:var" (same shape as the channel; what
+the message reports), used where finite and > 0, else the configured value.
 """
 
 from dataclasses import dataclass, field
@@ -25,15 +33,16 @@ import numpy as np
 
 from aicon_ros.core import action as action_mod
 from aicon_ros.core import ekf
-from aicon_ros.core.gaussian import Belief, is_healthy, std, wrap_angle
+from aicon_ros.core.gaussian import Belief, condition, wrap_angle
 from aicon_ros.core.packed import Packed, layout_of
 
 ACTION = "action"
+VAR_SUFFIX = ":var"  # measurement key suffix of a channel's per-step noise variance
 
 # XLA CPU options for every compiled AICON function: the classic (non-"fusion emitter") CPU
 # code generator compiles this graph of many tiny ops ~4x faster (about 3 s instead of 12 s for
 # the base step) and runs it as fast or faster (benchmarks/bench_core.py). Pass them to your own
-# jax.jit around model._step (e.g. world + controller in one lax.scan): `jit(fn)` below.
+# jax.jit around model.step_fn (e.g. world + controller in one lax.scan): `jit(fn)` below.
 COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
@@ -52,6 +61,7 @@ class EstimatorSpec:
     prior_mean: str  # params key, shape (n,)
     prior_std: str  # params key, shape (n,)
     angles: tuple = ()  # labels whose mean is wrapped to (-pi, pi]
+    manoeuvre: str | None = None  # params key: manoeuvre noise std per state (ekf.update)
 
 
 @dataclass(frozen=True)
@@ -61,6 +71,12 @@ class InterconnectionSpec:
     estimators: tuple
     channels: tuple
     noise: str  # params key: measurement std, shape (size of z,)
+    # (estimator, label) of a probability in [0, 1] that weights this interconnection: its
+    # measurement variance is divided by it (E4 visibility). None: unweighted.
+    weight: tuple | None = None
+    # params key: model-error std added in quadrature to the measurement noise (the constraint
+    # is not exact: linearisation, discretisation), shape (size of z,). None: no floor.
+    floor: str | None = None
 
 
 @dataclass(frozen=True)
@@ -87,45 +103,132 @@ class ModelSpec:
     goals: tuple
     channels: tuple  # (name, size) pairs
     params: dict = field(default_factory=dict, compare=False, hash=False)
+    features: tuple = ()  # world features this model covers (models.FEATURES)
+    iterations: int = 1  # Gauss-Newton iterations of every real update (1: plain EKF)
+
+
+def _block_diag(blocks, xp):
+    n = sum(b.shape[-1] for b in blocks)
+    out = xp.zeros((n, n))
+    s = 0
+    for b in blocks:
+        k = b.shape[-1]
+        if xp is np:
+            out[s:s + k, s:s + k] = b
+        else:
+            out = out.at[s:s + k, s:s + k].set(b)
+        s += k
+    return out
 
 
 @jax.tree_util.register_pytree_node_class
 class NetworkState:
-    """beliefs (estimator name -> Belief) and the action issued at the previous tick, stored
-    as ONE flat array (one pytree leaf: cheaper jit dispatch and scan carries). Reads like the
-    NamedTuple it replaces: `.beliefs`, `.action`, `._replace(...)`."""
+    """The network's belief, the action issued at the previous tick and the measurement-noise
+    scales, stored as ONE flat array (one pytree leaf: cheaper jit dispatch and scan carries):
+    every estimator's mean (configuration order), the joint covariance over them, the action,
+    and per interconnection the log of its noise scale (network module docstring).
 
-    __slots__ = ("flat", "layout")
+    `state.beliefs` gives each estimator's marginal Belief, `state.mean` / `state.cov` the joint.
+    `NetworkState(beliefs, action)` builds a state from per-estimator beliefs with no
+    cross-covariance and unit noise scales (numpy in, numpy out: no device ops); the model's
+    `init_state` and `state_from_beliefs` give the number of interconnections.
+    """
 
-    def __init__(self, beliefs=None, action=None, *, flat=None, layout=None):
+    __slots__ = ("flat", "blocks", "n_action")
+
+    def __init__(self, beliefs=None, action=None, *, mean=None, cov=None, noise_scale=None,
+                 n_interconnections=0, blocks=None, flat=None, n_action=None):
         if flat is None:
-            packed = Packed.pack({"beliefs": dict(beliefs), "action": action})
-            flat, layout = packed.flat, packed.layout
-        self.flat, self.layout = flat, layout
+            if beliefs is not None:
+                blocks = tuple((k, int(np.shape(b.mean)[-1])) for k, b in beliefs.items())
+                host = all(isinstance(b.mean, np.ndarray) and isinstance(b.cov, np.ndarray)
+                           for b in beliefs.values()) and isinstance(action, np.ndarray)
+                xp = np if host else jnp
+                mean = xp.concatenate([xp.asarray(b.mean, dtype=np.float64)
+                                       for b in beliefs.values()])
+                cov = _block_diag([xp.asarray(b.cov, dtype=np.float64)
+                                   for b in beliefs.values()], xp)
+            else:
+                xp = np if isinstance(mean, np.ndarray) and isinstance(cov, np.ndarray) else jnp
+            if noise_scale is None:
+                noise_scale = np.zeros(n_interconnections)
+            action = xp.asarray(action, dtype=np.float64)
+            n_action = int(action.shape[-1])
+            flat = xp.concatenate([xp.ravel(mean), xp.ravel(cov), xp.ravel(action),
+                                   xp.ravel(xp.asarray(noise_scale, dtype=np.float64))])
+        self.flat, self.blocks, self.n_action = flat, tuple(blocks), int(n_action)
 
     @property
-    def beliefs(self):
-        return Packed(self.flat, self.layout)["beliefs"]
+    def n_state(self):
+        return sum(n for _, n in self.blocks)
+
+    @property
+    def mean(self):
+        return self.flat[..., : self.n_state]
+
+    @property
+    def cov(self):
+        n = self.n_state
+        return self.flat[..., n: n + n * n].reshape(self.flat.shape[:-1] + (n, n))
 
     @property
     def action(self):
-        return Packed(self.flat, self.layout)["action"]
+        n = self.n_state
+        return self.flat[..., n + n * n: n + n * n + self.n_action]
 
-    def _replace(self, beliefs=None, action=None):
+    @property
+    def noise_scale(self):
+        """log of each interconnection's measurement-noise std scale (0: as reported)."""
+        return self.flat[..., self.n_state * (self.n_state + 1) + self.n_action:]
+
+    @property
+    def beliefs(self):
+        """Marginal belief per estimator (dict name -> Belief)."""
+        mean, cov = self.mean, self.cov
+        out, s = {}, 0
+        for name, n in self.blocks:
+            out[name] = Belief(mean[..., s:s + n], cov[..., s:s + n, s:s + n])
+            s += n
+        return out
+
+    def _replace(self, action=None, mean=None, cov=None, noise_scale=None):
         return NetworkState(
-            self.beliefs if beliefs is None else beliefs,
-            self.action if action is None else action,
+            action=self.action if action is None else action,
+            mean=self.mean if mean is None else mean,
+            cov=self.cov if cov is None else cov,
+            noise_scale=self.noise_scale if noise_scale is None else noise_scale,
+            blocks=self.blocks,
         )
 
     def tree_flatten(self):
-        return (self.flat,), self.layout
+        return (self.flat,), (self.blocks, self.n_action)
 
     @classmethod
-    def tree_unflatten(cls, layout, children):
-        return cls(flat=children[0], layout=layout)
+    def tree_unflatten(cls, aux, children):
+        return cls(flat=children[0], blocks=aux[0], n_action=aux[1])
 
     def __repr__(self):
-        return f"NetworkState(estimators={list(self.beliefs)}, action={self.action})"
+        return f"NetworkState(estimators={[b[0] for b in self.blocks]}, action={self.action})"
+
+
+class Observed:
+    """What the filter made of one tick's measurements, as the look-ahead reuses it: per
+    interconnection the safe measurement vector `z` (invalid channels zeroed) and the noise std
+    `std` its update used (reported or configured, model-error floor and noise scale included;
+    the visibility weight is applied where the belief is). A pytree."""
+
+    def __init__(self, z, std):
+        self.z, self.std = tuple(z), tuple(std)
+
+    def tree_flatten(self):
+        return (self.z, self.std), None
+
+    @classmethod
+    def tree_unflatten(cls, aux, children):
+        return cls(*children)
+
+
+jax.tree_util.register_pytree_node_class(Observed)
 
 
 class CompiledModel:
@@ -135,6 +238,7 @@ class CompiledModel:
         _validate_spec(spec)
         self.spec = spec
         self.name = spec.name
+        self.features = tuple(spec.features)
         self.action_labels = tuple(spec.action_labels)
         self.estimator_names = tuple(e.name for e in spec.estimators)
         self.interconnection_names = tuple(i.name for i in spec.interconnections)
@@ -143,20 +247,46 @@ class CompiledModel:
         self.labels = {e.name: tuple(e.labels) for e in spec.estimators}
         self._limits = tuple((tuple(lim.indices), lim.param) for lim in spec.limits)
         self._goal_args = [_resolve_goal_args(g, self.labels) for g in spec.goals]
+        # Joint state layout: estimators in configuration order.
+        self.slices, s = {}, 0
+        for e in spec.estimators:
+            self.slices[e.name] = (s, len(e.labels))
+            s += len(e.labels)
+        self.n_state = s
+        self.blocks = tuple((e.name, len(e.labels)) for e in spec.estimators)
+        self.state_labels = tuple(f"{e.name}.{lab}" for e in spec.estimators for lab in e.labels)
+        self._angle_idx = np.asarray(
+            [self.slices[e.name][0] + e.labels.index(a) for e in spec.estimators
+             for a in e.angles], dtype=np.int32)
+        self._ic_index = []
+        for ic in spec.interconnections:
+            idx = np.concatenate([np.arange(*self._range(n)) for n in ic.estimators])
+            self._ic_index.append((idx.astype(np.int32),
+                                   tuple(self.slices[n][1] for n in ic.estimators)))
+        self._ic_weight = [None if ic.weight is None else
+                           self.slices[ic.weight[0]][0] + self.labels[ic.weight[0]]
+                           .index(ic.weight[1]) for ic in spec.interconnections]
         self.trace_count = 0  # incremented whenever a step function is traced (tests)
         defaults = {k: np.asarray(v, dtype=np.float64) for k, v in spec.params.items()}
         self.param_layout = layout_of(defaults)
-        self.step = _Entry(self, jit(self._step), 3)
+        self.step = _Entry(self, jit(self.step_fn), 3)
         self.step_with_contributions = _Entry(
-            self, jit(lambda s, m, k, p: self._step(s, m, k, p, contributions=True)), 3
+            self, jit(lambda s, m, k, p: self.step_fn(s, m, k, p, contributions=True)), 3
         )
-        self.filter = _Entry(self, jit(self._filter), 3)
+        self.filter = _Entry(self, jit(self.filter_fn), 3)
+        self.observe = _Entry(
+            self, jit(lambda m, k, p: self._observe(m, k, jnp.zeros(len(self._ic_index)), p)), 2
+        )
         self.lookahead_goal = _Entry(self, jit(self._lookahead_goal), 4)
         self.goal_and_gradient = _Entry(self, jit(self._goal_and_grad), 4)
         # Reverse mode, as an independent check of the forward-mode gradient the step uses.
         self.action_gradient = _Entry(
             self, jit(jax.grad(lambda *a: self._lookahead_goal(*a)[0])), 4
         )
+
+    def _range(self, name):
+        s, n = self.slices[name]
+        return s, s + n
 
     # ---- params and state -------------------------------------------------------------
     def default_params(self, **overrides):
@@ -191,14 +321,19 @@ class CompiledModel:
         for k, v in params.items():
             if not np.all(np.isfinite(np.asarray(v))):
                 raise ValueError(f"parameter {k!r} is not finite: {v}")
-        positive = ["dt", "cov_floor", "measurement_bound", "state_bound"]
+        positive = ["dt", "cov_floor", "measurement_bound", "state_bound", "innovation_gate"]
+        positive += ["noise_scale_max"]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
         for k in positive:
             if np.any(np.asarray(params[k]) <= 0):
                 raise ValueError(f"parameter {k!r} must be > 0, got {params[k]}")
-        for k in [e.process_noise for e in self.spec.estimators]:
+        nonneg = [e.process_noise for e in self.spec.estimators]
+        nonneg += ["inflation_max", "noise_adaptation"]
+        nonneg += [e.manoeuvre for e in self.spec.estimators if e.manoeuvre is not None]
+        nonneg += [i.floor for i in self.spec.interconnections if i.floor is not None]
+        for k in nonneg:
             if np.any(np.asarray(params[k]) < 0):
                 raise ValueError(f"parameter {k!r} must be >= 0, got {params[k]}")
         if not 0.0 <= float(params["saturation_knee"]) < 1.0:
@@ -213,8 +348,21 @@ class CompiledModel:
             for e in self.spec.estimators
         }
 
+    def _prior_joint(self, params):
+        mean = jnp.concatenate([jnp.asarray(params[e.prior_mean]) for e in self.spec.estimators])
+        std = jnp.concatenate([jnp.asarray(params[e.prior_std]) for e in self.spec.estimators])
+        return mean, jnp.diag(std**2)
+
     def init_state(self, params):
-        return NetworkState(self.prior(params), jnp.zeros(len(self.action_labels)))
+        mean, cov = self._prior_joint(params)
+        return NetworkState(mean=mean, cov=cov, action=jnp.zeros(len(self.action_labels)),
+                            noise_scale=jnp.zeros(len(self.interconnection_names)),
+                            blocks=self.blocks)
+
+    def state_from_beliefs(self, beliefs, action):
+        """A NetworkState from per-estimator beliefs (model order, no cross-covariance)."""
+        return NetworkState({n: beliefs[n] for n in self.estimator_names}, action,
+                            n_interconnections=len(self.interconnection_names))
 
     def empty_measurements(self):
         """Zero measurements and an all-False mask with the model's channel keys and shapes."""
@@ -222,60 +370,80 @@ class CompiledModel:
         return meas, {ch: jnp.asarray(False) for ch in self.channels}
 
     # ---- network pieces -----------------------------------------------------------------
-    def _predict(self, beliefs, action, params):
+    def marginals(self, mean, cov):
         out = {}
-        floor = params["cov_floor"]
-        for e in self.spec.estimators:
-            inputs, covs = [], []
-            for name in e.inputs:
-                if name == ACTION:
-                    inputs.append(action)
-                    covs.append(None)
-                else:
-                    inputs.append(out[name].mean)
-                    covs.append(out[name].cov)
-            out[e.name] = ekf.predict(
-                beliefs[e.name], e.forward, inputs, covs, params[e.process_noise], params, floor
-            )
+        for name, (s, n) in self.slices.items():
+            out[name] = Belief(mean[s:s + n], cov[s:s + n, s:s + n])
         return out
 
-    def _wrap(self, beliefs):
-        for e in self.spec.estimators:
-            if e.angles:
-                idx = jnp.asarray([e.labels.index(a) for a in e.angles])
-                b = beliefs[e.name]
-                beliefs[e.name] = Belief(b.mean.at[idx].set(wrap_angle(b.mean[idx])), b.cov)
-        return beliefs
+    def _predict(self, mean, cov, action, params):
+        """Joint predict with the action applied over the last interval (step 1)."""
 
-    def _update(self, beliefs, z, enabled, params, innovation):
-        """Interconnections in configuration order; returns (beliefs, applied flags)."""
-        beliefs = dict(beliefs)
-        applied = []
+        def forward(x, w):
+            out, parts = {}, []
+            for e in self.spec.estimators:
+                s, n = self.slices[e.name]
+                inputs = tuple(action if i == ACTION else out[i] for i in e.inputs)
+                xe = e.forward(x[s:s + n], inputs, params) + w[s:s + n]
+                out[e.name] = xe
+                parts.append(xe)
+            return jnp.concatenate(parts)
+
+        q = jnp.concatenate([jnp.asarray(params[e.process_noise]) ** 2
+                             for e in self.spec.estimators]) * params["dt"]
+        return ekf.predict(mean, cov, forward, q, params["cov_floor"])
+
+    def _wrap(self, mean):
+        if self._angle_idx.size == 0:
+            return mean
+        return mean.at[self._angle_idx].set(wrap_angle(mean[self._angle_idx]))
+
+    def _weighted(self, k, std, mean, params):
+        """std of interconnection k divided by sqrt(weight) for a weighted interconnection."""
+        if self._ic_weight[k] is None:
+            return std
+        w = jnp.clip(mean[self._ic_weight[k]], params["weight_floor"], 1.0)
+        return std / jnp.sqrt(w)
+
+    def _update(self, mean, cov, obs, enabled, params, innovation):
+        """Interconnections in configuration order (step 2, or the look-ahead's).
+        Returns (mean, cov, applied flags, nis, inflation)."""
+        applied, nis, beta = [], [], []
         for k, ic in enumerate(self.spec.interconnections):
-            zk = jnp.concatenate([jnp.reshape(z[ch], (-1,)) for ch in ic.channels])
-            new, ok = ekf.implicit_update(
-                tuple(beliefs[n] for n in ic.estimators),
-                ic.constraint,
-                zk,
-                params[ic.noise],
-                params,
-                enabled[k],
-                params["cov_floor"],
-                innovation=innovation,
+            zk = obs.z[k]
+            gate = _chi2_gate(params["innovation_gate"], zk.shape[0]) if innovation else None
+            mean, cov, ok, nis_k, beta_k = ekf.update(
+                mean, cov, self._ic_index[k], ic.constraint, params, zk,
+                self._weighted(k, obs.std[k], mean, params), enabled[k], params["cov_floor"],
+                innovation=innovation, gate=gate, manoeuvre=self._manoeuvre(ic, params),
+                inflation_max=params["inflation_max"],
+                iterations=self.spec.iterations if innovation else 1,
             )
-            for n, b in zip(ic.estimators, new):
-                beliefs[n] = b
             applied.append(ok)
-        return beliefs, jnp.stack(applied)
+            nis.append(nis_k)
+            beta.append(beta_k)
+        return mean, cov, jnp.stack(applied), jnp.stack(nis), jnp.stack(beta)
 
-    def _channel_validity(self, meas, mask, params):
-        zs, valid = {}, {}
+    def _manoeuvre(self, ic, params):
+        parts = []
+        for name in ic.estimators:
+            e = self.spec.estimators[self.estimator_names.index(name)]
+            n = len(e.labels)
+            parts.append(jnp.zeros(n) if e.manoeuvre is None
+                         else jnp.broadcast_to(jnp.asarray(params[e.manoeuvre]), (n,)))
+        return jnp.concatenate(parts)
+
+    def _observe(self, meas, mask, noise_scale, params):
+        """Channel validity, then per interconnection its measurement vector and noise std:
+        the reported std where the message carries a usable variance, else the configured one;
+        the model-error floor added in quadrature; times the adapted noise scale."""
+        zs, valid, reported = {}, {}, {}
         for ch, n in self.channels.items():
             if ch not in meas or ch not in mask:
                 raise ValueError(
                     f"model {self.name!r}: channel {ch!r} missing from measurements/mask"
                 )
-            z = jnp.asarray(meas[ch], dtype=jnp.float64)
+            z = jnp.ravel(jnp.asarray(meas[ch], dtype=jnp.float64))
             if z.size != n:
                 raise ValueError(f"channel {ch!r}: size {z.size}, expected {n}")
             ok = (
@@ -285,7 +453,41 @@ class CompiledModel:
             )
             valid[ch] = ok
             zs[ch] = jnp.where(ok, z, 0.0)
-        return zs, valid
+            var = meas.get(ch + VAR_SUFFIX)
+            if var is None:
+                reported[ch] = jnp.full((n,), jnp.nan)
+            else:
+                var = jnp.ravel(jnp.asarray(var, dtype=jnp.float64))
+                if var.size != n:
+                    raise ValueError(f"channel {ch + VAR_SUFFIX!r}: size {var.size}, expected {n}")
+                good = jnp.isfinite(var) & (var > 0.0) & (var < params["measurement_bound"])
+                reported[ch] = jnp.where(good, jnp.sqrt(jnp.where(good, var, 1.0)), jnp.nan)
+        z_ic, std_ic = [], []
+        for k, ic in enumerate(self.spec.interconnections):
+            z_ic.append(jnp.concatenate([zs[ch] for ch in ic.channels]))
+            rep = jnp.concatenate([reported[ch] for ch in ic.channels])
+            configured = jnp.broadcast_to(jnp.asarray(params[ic.noise]), rep.shape)
+            std = jnp.where(jnp.isfinite(rep), rep, configured)
+            if ic.floor is not None:
+                std = jnp.sqrt(std**2 + jnp.asarray(params[ic.floor]) ** 2)
+            std_ic.append(std * jnp.exp(noise_scale[k]))
+        enabled = jnp.stack([jnp.all(jnp.stack([valid[ch] for ch in ic.channels]))
+                             for ic in self.spec.interconnections])
+        return Observed(z_ic, std_ic), enabled
+
+    def _adapt_noise(self, noise_scale, nis, applied, params):
+        """Measurement-noise scale per interconnection (log std): moves by `noise_adaptation`
+        times (NIS/m - 1), the NIS capped at the gate, so a sensor noisier than it reports is
+        trusted less within a few ticks, and a single manoeuvre moves it little. Never below
+        the reported/configured noise (log scale >= 0), never above `noise_scale_max`."""
+        out = []
+        for k, ic in enumerate(self.spec.interconnections):
+            m = sum(self.channels[ch] for ch in ic.channels)
+            gate = _chi2_gate(params["innovation_gate"], m)
+            step = params["noise_adaptation"] * (jnp.minimum(nis[k], gate) / m - 1.0)
+            new = jnp.clip(noise_scale[k] + 0.5 * step, 0.0, jnp.log(params["noise_scale_max"]))
+            out.append(jnp.where(applied[k], new, noise_scale[k]))
+        return jnp.stack(out)
 
     def _goal_terms(self, beliefs, params):
         return {
@@ -293,77 +495,120 @@ class CompiledModel:
             for g, args in zip(self.spec.goals, self._goal_args)
         }
 
-    def _lookahead_goal(self, action, beliefs, z, enabled, params):
-        """Goal after one look-ahead step driven by `action`; returns (goal, terms)."""
+    def _joint(self, state):
+        if isinstance(state, NetworkState):
+            return state.mean, state.cov
+        s = self.state_from_beliefs(state, jnp.zeros(len(self.action_labels)))
+        return s.mean, s.cov
+
+    def _lookahead_goal(self, action, state, obs, enabled, params):
+        """Goal after one look-ahead step driven by `action` from `state` (a NetworkState, or
+        a dict of per-estimator beliefs); returns (goal, terms)."""
+        mean, cov = self._joint(state)
         a = action_mod.soft_saturate(action, self._limits, params)
-        pred = self._predict(beliefs, a, params)
-        post, _ = self._update(pred, z, enabled, params, innovation=False)
-        terms = self._goal_terms(post, params)
+        mean, cov = self._predict(mean, cov, a, params)
+        mean, cov, *_ = self._update(mean, cov, obs, enabled, params, innovation=False)
+        terms = self._goal_terms(self.marginals(mean, cov), params)
         return sum(terms.values()), terms
 
-    def _goal_and_grad(self, action, beliefs, z, enabled, params):
-        """Look-ahead goal, its terms and d goal / d action. Forward mode (one tangent per
-        action component, batched): with 2-3 actions it needs fewer, better-fused XLA kernels
-        than reverse mode, which matters more than flops at this size."""
+    def _goal_and_grad(self, action, state, obs, enabled, params):
+        """Look-ahead goal, its terms and d goal / d action (forward mode)."""
 
         def f(a):
-            return self._lookahead_goal(a, beliefs, z, enabled, params)
+            return self._lookahead_goal(a, state, obs, enabled, params)
 
         # Forward mode, one tangent per action component applied to ONE linearisation (primal
-        # computed once); not batched, so every intermediate stays a few hundred bytes and XLA
-        # runs the step on the calling thread (see COMPILER_OPTIONS).
+        # computed once); not batched, so every intermediate stays small and XLA runs the step
+        # on the calling thread (see COMPILER_OPTIONS).
         (goal, terms), f_jvp = jax.linearize(f, action)
         n = action.shape[0]
         grad = [f_jvp(jnp.eye(n)[i])[0] for i in range(n)]
         return (goal, terms), jnp.stack(grad)
 
-    def _filter(self, state, meas, mask, params):
-        """Steps 1-2 only: (posterior beliefs, predicted beliefs, safe z, applied, reset)."""
-        zs, valid = self._channel_validity(meas, mask, params)
-        enabled = jnp.stack(
-            [
-                jnp.all(jnp.stack([valid[ch] for ch in ic.channels]))
-                for ic in self.spec.interconnections
-            ]
-        )
-        pred = self._predict(state.beliefs, state.action, params)
-        post, applied = self._update(pred, zs, enabled, params, innovation=True)
-        post = self._wrap(post)
-        prior = self.prior(params)
-        reset = []
-        for name in self.estimator_names:
-            ok = is_healthy(post[name], params["state_bound"])
-            post[name] = jax.tree.map(
-                lambda p, q, ok=ok: jnp.where(ok, p, q), post[name], prior[name]
-            )
-            reset.append(~ok)
-        return post, pred, zs, applied, jnp.stack(reset)
+    def filter_fn(self, state, meas, mask, params):
+        """Steps 1-2 only (not jitted; `model.filter` is the jitted entry point).
+        Returns (posterior NetworkState, predicted NetworkState, Observed, enabled, info) with
+        info: applied, nis, inflation (per interconnection), reset (per estimator)."""
+        obs, enabled = self._observe(meas, mask, state.noise_scale, params)
+        # A broken belief handed in is reset before it can spread through the joint update.
+        mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
+        pm, pc = self._predict(mean, cov, state.action, params)
+        mean, cov, applied, nis, beta = self._update(pm, pc, obs, enabled, params,
+                                                     innovation=True)
+        mean = self._wrap(mean)
+        mean, cov, reset = self._reset_unhealthy(mean, cov, params)
+        reset = reset | reset_in
+        scale = self._adapt_noise(state.noise_scale, nis, applied, params)
+        post = NetworkState(mean=mean, cov=cov, action=state.action, noise_scale=scale,
+                            blocks=self.blocks)
+        pred = NetworkState(mean=pm, cov=pc, action=state.action,
+                            noise_scale=state.noise_scale, blocks=self.blocks)
+        return post, pred, obs, {"applied": applied, "nis": nis, "inflation": beta,
+                                 "reset": reset, "noise_scale": scale}
 
-    def _step(self, state, meas, mask, params, contributions=False):
+    def _reset_unhealthy(self, mean, cov, params):
+        """An estimator whose block is non-finite, has a non-positive variance or leaves the
+        state bound goes back to its prior, uncorrelated with the rest."""
+        bound = params["state_bound"]
+        prior_mean, prior_cov = self._prior_joint(params)
+        var = jnp.diagonal(cov)
+        keep, reset = [], []
+        for name in self.estimator_names:
+            s, e = self._range(name)
+            ok = (jnp.all(jnp.isfinite(mean[s:e])) & jnp.all(jnp.isfinite(cov[s:e, :]))
+                  & jnp.all(var[s:e] > 0.0) & jnp.all(jnp.abs(mean[s:e]) < bound)
+                  & jnp.all(var[s:e] < bound * bound))
+            keep.append(jnp.broadcast_to(ok, (e - s,)))
+            reset.append(~ok)
+        keep = jnp.concatenate(keep)
+        both = keep[:, None] & keep[None, :]
+        neither = ~keep[:, None] & ~keep[None, :]
+        cov = jnp.where(both, cov, jnp.where(neither, prior_cov, 0.0))
+        mean = jnp.where(keep, mean, prior_mean)
+        return mean, condition(cov, 0.0), jnp.stack(reset)
+
+    def step_fn(self, state, meas, mask, params, contributions=False):
+        """One control tick, not jitted (`model.step` is the jitted entry point); use this one
+        inside your own jit (e.g. world + controller in one lax.scan)."""
         self.trace_count += 1
-        post, pred, zs, applied, reset = self._filter(state, meas, mask, params)
-        # A reset estimator has no valid linearisation for the look-ahead this tick.
+        post, pred, obs, finfo = self.filter_fn(state, meas, mask, params)
+        applied = finfo["applied"]
         prev = jnp.where(jnp.all(jnp.isfinite(state.action)), state.action, 0.0)
-        (goal, terms), grad = self._goal_and_grad(prev, post, zs, applied, params)
+        (goal, terms), grad = self._goal_and_grad(prev, post, obs, applied, params)
         new_action, grad_ok = action_mod.leaky_gradient_step(prev, grad, self._limits, params)
+        post_std = jnp.sqrt(jnp.clip(jnp.diagonal(post.cov), 0.0))
+        pred_std = jnp.sqrt(jnp.clip(jnp.diagonal(pred.cov), 0.0))
         info = {
             "goal": goal,
             "goal_terms": terms,
             "action_gradient": grad,
             "gradient_ok": grad_ok,
             "applied": applied,
-            "reset": reset,
-            "std_predicted": {n: std(b) for n, b in pred.items()},
-            "std_posterior": {n: std(b) for n, b in post.items()},
+            "reset": finfo["reset"],
+            "nis": finfo["nis"],
+            "inflation": finfo["inflation"],
+            "noise_scale": finfo["noise_scale"],
+            "std_predicted": {n: pred_std[s:s + k] for n, (s, k) in self.slices.items()},
+            "std_posterior": {n: post_std[s:s + k] for n, (s, k) in self.slices.items()},
         }
         if contributions:
             n_ic = len(self.spec.interconnections)
             drop = applied[None, :] & ~jnp.eye(n_ic, dtype=bool)
-            grad_fn = jax.grad(lambda a, en: self._lookahead_goal(a, post, zs, en, params)[0])
+            grad_fn = jax.grad(lambda a, en: self._lookahead_goal(a, post, obs, en, params)[0])
             loo = jax.vmap(lambda en: grad_fn(prev, en))(drop)
             info["contributions"] = grad[None, :] - loo
-        # One output leaf instead of ~13 (dispatch cost); reads like the dict it packs.
-        return NetworkState(post, new_action), new_action, Packed.pack(info)
+        # One output leaf instead of ~15 (dispatch cost); reads like the dict it packs.
+        return post._replace(action=new_action), new_action, Packed.pack(info)
+
+
+def _chi2_gate(gate_1d, m):
+    """The NIS threshold for an m-dimensional innovation at the tail probability that `gate_1d`
+    has in one dimension (Wilson-Hilferty for m > 1; exact for m = 1)."""
+    if m == 1:
+        return gate_1d
+    z = jnp.sqrt(gate_1d)
+    c = 2.0 / (9.0 * m)
+    return m * (1.0 - c + z * jnp.sqrt(c)) ** 3
 
 
 class _Entry:
@@ -401,6 +646,7 @@ def _resolve_goal_args(goal, labels):
 
 def _validate_spec(spec):
     names = set()
+    labels = {}
     for e in spec.estimators:
         if e.name in names or e.name == ACTION:
             raise ValueError(f"estimator name {e.name!r} duplicated or reserved")
@@ -411,6 +657,7 @@ def _validate_spec(spec):
             if a not in e.labels:
                 raise ValueError(f"estimator {e.name!r}: angle label {a!r} not in labels")
         names.add(e.name)
+        labels[e.name] = tuple(e.labels)
     channels = dict(spec.channels)
     seen = set()
     for ic in spec.interconnections:
@@ -423,13 +670,23 @@ def _validate_spec(spec):
         for ch in ic.channels:
             if ch not in channels:
                 raise ValueError(f"interconnection {ic.name!r}: undeclared channel {ch!r}")
+        if ic.weight is not None:
+            est, lab = ic.weight
+            if est not in labels or lab not in labels[est]:
+                raise ValueError(f"interconnection {ic.name!r}: weight {est}.{lab} is no state")
     required = {"dt", "leak", "gain", "saturation_knee", "cov_floor", "measurement_bound"}
-    required |= {"state_bound"}
+    required |= {"state_bound", "innovation_gate", "inflation_max", "noise_adaptation"}
+    required |= {"noise_scale_max"}
     required |= {lim.param for lim in spec.limits}
     required |= {i.noise for i in spec.interconnections}
+    required |= {i.floor for i in spec.interconnections if i.floor is not None}
     required |= {g.weight for g in spec.goals}
+    if any(ic.weight is not None for ic in spec.interconnections):
+        required.add("weight_floor")
     for e in spec.estimators:
         required |= {e.process_noise, e.prior_mean, e.prior_std}
+        if e.manoeuvre is not None:
+            required.add(e.manoeuvre)
     missing = required - set(spec.params)
     if missing:
         raise ValueError(f"model {spec.name!r}: missing parameter defaults {sorted(missing)}")

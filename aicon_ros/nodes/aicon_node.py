@@ -123,22 +123,22 @@ def prior_state(model, params_np):
     compile at start-up (about 15 of them, 0.3-0.6 s with an empty compilation cache).
     """
     from aicon_ros.core.gaussian import Belief
-    from aicon_ros.core.network import NetworkState
 
     beliefs = {
         e.name: Belief(np.array(params_np[e.prior_mean], dtype=np.float64),
                        np.diag(np.asarray(params_np[e.prior_std], dtype=np.float64) ** 2))
         for e in model.spec.estimators
     }
-    return NetworkState(beliefs, np.zeros(len(model.action_labels)))
+    return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)))
 
 
 class CompiledTick:
     """The node's compiled control step: flat inputs, ONE flat output fetched with one transfer.
 
-    ``tick(state, z, valid, params) -> (new_state, out)`` wraps the core's step (the documented
-    way: ``jax.jit`` with the core's compiler options around ``model._step``): ``z`` / ``valid``
-    are :meth:`MeasurementAssembler.take_flat`'s arrays (2 leaves instead of 2 per channel),
+    ``tick(state, z, var, valid, params) -> (new_state, out)`` wraps the core's step (the
+    documented way: ``jax.jit`` with the core's compiler options around ``model.step_fn``):
+    ``z`` / ``var`` / ``valid`` are :meth:`MeasurementAssembler.take_flat`'s arrays (3 leaves
+    instead of 3 per channel),
     ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
     the step's info and the posterior beliefs. :meth:`unpack` reads a host copy of ``out``.
     Measured: per-leaf transfers and dispatch were a third of the node's tick.
@@ -161,16 +161,19 @@ class CompiledTick:
         self._beliefs_size = offset
         self._fn = jit(self._tick)
 
-    def _tick(self, state, z, valid, params):
+    def _tick(self, state, z, var, valid, params):
         import jax.numpy as jnp
+
+        from aicon_ros.core.network import VAR_SUFFIX
 
         meas, mask, offset = {}, {}, 0
         for i, (ch, n) in enumerate(self.channels):
             meas[ch] = z[offset] if n == 1 else z[offset:offset + n]
+            meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
             mask[ch] = valid[i]
             offset += n
-        new_state, action, info = self.model._step(state, meas, mask, params,
-                                                   contributions=self.contributions)
+        new_state, action, info = self.model.step_fn(state, meas, mask, params,
+                                                     contributions=self.contributions)
         self.info_layout = info.layout
         parts = [jnp.ravel(action), info.flat]
         for name, _, _ in self._belief_slots:
@@ -178,8 +181,8 @@ class CompiledTick:
             parts += [jnp.ravel(b.mean), jnp.ravel(b.cov)]
         return new_state, jnp.concatenate(parts)
 
-    def __call__(self, state, z, valid, params):
-        return self._fn(state, z, valid, params)
+    def __call__(self, state, z, var, valid, params):
+        return self._fn(state, z, var, valid, params)
 
     def unpack(self, host):
         """(action, info as a numpy-backed Packed mapping, {estimator: (mean, cov)})."""
@@ -281,10 +284,11 @@ def make_node(**node_kwargs):
             self._tick = CompiledTick(m, self.p["contributions"])
             meas, mask = dummy_measurements(m)
             z = np.concatenate([np.ravel(meas[ch]) for ch in m.channels])
+            var = np.full(z.shape, np.nan)
             valid = np.ones(len(m.channels), dtype=bool)
             self._prior = prior_state(m, self._params_np)  # immutable: reused on every reset
             for _ in range(2):
-                _, out = self._tick(self._prior, z, valid, self.params)
+                _, out = self._tick(self._prior, z, var, valid, self.params)
                 self._tick.unpack(np.asarray(out))
             self.traces_after_warmup = m.trace_count
             self.state = self._prior
@@ -409,19 +413,15 @@ def make_node(**node_kwargs):
         def _on_visual(self, msg):
             self._cb_t0 = time.perf_counter()
             self._reanswer(msg.header.stamp)
-            objs = [inp.VisualObject(m.object_id, m.kind, m.visible, m.bearing, m.visual_angle,
-                                     m.bearing_rate, m.visual_angle_rate)
-                    for m in msg.measurements]
-            self.assembler.add_visual(stamp_ns(msg.header.stamp), self._now_ns(), objs)
+            self.assembler.add_visual(stamp_ns(msg.header.stamp), self._now_ns(),
+                                      inp.visual_objects(msg))
             self._after_input()
 
         def _on_camera(self, msg):
             self._cb_t0 = time.perf_counter()
             self._reanswer(msg.header.stamp)
-            objs = [inp.CameraObject(m.object_id, m.kind, m.visible, m.right_edge, m.left_edge,
-                                     m.right_edge_rate, m.left_edge_rate)
-                    for m in msg.measurements]
-            self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(), objs)
+            self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(),
+                                      inp.camera_objects(msg))
             self._after_input()
 
         def _reanswer(self, msg_stamp):
@@ -497,9 +497,9 @@ def make_node(**node_kwargs):
             if was in ("stopping", "quiet"):
                 self.get_logger().info("inputs back: control resumes")
                 self.state = self.state._replace(action=np.zeros(self.n_action))
-            z, valid, answered = self.assembler.take_flat(stamp)
+            z, var, valid, answered = self.assembler.take_flat(stamp)
             t0 = time.perf_counter()
-            state, out = self._tick(self.state, z, valid, self.params)
+            state, out = self._tick(self.state, z, var, valid, self.params)
             host = np.asarray(out)  # the one device->host transfer of the tick
             step_time = time.perf_counter() - t0
             cmd, event = inp.safe_command(host[:self.n_action], self.n_action,

@@ -42,6 +42,8 @@ CAMERA = "camera_measurements"
 TARGET_VELOCITY = "target/velocity"
 TOPICS = (VELOCITY, VISUAL, CAMERA, TARGET_VELOCITY)
 
+VAR_SUFFIX = ":var"  # the core's key suffix for a channel's reported noise variance
+
 KIND_TARGET = 0
 KIND_OBSTACLE = 1
 
@@ -67,7 +69,8 @@ class InputLimits:
 
 @dataclass(frozen=True)
 class VisualObject:
-    """One object of a VisualMeasurementArray, as plain values."""
+    """One object of a VisualMeasurementArray, as plain values. Variances as the message
+    carries them; 0 or NaN: unknown (the core then uses the model's configured noise)."""
 
     object_id: int
     kind: int
@@ -76,11 +79,16 @@ class VisualObject:
     visual_angle: float
     bearing_rate: float
     visual_angle_rate: float
+    bearing_variance: float = math.nan
+    visual_angle_variance: float = math.nan
+    bearing_rate_variance: float = math.nan
+    visual_angle_rate_variance: float = math.nan
 
 
 @dataclass(frozen=True)
 class CameraObject:
-    """One object of a CameraMeasurementArray (E5), as plain values."""
+    """One object of a CameraMeasurementArray (E5), as plain values (variances as in
+    :class:`VisualObject`)."""
 
     object_id: int
     kind: int
@@ -89,6 +97,27 @@ class CameraObject:
     left_edge: float
     right_edge_rate: float
     left_edge_rate: float
+    edge_variance: float = math.nan
+    edge_rate_variance: float = math.nan
+
+
+def visual_objects(msg) -> list[VisualObject]:
+    """A VisualMeasurementArray (rclpy's or a bag reader's: any object with these fields) as
+    plain values: what aicon_node and the offline re-filter both see."""
+    return [VisualObject(int(m.object_id), int(m.kind), bool(m.visible), float(m.bearing),
+                         float(m.visual_angle), float(m.bearing_rate),
+                         float(m.visual_angle_rate), float(m.bearing_variance),
+                         float(m.visual_angle_variance), float(m.bearing_rate_variance),
+                         float(m.visual_angle_rate_variance))
+            for m in msg.measurements]
+
+
+def camera_objects(msg) -> list[CameraObject]:
+    """A CameraMeasurementArray as plain values (see :func:`visual_objects`)."""
+    return [CameraObject(int(m.object_id), int(m.kind), bool(m.visible), float(m.right_edge),
+                         float(m.left_edge), float(m.right_edge_rate), float(m.left_edge_rate),
+                         float(m.edge_variance), float(m.edge_rate_variance))
+            for m in msg.measurements]
 
 
 def object_prefix(kind: int, object_id: int) -> str | None:
@@ -140,10 +169,12 @@ class StampGate:
 
 @dataclass
 class _Entry:
-    """Channel values parsed from one accepted message."""
+    """Channel values parsed from one accepted message, and the noise variances it reported
+    (channel -> value or array, NaN where unknown)."""
 
     values: dict[str, np.ndarray]
     valid: dict[str, bool]
+    var: dict[str, object] = field(default_factory=dict)
 
 
 @dataclass
@@ -306,6 +337,10 @@ class MeasurementAssembler:
             rate_ok = lambda a: abs(float(a)) <= lim.max_angle_rate  # noqa: E731
             self._put(VISUAL, entry, f"{prefix}/theta_dot", ob.bearing_rate, rate_ok)
             self._put(VISUAL, entry, f"{prefix}/phi_dot", ob.visual_angle_rate, rate_ok)
+            entry.var.update({f"{prefix}/theta": ob.bearing_variance,
+                              f"{prefix}/phi": ob.visual_angle_variance,
+                              f"{prefix}/theta_dot": ob.bearing_rate_variance,
+                              f"{prefix}/phi_dot": ob.visual_angle_rate_variance})
         self._store(VISUAL, stamp, entry)
         return stamp
 
@@ -334,6 +369,8 @@ class MeasurementAssembler:
             self._put(CAMERA, entry, f"{prefix}/edges_dot",
                       [ob.right_edge_rate, ob.left_edge_rate],
                       lambda a: bool(np.all(np.abs(a) <= lim.max_angle_rate)))
+            entry.var.update({f"{prefix}/edges": [ob.edge_variance] * 2,
+                              f"{prefix}/edges_dot": [ob.edge_rate_variance] * 2})
         self._store(CAMERA, stamp, entry)
         return stamp
 
@@ -377,9 +414,12 @@ class MeasurementAssembler:
         """Build (measurements, mask, answered_stamp) from the newest entry <= ``stamp`` per topic.
 
         ``stamp=None`` takes the newest entries (timer-driven ticks). Entries up to the answered
-        stamp are consumed. answered_stamp is None when nothing new was available.
+        stamp are consumed. answered_stamp is None when nothing new was available. The
+        measurements carry, under ``<channel>:var``, the variance each message reported (NaN:
+        none), as the core reads them.
         """
         meas = {k: np.zeros(s) for k, s in self.shapes.items()}
+        meas.update({k + VAR_SUFFIX: np.full(s, np.nan) for k, s in self.shapes.items()})
         mask = {k: False for k in self.shapes}
         entries, answered = self._consume(stamp)
         for entry in entries:
@@ -387,13 +427,18 @@ class MeasurementAssembler:
                 if ok:
                     meas[name] = entry.values[name]
                     mask[name] = True
+                    if name in entry.var:
+                        meas[name + VAR_SUFFIX] = np.asarray(entry.var[name], dtype=np.float64
+                                                             ).reshape(self.shapes[name])
         return meas, mask, answered
 
     def take_flat(self, stamp: int | None = None):
-        """:meth:`take` as two flat arrays in channel-table order: (z float64 of all channels
-        concatenated, valid bool per channel, answered_stamp). One array each crosses into the
-        compiled step instead of one per channel."""
+        """:meth:`take` as flat arrays in channel-table order: (z float64 of all channels
+        concatenated, their reported variances (NaN: none), valid bool per channel,
+        answered_stamp). One array each crosses into the compiled step instead of one per
+        channel."""
         z = np.zeros(self._flat_size)
+        var = np.full(self._flat_size, np.nan)
         valid = np.zeros(len(self.shapes), dtype=bool)
         entries, answered = self._consume(stamp)
         slots = self._flat_slots
@@ -403,7 +448,9 @@ class MeasurementAssembler:
                     i, a, b = slots[name]
                     z[a:b] = entry.values[name].ravel()
                     valid[i] = True
-        return z, valid, answered
+                    if name in entry.var:
+                        var[a:b] = entry.var[name]
+        return z, var, valid, answered
 
     # ---- bookkeeping --------------------------------------------------------------------
 

@@ -4,6 +4,9 @@
 name: base
 description: holonomic velocity-controlled robot keeping distance d_desired to a target
 
+filter:
+  iterations: 3             # iterated EKF updates (Gauss-Newton); docs/design.md "Core"
+
 action:
   labels: [vx, vy, wz]
   limits:
@@ -28,11 +31,12 @@ estimators:
     process_noise: q_robot
     prior: {mean: prior_mean_robot, std: prior_std_robot}
   - name: target
-    labels: [theta, d, vx, vy, r]
+    labels: [theta, d, vx, vy, r, r_dot]
     forward: r2_target_frame.object_in_robot_frame
     inputs: [robot]          # the robot's *predicted* belief
     angles: [theta]
     process_noise: q_target
+    manoeuvre: manoeuvre_target   # innovation check: what can change at once (ekf.py)
     prior: {mean: prior_mean_target, std: prior_std_target}
 
 # Applied in this order at every tick (docs/design.md, "Step order").
@@ -40,8 +44,8 @@ interconnections:
   - {name: vel, constraint: direct.robot_velocity, estimators: [robot], channels: [vel], noise: sigma_vel}
   - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta}
   - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi}
-  - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot}
-  - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot}
+  - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot}
+  - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot, floor: floor_phi_dot}
 
 # g = sum of weight * term. w_distance_error = w_distance_variance gives the exact
 # E[(d - d*)^2] (paper Eq. 8); distance_std is the thesis's sigma_d term.
@@ -61,17 +65,24 @@ params:
   w_distance_error: 5.0     # thesis weight on (d - d*)^2
   w_distance_variance: 5.0  # same weight: exact E[(d - d*)^2]
   w_distance_std: 10.0      # thesis weight on sigma_d
-  sigma_vel: [0.1, 0.1, 0.1]     # measurement std assumed by the filter
-  sigma_theta: 0.1
-  sigma_phi: 0.1
-  sigma_theta_dot: 0.1
-  sigma_phi_dot: 0.1
+  sigma_vel: [0.01, 0.01, 0.01]  # measurement std where a message reports none (0 or NaN)
+  sigma_theta: 0.02
+  sigma_phi: 0.005
+  sigma_theta_dot: 0.002
+  sigma_phi_dot: 0.002
+  floor_theta_dot: 0.002
+  floor_phi_dot: 0.001
   q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
-  q_target: [0.01, 0.05, 0.5, 0.5, 0.01]
+  q_target: [0.0001, 0.001, 0.05, 0.05, 0.001, 0.005]
+  manoeuvre_target: [0.01, 0.1, 0.5, 0.5, 0.05, 0.1]
   prior_mean_robot: [0.0, 0.0, 0.0]
   prior_std_robot: [0.5, 0.5, 0.5]
-  prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0]
-  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 0.5]
-  cov_floor: 1.0e-12
+  prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0, 0.0]
+  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 0.5, 0.01]
+  innovation_gate: 9.0           # NIS above which the covariance is inflated (3 sigma in 1-D)
+  inflation_max: 1.0e4           # largest manoeuvre-noise multiple beta of one update
+  noise_adaptation: 0.0          # rate of the measurement-noise scale (per tick, log std)
+  noise_scale_max: 30.0          # largest measurement-noise std scale
+  cov_floor: 1.0e-9              # jitter added to every covariance diagonal (keeps P > 0)
   measurement_bound: 1.0e6       # |z| at or above: channel invalid
   state_bound: 1.0e4             # |mean| or std at or above: estimator reset to its prior

@@ -14,7 +14,11 @@ import jax.numpy as jnp
 from aicon_ros.core.gaussian import wrap_angle
 from aicon_ros.core.regularities.direct import D_MIN, size_ratio
 from aicon_ros.core.regularities.r3_motion_parallax import lateral_velocity
-from aicon_ros.core.regularities.r4_visual_divergence import divergence_gain, longitudinal_velocity
+from aicon_ros.core.regularities.r4_visual_divergence import (
+    divergence_gain,
+    growth_rate,
+    longitudinal_velocity,
+)
 
 
 def edges(states, z, params):
@@ -28,5 +32,5 @@ def parallax_and_divergence(states, z, params):
     robot, obj = states
     d = jnp.maximum(obj[1], D_MIN)
     theta_dot = -lateral_velocity(robot, obj) / d - robot[2]
-    phi_dot = divergence_gain(obj) * longitudinal_velocity(robot, obj)
+    phi_dot = divergence_gain(obj) * longitudinal_velocity(robot, obj) + growth_rate(obj)
     return z[0:2] - jnp.stack([theta_dot - 0.5 * phi_dot, theta_dot + 0.5 * phi_dot])

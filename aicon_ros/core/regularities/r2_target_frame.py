@@ -1,9 +1,18 @@
 """R1 + R2 for an object in the robot frame: paper Eq. (4), f^R2(x^target_t; x^robot_t).
 
 State [theta, d, v_x, v_y, r]: bearing, distance, the object's own (world-fixed) velocity
-expressed in the body frame, radius. Relative position p = d (cos theta, sin theta) moves by
-(v_object - v_robot) dt; then the body frame turns by omega dt, so p and the object's velocity
-rotate by -omega dt (REP-103: a left turn decreases a static object's bearing). r is constant.
+expressed in the body frame, radius. Over dt the robot, holding its body velocity
+(v_x, v_y, omega), moves along a circular arc: in the old body frame it is displaced by
+dt [s_a v_x - c_a v_y, c_a v_x + s_a v_y], s_a = sin(omega dt)/(omega dt),
+c_a = (1 - cos(omega dt))/(omega dt) (the exact SE(2) motion; the straight-line Euler step is
+off by ~v omega dt^2 / 2 per step, which a confident filter would absorb as bias). The object
+moves by v_object dt. Then the body frame has turned by omega dt, so the relative position and
+the object's velocity rotate by -omega dt (REP-103: a left turn decreases a static object's
+bearing). The size follows R1 too: over a short interval it changes at a constant rate,
+r' = r + r_dot dt (optional sixth state r_dot; without it r is constant, as in the paper's
+5-state estimator). The paper's testbed never changes a target's size; ours does (size_grow,
+size_shrink), and a size change is otherwise explained only as an approach (R4), see
+docs/design.md "Core".
 """
 
 import jax.numpy as jnp
@@ -12,16 +21,29 @@ import jax.numpy as jnp
 _TINY = 1e-12
 
 
+def arc_factors(turn):
+    """sin(turn)/turn and (1 - cos(turn))/turn, smooth through turn = 0 (Taylor below 1e-4)."""
+    small = jnp.abs(turn) < 1e-4
+    t = jnp.where(small, 1.0, turn)
+    s_a = jnp.where(small, 1.0 - turn * turn / 6.0, jnp.sin(t) / t)
+    c_a = jnp.where(small, 0.5 * turn, (1.0 - jnp.cos(t)) / t)
+    return s_a, c_a
+
+
 def object_in_robot_frame(x, inputs, params):
     (robot,) = inputs
     dt = params["dt"]
     theta, d, vox, voy, r = x[0], x[1], x[2], x[3], x[4]
     vx, vy, omega = robot[0], robot[1], robot[2]
-    px = d * jnp.cos(theta) + (vox - vx) * dt
-    py = d * jnp.sin(theta) + (voy - vy) * dt
+    s_a, c_a = arc_factors(omega * dt)
+    px = d * jnp.cos(theta) + (vox - (s_a * vx - c_a * vy)) * dt
+    py = d * jnp.sin(theta) + (voy - (c_a * vx + s_a * vy)) * dt
     c, s = jnp.cos(omega * dt), jnp.sin(omega * dt)
     # Rotation by -omega dt: [[c, s], [-s, c]].
     qx, qy = c * px + s * py, -s * px + c * py
     wx, wy = c * vox + s * voy, -s * vox + c * voy
     dist = jnp.sqrt(qx * qx + qy * qy + _TINY)
-    return jnp.stack([jnp.arctan2(qy, qx), dist, wx, wy, r])
+    if x.shape[0] == 5:
+        return jnp.stack([jnp.arctan2(qy, qx), dist, wx, wy, r])
+    r_dot = x[5]
+    return jnp.stack([jnp.arctan2(qy, qx), dist, wx, wy, r + r_dot * dt, r_dot])

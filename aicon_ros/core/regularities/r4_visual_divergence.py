@@ -4,6 +4,13 @@
 
 with v_lon = w . e_r, w = v_robot - v_object, e_r = (cos theta, sin theta); v_lon > 0 when the
 robot closes in, so the object grows. Connects [robot, object]; channel [object/phi_dot].
+
+With the object's size rate r_dot in its state (sixth entry, r2_target_frame), the exact
+derivative of phi = 2 asin(r/d) is used:
+
+    c^R4 = phi_dot - 2 / sqrt(1 - eta^2) * (r_dot + eta v_lon) / d = 0,
+
+which is the paper's Eq. (6) when r_dot = 0.
 """
 
 import jax.numpy as jnp
@@ -23,6 +30,14 @@ def divergence_gain(obj):
     return 2.0 * eta / jnp.sqrt(1.0 - eta * eta) / jnp.maximum(obj[1], D_MIN)
 
 
+def growth_rate(obj):
+    """phi_dot caused by the object's own size change: 2 r_dot / (sqrt(1 - eta^2) d)."""
+    if obj.shape[0] < 6:
+        return 0.0
+    eta = size_ratio(obj)
+    return 2.0 * obj[5] / jnp.sqrt(1.0 - eta * eta) / jnp.maximum(obj[1], D_MIN)
+
+
 def visual_divergence(states, z, params):
     robot, obj = states
-    return z[0:1] - divergence_gain(obj) * longitudinal_velocity(robot, obj)
+    return z[0:1] - divergence_gain(obj) * longitudinal_velocity(robot, obj) - growth_rate(obj)
