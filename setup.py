@@ -17,6 +17,7 @@ CONSOLE_SCRIPTS = [
     "aicon-bag = aicon_ros.bag.cli:main",
     "aicon-analyze = aicon_ros.analysis.cli:main",
     "aicon-sim = sim_node.node:main",
+    "aicon-experiment = aicon_ros.experiments.cli:main",
 ]
 
 

@@ -44,6 +44,7 @@ class Scenario:
     episode_steps: int = 300
     desired_distance: float = 10.0
     config: dict = field(default_factory=dict)  # merged, validated scenario mapping
+    criterion: dict = field(default_factory=dict)  # success criterion, defaults filled
 
 
 # ----------------------------------------------------------------------------- value checks
@@ -195,8 +196,14 @@ def _start(ctx, cfg, sp: W.StartParams):
     cfg = _mapping(ctx, "start", cfg, {"distance", "bearing", "yaw_offset", "yaw_offset_range",
                                        "velocity"})
     if "distance" in cfg:
-        sp = sp._replace(distance=W._f(_number(ctx, "start.distance", cfg["distance"], 0.0,
-                                               lo_open=True)))
+        d = cfg["distance"]
+        if isinstance(d, (list, tuple)):
+            lo, hi = _vector(ctx, "start.distance", d, 2, lo=0.0, scalar_ok=False)
+            if lo <= 0.0 or hi < lo:
+                ctx.fail("start.distance", f"range needs 0 < min <= max, got {list(d)}")
+        else:
+            lo = hi = _number(ctx, "start.distance", d, 0.0, lo_open=True)
+        sp = sp._replace(distance=W._f(lo), distance_max=W._f(hi))
     if "bearing" in cfg:
         b = cfg["bearing"]
         sp = sp._replace(bearing=W._f(math.nan if b == "random"
@@ -340,7 +347,38 @@ def _disturbances(ctx, cfg, dp: W.DisturbanceParams):
 
 _TOP_KEYS = {"name", "description", "extends", "seed", "dt", "actuation", "episode_steps",
              "desired_distance", "robot", "start", "target", "obstacles", "sensors",
-             "disturbances"}
+             "disturbances", "criterion"}
+_CRITERION_KEYS = {"expect", "task_error", "window", "worst_seed", "collisions", "nees",
+                   "outside_3sigma", "unobservable"}
+
+
+def _criterion(ctx, cfg, episode_steps):
+    """The scenario's success criterion, defaults filled (config/scenarios/base.yaml explains
+    each key). Read by the tests and `aicon-experiment scenarios` alike."""
+    cfg = _mapping(ctx, "criterion", cfg, _CRITERION_KEYS)
+    expect = _choice(ctx, "criterion.expect", cfg.get("expect", "pass"), ("pass", "fail"))
+    window = _vector(ctx, "criterion.window", cfg.get("window", [100, episode_steps]), 2,
+                     lo=0.0, hi=float(episode_steps), scalar_ok=False)
+    if window[1] <= window[0]:
+        ctx.fail("criterion.window", f"needs start < end, got {window}")
+    nees = _vector(ctx, "criterion.nees", cfg.get("nees", [0.3, 3.0]), 2, lo=0.0,
+                   scalar_ok=False)
+    if nees[1] < nees[0]:
+        ctx.fail("criterion.nees", f"needs low <= high, got {nees}")
+    return {
+        "expect": expect,
+        "task_error": _number(ctx, "criterion.task_error", cfg.get("task_error", 0.5), 0.0,
+                              lo_open=True),
+        "window": [int(window[0]), int(window[1])],
+        "worst_seed": (None if cfg.get("worst_seed") is None else
+                       _number(ctx, "criterion.worst_seed", cfg["worst_seed"], 0.0,
+                               lo_open=True)),
+        "collisions": _int(ctx, "criterion.collisions", cfg.get("collisions", 0), 0),
+        "nees": nees,
+        "outside_3sigma": _number(ctx, "criterion.outside_3sigma",
+                                  cfg.get("outside_3sigma", 0.05), 0.0, 1.0),
+        "unobservable": _bool(ctx, "criterion.unobservable", cfg.get("unobservable", False)),
+    }
 _SENSORS = {"fov_deg", "velocity", "visual", "camera", "target_velocity"}
 
 
@@ -372,11 +410,13 @@ def scenario_from_dict(cfg: dict, source: str = "<scenario>") -> Scenario:
             p = p._replace(**{fname: sp})
     if float(p.start.distance) <= float(p.target.size_values.max()) + float(p.robot.radius):
         ctx.fail("start.distance", "robot would start inside the target")
+    episode_steps = _int(ctx, "episode_steps", cfg.get("episode_steps", 300), 1)
     return Scenario(
         name=str(cfg.get("name", os.path.splitext(os.path.basename(source))[0])),
         params=p,
         seed=_int(ctx, "seed", cfg.get("seed", 0), 0, 2**32 - 1),
-        episode_steps=_int(ctx, "episode_steps", cfg.get("episode_steps", 300), 1),
+        episode_steps=episode_steps,
+        criterion=_criterion(ctx, cfg.get("criterion"), episode_steps),
         desired_distance=_number(ctx, "desired_distance", cfg.get("desired_distance", 10.0), 0.0,
                                  lo_open=True),
         config=cfg,

@@ -29,7 +29,8 @@ obstacles, padded schedule rows) are fixed per scenario.
 Measurements (``meas``/``mask`` dicts, same keys, masks are scalar bools, True = valid now):
 channel names and conventions are those of docs/design.md: ``vel`` (3,), ``target/theta``,
 ``target/phi``, ``target/theta_dot``, ``target/phi_dot`` (), ``target/vel`` (2,, E3),
-``target/edges``, ``target/edges_dot`` (2,, E5; order right, left), and for each obstacle ``i``
+``target/edges``, ``target/edges_dot`` (2,, E5; order right, left), ``target/visible`` (1 when a
+visual or camera measurement came this tick, else 0; E4), and for each obstacle ``i``
 the same visual and edge channels under ``obstacle{i}/``. All channels always exist; a disabled
 sensor only masks its channels, so one model configuration never retraces across scenarios.
 A masked channel holds its last value (update rate < control rate, drop-outs, out of FOV).
@@ -109,7 +110,8 @@ class RobotParams(NamedTuple):
 
 
 class StartParams(NamedTuple):
-    distance: jax.Array  # m from the target centre
+    distance: jax.Array  # m from the target centre (the smallest, with distance_max)
+    distance_max: jax.Array  # m; above `distance`: uniform in [distance, distance_max] per run
     bearing: jax.Array  # rad, world direction target → robot; NaN = uniform random
     yaw_offset: jax.Array  # rad, added to the yaw that faces the target
     yaw_offset_range: jax.Array  # rad, plus uniform random in [-range, range]
@@ -251,6 +253,7 @@ def default_params(actuation="velocity", n_obstacles=0):
         ),
         start=StartParams(
             distance=_f(20.0),
+            distance_max=_f(20.0),
             bearing=_f(jnp.nan),
             yaw_offset=_f(0.0),
             yaw_offset_range=_f(0.0),
@@ -297,6 +300,7 @@ def channel_names(n_obstacles):
         if obj == "target":
             names.append("target/vel")
         names += [f"{obj}/{c}" for c in EDGE_CHANNELS]
+        names.append(f"{obj}/visible")
     return names
 
 
@@ -506,6 +510,11 @@ def _measure(state, params, key, held):
         meas[f"{obj}/edges_dot"] = cam[j, 2:]
         mask[f"{obj}/edges"] = cam_ok[j]
         mask[f"{obj}/edges_dot"] = cam_ok[j]
+        # Sighting flag (E4): 1 when a visual or camera measurement of the object came this
+        # tick, 0 when not; known whenever one of those sensors is on.
+        meas[f"{obj}/visible"] = jnp.where(vis_ok[j] | cam_ok[j], 1.0, 0.0)
+        mask[f"{obj}/visible"] = (params.visual_sensor.enabled
+                                  | params.camera_sensor.enabled)
     if held is not None:
         meas = {k: jnp.where(mask[k], v, held[k]) for k, v in meas.items() if k in mask}
     # The noise variance each sensor reports with its values: its nominal model evaluated at
@@ -548,13 +557,18 @@ def _collisions(pose, target_pos, target_r, obstacle_pos, obstacle_r, robot_r):
 
 
 def init_world(key, params):
-    """Initial state: robot ``start.distance`` from the target at ``start.bearing`` (random when
+    """Initial state: robot ``start.distance`` (uniform up to ``distance_max``) from the target at
+    ``start.bearing`` (random when
     NaN), facing the target plus ``yaw_offset`` (+ uniform ±``yaw_offset_range``)."""
     k_b, k_y, k_rot, k_obs, k_state = jax.random.split(key, 5)
     sp, tp, op = params.start, params.target, params.obstacles
     bearing = jnp.where(jnp.isfinite(sp.bearing), sp.bearing,
                         jax.random.uniform(k_b, (), minval=-jnp.pi, maxval=jnp.pi))
-    xy = tp.position + sp.distance * jnp.array([jnp.cos(bearing), jnp.sin(bearing)])
+    # The distance draw uses its own key (folded from the bearing's), so scenarios with a fixed
+    # distance keep their start bearings and yaws.
+    u = jax.random.uniform(jax.random.fold_in(k_b, 1), ())
+    distance = sp.distance + jnp.maximum(sp.distance_max - sp.distance, 0.0) * u
+    xy = tp.position + distance * jnp.array([jnp.cos(bearing), jnp.sin(bearing)])
     yaw = wrap_angle(bearing + jnp.pi + sp.yaw_offset
                      + sp.yaw_offset_range * jax.random.uniform(k_y, (), minval=-1.0, maxval=1.0))
     pose = jnp.array([xy[0], xy[1], yaw])

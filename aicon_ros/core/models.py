@@ -183,6 +183,7 @@ def spec_from_dict(raw):
                 prior_std=e["prior"]["std"],
                 angles=tuple(e.get("angles", [])),
                 manoeuvre=e.get("manoeuvre"),
+                agility=e.get("agility"),
             )
             for e in raw["estimators"]
         )

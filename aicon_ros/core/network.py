@@ -61,7 +61,9 @@ class EstimatorSpec:
     prior_mean: str  # params key, shape (n,)
     prior_std: str  # params key, shape (n,)
     angles: tuple = ()  # labels whose mean is wrapped to (-pi, pi]
-    manoeuvre: str | None = None  # params key: manoeuvre noise std per state (ekf.update)
+    manoeuvre: str | None = None  # params key: manoeuvre jump shape per state (ekf.update)
+    agility: str | None = None  # params key: sustained manoeuvre noise density per state at
+    #                             level 1 (the adapted manoeuvre level scales it)
 
 
 @dataclass(frozen=True)
@@ -123,21 +125,21 @@ def _block_diag(blocks, xp):
 
 @jax.tree_util.register_pytree_node_class
 class NetworkState:
-    """The network's belief, the action issued at the previous tick and the measurement-noise
-    scales, stored as ONE flat array (one pytree leaf: cheaper jit dispatch and scan carries):
-    every estimator's mean (configuration order), the joint covariance over them, the action,
-    and per interconnection the log of its noise scale (network module docstring).
+    """The network's belief, the action issued at the previous tick and the manoeuvre levels,
+    stored as ONE flat array (one pytree leaf: cheaper jit dispatch and scan carries): every
+    estimator's mean (configuration order), the joint covariance over them, the action, and
+    per estimator the log of its manoeuvre level (network module docstring).
 
     `state.beliefs` gives each estimator's marginal Belief, `state.mean` / `state.cov` the joint.
     `NetworkState(beliefs, action)` builds a state from per-estimator beliefs with no
-    cross-covariance and unit noise scales (numpy in, numpy out: no device ops); the model's
-    `init_state` and `state_from_beliefs` give the number of interconnections.
+    cross-covariance and the lowest manoeuvre levels (numpy in, numpy out: no device ops); the
+    model's `init_state` and `state_from_beliefs` give the levels.
     """
 
     __slots__ = ("flat", "blocks", "n_action")
 
-    def __init__(self, beliefs=None, action=None, *, mean=None, cov=None, noise_scale=None,
-                 n_interconnections=0, blocks=None, flat=None, n_action=None):
+    def __init__(self, beliefs=None, action=None, *, mean=None, cov=None, manoeuvre=None,
+                 blocks=None, flat=None, n_action=None):
         if flat is None:
             if beliefs is not None:
                 blocks = tuple((k, int(np.shape(b.mean)[-1])) for k, b in beliefs.items())
@@ -150,12 +152,12 @@ class NetworkState:
                                    for b in beliefs.values()], xp)
             else:
                 xp = np if isinstance(mean, np.ndarray) and isinstance(cov, np.ndarray) else jnp
-            if noise_scale is None:
-                noise_scale = np.zeros(n_interconnections)
+            if manoeuvre is None:
+                manoeuvre = np.zeros(len(blocks))
             action = xp.asarray(action, dtype=np.float64)
             n_action = int(action.shape[-1])
             flat = xp.concatenate([xp.ravel(mean), xp.ravel(cov), xp.ravel(action),
-                                   xp.ravel(xp.asarray(noise_scale, dtype=np.float64))])
+                                   xp.ravel(xp.asarray(manoeuvre, dtype=np.float64))])
         self.flat, self.blocks, self.n_action = flat, tuple(blocks), int(n_action)
 
     @property
@@ -177,8 +179,8 @@ class NetworkState:
         return self.flat[..., n + n * n: n + n * n + self.n_action]
 
     @property
-    def noise_scale(self):
-        """log of each interconnection's measurement-noise std scale (0: as reported)."""
+    def manoeuvre(self):
+        """Per estimator, the log of its manoeuvre level (network module docstring)."""
         return self.flat[..., self.n_state * (self.n_state + 1) + self.n_action:]
 
     @property
@@ -191,12 +193,12 @@ class NetworkState:
             s += n
         return out
 
-    def _replace(self, action=None, mean=None, cov=None, noise_scale=None):
+    def _replace(self, action=None, mean=None, cov=None, manoeuvre=None):
         return NetworkState(
             action=self.action if action is None else action,
             mean=self.mean if mean is None else mean,
             cov=self.cov if cov is None else cov,
-            noise_scale=self.noise_scale if noise_scale is None else noise_scale,
+            manoeuvre=self.manoeuvre if manoeuvre is None else manoeuvre,
             blocks=self.blocks,
         )
 
@@ -275,7 +277,7 @@ class CompiledModel:
         )
         self.filter = _Entry(self, jit(self.filter_fn), 3)
         self.observe = _Entry(
-            self, jit(lambda m, k, p: self._observe(m, k, jnp.zeros(len(self._ic_index)), p)), 2
+            self, jit(self._observe), 2
         )
         self.lookahead_goal = _Entry(self, jit(self._lookahead_goal), 4)
         self.goal_and_gradient = _Entry(self, jit(self._goal_and_grad), 4)
@@ -322,7 +324,7 @@ class CompiledModel:
             if not np.all(np.isfinite(np.asarray(v))):
                 raise ValueError(f"parameter {k!r} is not finite: {v}")
         positive = ["dt", "cov_floor", "measurement_bound", "state_bound", "innovation_gate"]
-        positive += ["noise_scale_max"]
+        positive += ["manoeuvre_level_min", "manoeuvre_level_max"]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
@@ -330,8 +332,9 @@ class CompiledModel:
             if np.any(np.asarray(params[k]) <= 0):
                 raise ValueError(f"parameter {k!r} must be > 0, got {params[k]}")
         nonneg = [e.process_noise for e in self.spec.estimators]
-        nonneg += ["inflation_max", "noise_adaptation"]
-        nonneg += [e.manoeuvre for e in self.spec.estimators if e.manoeuvre is not None]
+        nonneg += ["inflation_max", "manoeuvre_adaptation"]
+        nonneg += [p for e in self.spec.estimators for p in (e.manoeuvre, e.agility)
+                   if p is not None]
         nonneg += [i.floor for i in self.spec.interconnections if i.floor is not None]
         for k in nonneg:
             if np.any(np.asarray(params[k]) < 0):
@@ -356,13 +359,17 @@ class CompiledModel:
     def init_state(self, params):
         mean, cov = self._prior_joint(params)
         return NetworkState(mean=mean, cov=cov, action=jnp.zeros(len(self.action_labels)),
-                            noise_scale=jnp.zeros(len(self.interconnection_names)),
-                            blocks=self.blocks)
+                            manoeuvre=self._lowest_levels(params), blocks=self.blocks)
 
-    def state_from_beliefs(self, beliefs, action):
-        """A NetworkState from per-estimator beliefs (model order, no cross-covariance)."""
+    def state_from_beliefs(self, beliefs, action, params=None):
+        """A NetworkState from per-estimator beliefs (model order, no cross-covariance) with
+        the lowest manoeuvre levels (of `params`, default the model's)."""
+        floor = float(np.log((params or self.spec.params)["manoeuvre_level_min"]))
         return NetworkState({n: beliefs[n] for n in self.estimator_names}, action,
-                            n_interconnections=len(self.interconnection_names))
+                            manoeuvre=np.full(len(self.estimator_names), floor))
+
+    def _lowest_levels(self, params):
+        return jnp.full(len(self.estimator_names), jnp.log(params["manoeuvre_level_min"]))
 
     def empty_measurements(self):
         """Zero measurements and an all-False mask with the model's channel keys and shapes."""
@@ -376,8 +383,10 @@ class CompiledModel:
             out[name] = Belief(mean[s:s + n], cov[s:s + n, s:s + n])
         return out
 
-    def _predict(self, mean, cov, action, params):
-        """Joint predict with the action applied over the last interval (step 1)."""
+    def _predict(self, mean, cov, action, params, level=None):
+        """Joint predict with the action applied over the last interval (step 1). `level`: the
+        estimators' log manoeuvre levels; their manoeuvre noise is added to the process noise
+        (None: none, as in the look-ahead, which plans for the modelled world)."""
 
         def forward(x, w):
             out, parts = {}, []
@@ -389,9 +398,14 @@ class CompiledModel:
                 parts.append(xe)
             return jnp.concatenate(parts)
 
-        q = jnp.concatenate([jnp.asarray(params[e.process_noise]) ** 2
-                             for e in self.spec.estimators]) * params["dt"]
-        return ekf.predict(mean, cov, forward, q, params["cov_floor"])
+        q = []
+        for k, e in enumerate(self.spec.estimators):
+            qe = jnp.asarray(params[e.process_noise]) ** 2
+            if level is not None and e.agility is not None:
+                qe = qe + jnp.exp(level[k]) * jnp.asarray(params[e.agility]) ** 2
+            q.append(jnp.broadcast_to(qe, (len(e.labels),)))
+        return ekf.predict(mean, cov, forward, jnp.concatenate(q) * params["dt"],
+                           params["cov_floor"])
 
     def _wrap(self, mean):
         if self._angle_idx.size == 0:
@@ -433,10 +447,10 @@ class CompiledModel:
                          else jnp.broadcast_to(jnp.asarray(params[e.manoeuvre]), (n,)))
         return jnp.concatenate(parts)
 
-    def _observe(self, meas, mask, noise_scale, params):
+    def _observe(self, meas, mask, params):
         """Channel validity, then per interconnection its measurement vector and noise std:
         the reported std where the message carries a usable variance, else the configured one;
-        the model-error floor added in quadrature; times the adapted noise scale."""
+        the model-error floor added in quadrature."""
         zs, valid, reported = {}, {}, {}
         for ch, n in self.channels.items():
             if ch not in meas or ch not in mask:
@@ -470,23 +484,36 @@ class CompiledModel:
             std = jnp.where(jnp.isfinite(rep), rep, configured)
             if ic.floor is not None:
                 std = jnp.sqrt(std**2 + jnp.asarray(params[ic.floor]) ** 2)
-            std_ic.append(std * jnp.exp(noise_scale[k]))
+            std_ic.append(std)
         enabled = jnp.stack([jnp.all(jnp.stack([valid[ch] for ch in ic.channels]))
                              for ic in self.spec.interconnections])
         return Observed(z_ic, std_ic), enabled
 
-    def _adapt_noise(self, noise_scale, nis, applied, params):
-        """Measurement-noise scale per interconnection (log std): moves by `noise_adaptation`
-        times (NIS/m - 1), the NIS capped at the gate, so a sensor noisier than it reports is
-        trusted less within a few ticks, and a single manoeuvre moves it little. Never below
-        the reported/configured noise (log scale >= 0), never above `noise_scale_max`."""
+    def _adapt_manoeuvre(self, level, nis, applied, params):
+        """Manoeuvre level per estimator (log of a variance multiplier of its manoeuvre noise):
+        moves by `manoeuvre_adaptation` times (mean NIS/m - 1) of the interconnections that
+        touched it this tick (each NIS capped at the gate). Innovations larger than predicted,
+        tick after tick (a target that keeps turning, a size that keeps changing), raise the
+        process noise until the filter's spread matches its errors; quiet ticks lower it to
+        `manoeuvre_level_min`; at most `manoeuvre_level_max`."""
         out = []
-        for k, ic in enumerate(self.spec.interconnections):
-            m = sum(self.channels[ch] for ch in ic.channels)
-            gate = _chi2_gate(params["innovation_gate"], m)
-            step = params["noise_adaptation"] * (jnp.minimum(nis[k], gate) / m - 1.0)
-            new = jnp.clip(noise_scale[k] + 0.5 * step, 0.0, jnp.log(params["noise_scale_max"]))
-            out.append(jnp.where(applied[k], new, noise_scale[k]))
+        for k, e in enumerate(self.spec.estimators):
+            if e.agility is None:
+                out.append(level[k])
+                continue
+            terms, used = [], []
+            for j, ic in enumerate(self.spec.interconnections):
+                if e.name in ic.estimators:
+                    m = sum(self.channels[ch] for ch in ic.channels)
+                    gate = _chi2_gate(params["innovation_gate"], m)
+                    terms.append(jnp.where(applied[j], jnp.minimum(nis[j], gate) / m, 0.0))
+                    used.append(applied[j])
+            n = jnp.sum(jnp.stack(used))
+            mean_nis = jnp.sum(jnp.stack(terms)) / jnp.maximum(n, 1)
+            new = level[k] + params["manoeuvre_adaptation"] * (mean_nis - 1.0)
+            new = jnp.clip(new, jnp.log(params["manoeuvre_level_min"]),
+                           jnp.log(params["manoeuvre_level_max"]))
+            out.append(jnp.where(n > 0, new, level[k]))
         return jnp.stack(out)
 
     def _goal_terms(self, beliefs, params):
@@ -529,22 +556,23 @@ class CompiledModel:
         """Steps 1-2 only (not jitted; `model.filter` is the jitted entry point).
         Returns (posterior NetworkState, predicted NetworkState, Observed, enabled, info) with
         info: applied, nis, inflation (per interconnection), reset (per estimator)."""
-        obs, enabled = self._observe(meas, mask, state.noise_scale, params)
+        obs, enabled = self._observe(meas, mask, params)
         # A broken belief handed in is reset before it can spread through the joint update.
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
-        pm, pc = self._predict(mean, cov, state.action, params)
+        pm, pc = self._predict(mean, cov, state.action, params, level=state.manoeuvre)
         mean, cov, applied, nis, beta = self._update(pm, pc, obs, enabled, params,
                                                      innovation=True)
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
         reset = reset | reset_in
-        scale = self._adapt_noise(state.noise_scale, nis, applied, params)
-        post = NetworkState(mean=mean, cov=cov, action=state.action, noise_scale=scale,
+        level = self._adapt_manoeuvre(state.manoeuvre, nis, applied, params)
+        level = jnp.where(reset, self._lowest_levels(params), level)
+        post = NetworkState(mean=mean, cov=cov, action=state.action, manoeuvre=level,
                             blocks=self.blocks)
-        pred = NetworkState(mean=pm, cov=pc, action=state.action,
-                            noise_scale=state.noise_scale, blocks=self.blocks)
+        pred = NetworkState(mean=pm, cov=pc, action=state.action, manoeuvre=state.manoeuvre,
+                            blocks=self.blocks)
         return post, pred, obs, {"applied": applied, "nis": nis, "inflation": beta,
-                                 "reset": reset, "noise_scale": scale}
+                                 "reset": reset, "manoeuvre": level}
 
     def _reset_unhealthy(self, mean, cov, params):
         """An estimator whose block is non-finite, has a non-positive variance or leaves the
@@ -587,7 +615,7 @@ class CompiledModel:
             "reset": finfo["reset"],
             "nis": finfo["nis"],
             "inflation": finfo["inflation"],
-            "noise_scale": finfo["noise_scale"],
+            "manoeuvre": finfo["manoeuvre"],
             "std_predicted": {n: pred_std[s:s + k] for n, (s, k) in self.slices.items()},
             "std_posterior": {n: post_std[s:s + k] for n, (s, k) in self.slices.items()},
         }
@@ -675,8 +703,8 @@ def _validate_spec(spec):
             if est not in labels or lab not in labels[est]:
                 raise ValueError(f"interconnection {ic.name!r}: weight {est}.{lab} is no state")
     required = {"dt", "leak", "gain", "saturation_knee", "cov_floor", "measurement_bound"}
-    required |= {"state_bound", "innovation_gate", "inflation_max", "noise_adaptation"}
-    required |= {"noise_scale_max"}
+    required |= {"state_bound", "innovation_gate", "inflation_max", "manoeuvre_adaptation"}
+    required |= {"manoeuvre_level_min", "manoeuvre_level_max"}
     required |= {lim.param for lim in spec.limits}
     required |= {i.noise for i in spec.interconnections}
     required |= {i.floor for i in spec.interconnections if i.floor is not None}
@@ -685,8 +713,7 @@ def _validate_spec(spec):
         required.add("weight_floor")
     for e in spec.estimators:
         required |= {e.process_noise, e.prior_mean, e.prior_std}
-        if e.manoeuvre is not None:
-            required.add(e.manoeuvre)
+        required |= {p for p in (e.manoeuvre, e.agility) if p is not None}
     missing = required - set(spec.params)
     if missing:
         raise ValueError(f"model {spec.name!r}: missing parameter defaults {sorted(missing)}")

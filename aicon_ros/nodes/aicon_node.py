@@ -129,7 +129,7 @@ def prior_state(model, params_np):
                        np.diag(np.asarray(params_np[e.prior_std], dtype=np.float64) ** 2))
         for e in model.spec.estimators
     }
-    return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)))
+    return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)), params_np)
 
 
 class CompiledTick:

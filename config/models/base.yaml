@@ -37,6 +37,7 @@ estimators:
     angles: [theta]
     process_noise: q_target
     manoeuvre: manoeuvre_target   # innovation check: what can change at once (ekf.py)
+    agility: agility_target       # what keeps changing while innovations stay large
     prior: {mean: prior_mean_target, std: prior_std_target}
 
 # Applied in this order at every tick (docs/design.md, "Step order").
@@ -74,15 +75,17 @@ params:
   floor_phi_dot: 0.001
   q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
   q_target: [0.0001, 0.001, 0.05, 0.05, 0.001, 0.005]
-  manoeuvre_target: [0.01, 0.1, 0.5, 0.5, 0.05, 0.1]
+  manoeuvre_target: [0.05, 0.5, 0.5, 0.5, 0.05, 0.1]
+  agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
   prior_mean_robot: [0.0, 0.0, 0.0]
   prior_std_robot: [0.5, 0.5, 0.5]
   prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0, 0.0]
   prior_std_target: [3.14159, 10.0, 2.0, 2.0, 0.5, 0.01]
   innovation_gate: 9.0           # NIS above which the covariance is inflated (3 sigma in 1-D)
   inflation_max: 1.0e4           # largest manoeuvre-noise multiple beta of one update
-  noise_adaptation: 0.0          # rate of the measurement-noise scale (per tick, log std)
-  noise_scale_max: 30.0          # largest measurement-noise std scale
+  manoeuvre_adaptation: 0.05     # rate of the manoeuvre level (log variance per tick)
+  manoeuvre_level_min: 0.001     # lowest manoeuvre level (variance multiplier)
+  manoeuvre_level_max: 1.0       # highest
   cov_floor: 1.0e-9              # jitter added to every covariance diagonal (keeps P > 0)
   measurement_bound: 1.0e6       # |z| at or above: channel invalid
   state_bound: 1.0e4             # |mean| or std at or above: estimator reset to its prior

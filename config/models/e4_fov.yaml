@@ -1,15 +1,41 @@
-# E4 restricted field of view: interconnections are masked while the target is outside the FOV
-# (the sensor sends nothing); a goal term penalises the belief's probability that the bearing
-# lies outside the FOV, 1 - p_visible with p_visible = P(|theta| < fov/2) under N(mu, sigma^2)
-# (a scalar visibility likelihood as in Mengers et al., kept to the goal).
+# E4 restricted field of view (paper Sec. "Systematic Variations", E4): a visibility estimator
+# p_visible, tied to the target's bearing relative to the FOV and to the sighting flag, weights
+# the visual interconnections (their noise variance is divided by p): out of view they fall
+# silent, and in the look-ahead an action that loses the target promises less information,
+# which the distance-uncertainty terms of the goal penalise (regularities/e4_visibility.py).
+# No goal term of its own. half_fov is the sensor's: aicon-run and aicon-experiment set it from
+# the scenario's sensors.fov_deg; the value below serves runs by hand.
 extends: base
 name: e4_fov
-description: restricted field of view, visibility goal term
-goals:
-  - distance_error
-  - distance_variance
-  - distance_std
-  - {name: out_of_view, fn: out_of_view, weight: w_out_of_view, args: {estimator: target, label: theta, reference: half_fov}}
+description: restricted field of view, visibility estimate weighting the visual interconnections
+
+channel_sizes:
+  target/visible: 1
+
+estimators:
+  - robot
+  - target
+  - name: visibility
+    labels: [p]
+    forward: e4_visibility.visibility
+    inputs: [target]
+    process_noise: q_visibility
+    prior: {mean: prior_mean_visibility, std: prior_std_visibility}
+
+interconnections:
+  - vel
+  - {name: visible, constraint: e4_visibility.sighting, estimators: [visibility], channels: [target/visible], noise: sigma_visible}
+  - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, weighted_by: visibility.p}
+  - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi, weighted_by: visibility.p}
+  - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot, weighted_by: visibility.p}
+  - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot, floor: floor_phi_dot, weighted_by: visibility.p}
+
 params:
-  half_fov: 0.7853981633974483   # rad: 90 deg FOV, config/scenarios/e4_fov.yaml
-  w_out_of_view: 200.0
+  half_fov: 0.7853981633974483   # rad, half the sensor's opening angle (90 deg)
+  fov_edge: 0.05                 # rad, softness of the FOV edge in the visibility forward model
+  visibility_memory: 0.5         # lambda: share of p carried over per tick
+  sigma_visible: 0.3             # std of the sighting constraint
+  weight_floor: 0.01             # smallest weight (largest noise inflation, 100x variance)
+  q_visibility: [0.1]
+  prior_mean_visibility: [1.0]
+  prior_std_visibility: [0.3]

@@ -6,7 +6,8 @@ description: camera edges, combined R3+R4 interconnection
 interconnections:
   - vel
   - {name: edges, constraint: e5_edges.edges, estimators: [target], channels: [target/edges], noise: sigma_edges}
-  - {name: R3R4, constraint: e5_edges.parallax_and_divergence, estimators: [robot, target], channels: [target/edges_dot], noise: sigma_edges_dot}
+  - {name: R3R4, constraint: e5_edges.parallax_and_divergence, estimators: [robot, target], channels: [target/edges_dot], noise: sigma_edges_dot, floor: floor_edges_dot}
 params:
-  sigma_edges: [0.1, 0.1]
-  sigma_edges_dot: [0.1, 0.1]
+  sigma_edges: [0.02, 0.02]      # where the message reports no variance
+  sigma_edges_dot: [0.002, 0.002]
+  floor_edges_dot: [0.002, 0.002]

@@ -20,6 +20,7 @@ estimators:
     inputs: [robot]
     angles: [theta]
     process_noise: q_obstacle
+    manoeuvre: manoeuvre_obstacle
     prior: {mean: prior_mean_obstacle, std: prior_std_obstacle}
 interconnections:
   - vel
@@ -29,8 +30,8 @@ interconnections:
   - R4
   - {name: "obstacle{i}/theta", foreach: {var: i, values: [0, 1, 2]}, constraint: direct.bearing, estimators: ["obstacle{i}"], channels: ["obstacle{i}/theta"], noise: sigma_theta}
   - {name: "obstacle{i}/phi", foreach: {var: i, values: [0, 1, 2]}, constraint: direct.visual_angle, estimators: ["obstacle{i}"], channels: ["obstacle{i}/phi"], noise: sigma_phi}
-  - {name: "obstacle{i}/R3", foreach: {var: i, values: [0, 1, 2]}, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, "obstacle{i}"], channels: ["obstacle{i}/theta_dot"], noise: sigma_theta_dot}
-  - {name: "obstacle{i}/R4", foreach: {var: i, values: [0, 1, 2]}, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, "obstacle{i}"], channels: ["obstacle{i}/phi_dot"], noise: sigma_phi_dot}
+  - {name: "obstacle{i}/R3", foreach: {var: i, values: [0, 1, 2]}, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, "obstacle{i}"], channels: ["obstacle{i}/theta_dot"], noise: sigma_theta_dot, floor: floor_theta_dot}
+  - {name: "obstacle{i}/R4", foreach: {var: i, values: [0, 1, 2]}, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, "obstacle{i}"], channels: ["obstacle{i}/phi_dot"], noise: sigma_phi_dot, floor: floor_phi_dot}
 goals:
   - distance_error
   - distance_variance
@@ -39,6 +40,8 @@ goals:
 params:
   d_safety: 3.0             # m to the obstacle centre (obstacle radius <= 1.5 + robot 0.3 + margin)
   w_safety: 50.0
-  q_obstacle: [0.01, 0.05, 0.1, 0.1, 0.01]
+  # Obstacles: the target's 5-state model without a size rate (obstacles keep their size).
+  q_obstacle: [0.0001, 0.001, 0.05, 0.05, 0.001]
+  manoeuvre_obstacle: [0.01, 0.1, 0.5, 0.5, 0.05]
   prior_mean_obstacle: [0.0, 15.0, 0.0, 0.0, 1.0]
-  prior_std_obstacle: [3.14159, 10.0, 0.5, 0.5, 0.5]
+  prior_std_obstacle: [3.14159, 10.0, 0.5, 0.5, 1.0]

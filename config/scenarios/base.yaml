@@ -29,7 +29,8 @@ robot:
     rel_std: [0.0, 0.0, 0.0]  #   a list of 3 (diffdrive uses the first 2: left, right) [ours]
 
 start:
-  distance: 20.0              # m, > 0; robot start distance from the target centre [thesis]
+  distance: 20.0              # m, > 0, or [min, max]: drawn uniformly per run; robot start
+                              # distance from the target centre [thesis]
   bearing: random             # rad or `random` (uniform in (-pi, pi]): world direction from the
                               # target to the robot's start [thesis]
   yaw_offset: 0.0             # rad; start yaw = facing the target + yaw_offset [ours]
@@ -131,3 +132,15 @@ disturbances:
   kicks: []                   # [{t: 5.0, dx: 0.0, dy: 0.0, dyaw: 0.0, object: robot}, ...]:
                               # sudden displacement (world frame, m and rad) of the robot or the
                               # target (object: robot | target) at time t > 0
+
+criterion:                    # success criterion, read by `aicon-experiment scenarios` and the tests
+  expect: pass                # pass | fail (fail: the scenario demonstrates a known failure)
+  task_error: 0.10            # m; pass: mean |d - d*| over `window` and seeds <= this
+                              # (expect fail: the failure shows as an error > this)
+  window: [100, 300]          # steps over which the errors are averaged
+  worst_seed: null            # m or null; pass also needs every seed's mean error <= this
+  collisions: 0               # number of seeds allowed to collide with anything
+  nees: [0.3, 3.0]            # honest uncertainty: mean ((d_hat - d) / sigma_d)^2 inside
+  outside_3sigma: 0.05        # and at most this share of steps with |d_hat - d| > 3 sigma_d
+  unobservable: false         # expect fail: the online diagnosis must name an unobservable
+                              # direction; expect pass: it must name none

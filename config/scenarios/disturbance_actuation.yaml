@@ -5,3 +5,5 @@ robot:
   actuation_noise:
     abs_std: [0.3, 0.3, 0.1]
     rel_std: 0.1
+criterion:
+  task_error: 0.5

@@ -7,3 +7,5 @@ sensors:
     bias: [0.3, 0.0, 0.0]                 # m/s, m/s, rad/s
   visual:
     bias_windows: [[6.0, 12.0, 0.1, 0.0, 0.0, 0.0]]  # [t0, t1, theta, phi, theta_dot, phi_dot]
+criterion:
+  task_error: 0.5

@@ -8,3 +8,5 @@ sensors:
     dropout_windows: [[6.0, 9.0]]
   velocity:
     rate_hz: 5.0
+criterion:
+  task_error: 0.5

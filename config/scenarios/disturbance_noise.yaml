@@ -7,3 +7,5 @@ sensors:
     noise_windows: [[5.0, 10.0, 5.0]]     # [t0, t1, std scale]
   velocity:
     noise_windows: [[5.0, 10.0, 5.0]]
+criterion:
+  task_error: 0.5

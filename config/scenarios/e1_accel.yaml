@@ -4,3 +4,5 @@
 extends: base.yaml
 description: acceleration control (E1)
 actuation: acceleration
+criterion:
+  task_error: 0.5

@@ -5,3 +5,7 @@ description: acceleration control without velocity measurements (E1, expected fa
 sensors:
   velocity:
     enabled: false
+criterion:
+  expect: fail
+  task_error: 1.0             # the paper: behaviour fails
+  unobservable: true          # and the diagnosis names the unobservable velocity

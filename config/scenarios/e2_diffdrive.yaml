@@ -6,3 +6,5 @@ actuation: diffdrive
 robot:
   wheel_separation: 0.5       # m
   wheel_speed_limit: 8.0      # m/s per wheel
+criterion:
+  task_error: 0.5

@@ -8,3 +8,5 @@ sensors:
   target_velocity:
     enabled: true
     abs_std: 0.05             # m/s
+criterion:
+  task_error: 0.5

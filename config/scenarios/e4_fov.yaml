@@ -3,3 +3,5 @@ extends: base.yaml
 description: 90 deg field of view (E4)
 sensors:
   fov_deg: 90.0
+criterion:
+  task_error: 0.5

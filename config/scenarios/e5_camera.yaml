@@ -7,3 +7,5 @@ sensors:
     enabled: false
   camera:
     enabled: true
+criterion:
+  task_error: 0.5

@@ -6,3 +6,5 @@ obstacles:
   - {position: [14.0, 0.5], radius: 1.0, frame: start}
   - {position: [9.0, -3.0], radius: 1.5, frame: start}
   - {position: [11.0, 4.0], radius: 0.8, velocity: [0.0, -0.3], frame: start}
+criterion:
+  task_error: 0.5

@@ -3,3 +3,5 @@ extends: base.yaml
 description: target radius 3 m
 target:
   radius: 3.0
+criterion:
+  task_error: 0.5

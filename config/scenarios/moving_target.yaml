@@ -6,3 +6,5 @@ target:
   motion: constant
   speed: 4.0                  # m/s
   heading: random             # rad (world) or random
+criterion:
+  task_error: 0.5

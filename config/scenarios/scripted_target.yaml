@@ -11,3 +11,5 @@ target:
     - {t: 12.0, vel: [2.0, 0.0], frame: robot_heading} # from 12 s: along the robot's heading
   random_heading: true        # world-frame segments rotated by one random angle per run
   heading_oscillation: {amplitude: 0.4, frequency: 0.25, phase: 0.0}  # rad, Hz, rad
+criterion:
+  task_error: 0.5

@@ -1,0 +1,1 @@
+"""Experiments outside the core: the scenario suite (`scenarios`), run by `aicon-experiment`."""

@@ -1,0 +1,131 @@
+"""`aicon-experiment`: batched experiments without ROS.
+
+    aicon-experiment scenarios [NAME ...] [--seeds 20] [--out results/scenarios]
+                               [--model M [--allow-mismatch]]
+
+`scenarios` runs every scenario in config/scenarios (or those named) with the model that
+covers it (aicon_ros.coverage), prints a table, and writes DIR/scenarios.json,
+DIR/scenarios.md and DIR/scenarios.png (one representative trajectory per scenario). Exit
+status 1 when a scenario misses its criterion.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+COLUMNS = [("scenario", "{:<24}"), ("model", "{:<16}"), ("task_error", "{:>8.3f}"),
+           ("worst_seed", "{:>8.3f}"), ("estimate_error", "{:>8.3f}"), ("nees", "{:>7.2f}"),
+           ("frac_outside_3sigma", "{:>7.3f}"), ("collisions", "{:>5d}")]
+HEADERS = {"scenario": "scenario", "model": "model", "task_error": "task [m]",
+           "worst_seed": "worst", "estimate_error": "est [m]", "nees": "NEES",
+           "frac_outside_3sigma": ">3σ", "collisions": "coll"}
+
+
+def _row(res):
+    cells = [fmt.format(res[key]) for key, fmt in COLUMNS]
+    return " ".join(cells) + "  " + ("pass" if res["passed"] else "FAIL: " + res["why"])
+
+
+def _header():
+    widths = [len(fmt.format(0.0) if "f" in fmt else fmt.format(0 if "d" in fmt else ""))
+              for _, fmt in COLUMNS]
+    return " ".join(f"{HEADERS[k]:>{w}}" if i > 1 else f"{HEADERS[k]:<{w}}"
+                    for i, ((k, _), w) in enumerate(zip(COLUMNS, widths))) + "  result"
+
+
+def markdown(results, seeds, wall_s):
+    lines = [
+        f"# Scenario suite ({seeds} seeds per scenario, {wall_s:.0f} s)",
+        "",
+        "Task error: mean |d − d*| over the criterion's window (steps 100–300); NEES: mean "
+        "((d̂ − d)/σ_d)² there; >3σ: share of steps outside 3σ_d; coll: seeds with a collision.",
+        "",
+        "| scenario | model | task error [m] | worst seed [m] | estimate error [m] | NEES | "
+        "outside 3σ | collisions | criterion | result |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        c = r["criterion"]
+        crit = (f"{'fail: >' if c['expect'] == 'fail' else '≤ '}{c['task_error']:g} m")
+        result = "pass" if r["passed"] else f"**FAIL**: {r['why']}"
+        if c["expect"] == "fail" and r["passed"]:
+            result = "fails as expected"
+            if r["unobservable"]:
+                result += (f"; unobservable after {r['unobservable']['t']:.0f} s: "
+                           f"{r['unobservable']['direction']}")
+        lines.append(
+            f"| {r['scenario']} | {r['model']} | {r['task_error']:.3f} | {r['worst_seed']:.3f} | "
+            f"{r['estimate_error']:.3f} | {r['nees']:.2f} | {100 * r['frac_outside_3sigma']:.1f} %"
+            f" | {r['collisions']} | {crit} | {result} |")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_scenarios(args) -> int:
+    from tqdm import tqdm
+
+    from aicon_ros.coverage import ModelMismatch
+    from aicon_ros.experiments import figures
+    from aicon_ros.experiments import scenarios as S
+
+    names = args.names or S.scenario_names()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    results, scs = [], []
+    bar = tqdm(names, unit="scenario", file=sys.stderr, disable=None)
+    print(_header())
+    for name in bar:
+        bar.set_description(name)
+        try:
+            prep = S.prepare(name, model=args.model, allow_mismatch=args.allow_mismatch)
+        except ModelMismatch as exc:
+            print(f"aicon-experiment: {exc} (pass --allow-mismatch to run it anyway)",
+                  file=sys.stderr)
+            return 2
+        t = time.perf_counter()
+        rec, covs = S.run(prep, args.seeds)
+        res = S.evaluate(prep, rec, covs, wall_s=time.perf_counter() - t)
+        if "d_safety" in prep.model.spec.params:
+            res["d_safety"] = float(prep.params["d_safety"])
+        res["records"] = rec
+        results.append(res)
+        scs.append(prep.scenario)
+        tqdm.write(_row(res), file=sys.stdout)
+    wall = time.perf_counter() - t0
+    figures.suite_grid(results, out / "scenarios.png", scs)
+    plain = [{k: v for k, v in r.items() if k != "records"} for r in results]
+    (out / "scenarios.json").write_text(json.dumps(plain, indent=1) + "\n")
+    (out / "scenarios.md").write_text(markdown(plain, args.seeds, wall))
+    failed = [r["scenario"] for r in plain if not r["passed"]]
+    print(f"{len(plain) - len(failed)}/{len(plain)} scenarios meet their criterion "
+          f"({wall:.0f} s); wrote {out}/scenarios.json, scenarios.md, scenarios.png")
+    if failed:
+        print("missed: " + ", ".join(failed))
+    return 1 if failed else 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="aicon-experiment", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("scenarios", help="the scenario suite (every scenario with its model)")
+    s.add_argument("names", nargs="*", help="scenario names or files (default: all)")
+    s.add_argument("--seeds", type=int, default=20, help="episodes per scenario (default 20)")
+    s.add_argument("--out", default="results/scenarios", help="output directory")
+    s.add_argument("--model", default=None,
+                   help="run every scenario with this model (must cover it)")
+    s.add_argument("--allow-mismatch", action="store_true",
+                   help="with --model: run even where the model does not cover the scenario")
+    args = p.parse_args(argv)
+    if args.seeds < 1:
+        p.error("--seeds must be >= 1")
+    if args.allow_mismatch and not args.model:
+        p.error("--allow-mismatch only makes sense with --model")
+    return cmd_scenarios(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

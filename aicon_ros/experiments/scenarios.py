@@ -1,0 +1,240 @@
+"""The scenario suite: every scenario with the model that covers it, many seeds, batched
+(AICON core + world in one jitted scan per model and world structure), judged by the
+criterion each scenario file declares (config/scenarios/base.yaml documents its keys).
+
+    results = run_suite(["base", "size_grow"], seeds=20)     # or None: every scenario
+    results[0]["task_error"], results[0]["passed"]
+
+Per scenario (steps of the criterion's window, default 100-300):
+- task_error: mean |d - d*| over seeds and steps; worst_seed: the largest per-seed mean;
+- estimate_error: mean |d_hat - d|; nees: mean of ((d_hat - d) / sigma_d)^2;
+  frac_outside_3sigma: share of steps with |d_hat - d| > 3 sigma_d;
+- collisions: seeds with any collision; unobservable: the direction the online diagnosis
+  (aicon_ros.diagnosis, sampled once per simulated second as aicon_node does) reported first,
+  with its time, in any seed;
+- passed: the criterion holds (for `expect: fail`, the expected failure happened).
+No ROS.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+SAMPLE_PERIOD_S = 1.0  # how often the unobservability monitor samples (aicon_node's default)
+
+
+@dataclass
+class Prepared:
+    scenario: object
+    model: object
+    params: object
+
+
+def scenario_names():
+    """Every scenario file in config/scenarios (names without .yaml)."""
+    import os
+
+    from sim_node.scenario import scenario_dir
+
+    return sorted(os.path.splitext(f)[0] for f in os.listdir(scenario_dir())
+                  if f.endswith((".yaml", ".yml")))
+
+
+def scenario_params(model, scenario, **overrides):
+    """The model's params for a scenario: its d*, and what the scenario's sensors fix (the
+    field of view for a model with a visibility estimate). Nothing else comes from the
+    scenario."""
+    values = {"d_desired": scenario.desired_distance}
+    if "half_fov" in model.spec.params:
+        values["half_fov"] = 0.5 * float(scenario.params.fov)
+    values.update(overrides)
+    return model.default_params(**values)
+
+
+def prepare(name, model=None, allow_mismatch=False, **param_overrides) -> Prepared:
+    """Load a scenario and the model that covers it (or `model`, which must cover it unless
+    `allow_mismatch`)."""
+    from aicon_ros import coverage
+    from aicon_ros.core import load_model, model_names
+    from sim_node.scenario import load_scenario, resolve_scenario_path
+
+    sc = load_scenario(resolve_scenario_path(name))
+    if model is None:
+        model = coverage.model_for(sc, load_model, model_names())
+    m = load_model(model)
+    if not allow_mismatch:
+        coverage.check_covers(m, sc)
+    return Prepared(sc, m, scenario_params(m, sc, **param_overrides))
+
+
+_RUNNERS: dict = {}
+
+
+def _runner(model, steps, sample_every):
+    """Jitted f(keys, params, world_params) -> per-step records (seeds first)."""
+    key = (id(model), steps, sample_every)
+    if key in _RUNNERS:
+        return _RUNNERS[key]
+    import jax
+    import jax.numpy as jnp
+
+    from aicon_ros import core
+    from sim_node import world as W
+
+    d_index = model.slices["target"][0] + model.labels["target"].index("d")
+    r0 = model.slices["robot"][0]
+    n_blocks = -(-steps // sample_every)
+
+    def episode(k, params, wp):
+        ws = W.init_world(k, wp)
+        meas, mask = W.observe(ws, wp)
+
+        def body(carry, _):
+            ws, st, meas, mask = carry
+            tr = W.truth(ws)
+            st, action, info = model.step_fn(st, meas, mask, params)
+            out = {
+                "d": tr["target_distance"],
+                "d_hat": st.mean[d_index],
+                "sigma_d": jnp.sqrt(jnp.maximum(st.cov[d_index, d_index], 0.0)),
+                "action": action,
+                "pose": tr["robot_pose"],
+                "target": tr["target_pos"],
+                "radius": tr["target_radius"],
+                "obstacles": tr["obstacle_pos"],
+                "collided": jnp.any(ws.ever_collided),
+                "inflated": jnp.any(info["inflation"] > 0.0),
+                "applied": info["applied"],
+                # the robot's speed as the network believes it (what aicon_node knows)
+                "speed": jnp.linalg.norm(st.mean[r0:r0 + 2]),
+                "reset": jnp.any(info["reset"]),
+            }
+            ws, meas, mask = W.world_step(ws, action, wp)
+            return (ws, st, meas, mask), out
+
+        def block(carry, _):
+            carry, out = jax.lax.scan(body, carry, None, length=sample_every)
+            return carry, (out, carry[1].cov)
+
+        init = (ws, model.init_state(params), meas, mask)
+        _, (out, covs) = jax.lax.scan(block, init, None, length=n_blocks)
+        out = jax.tree.map(lambda x: x.reshape((n_blocks * sample_every,) + x.shape[2:])[:steps],
+                           out)
+        return out, covs
+
+    fn = core.jit(jax.vmap(episode, (0, None, None)))
+    _RUNNERS[key] = fn
+    return fn
+
+
+def run(prep: Prepared, seeds=20, steps=None):
+    """Records of `seeds` episodes (numpy): per-step arrays (seeds, steps, ...) and the joint
+    covariance sampled once per SAMPLE_PERIOD_S (seeds, samples, n, n)."""
+    import jax
+
+    sc, m = prep.scenario, prep.model
+    steps = int(steps or sc.episode_steps)
+    every = max(1, int(round(SAMPLE_PERIOD_S / float(sc.params.dt))))
+    keys = jax.vmap(jax.random.PRNGKey)(np.arange(seeds) + 1000 * sc.seed)
+    out, covs = _runner(m, steps, every)(keys, prep.params, sc.params)
+    out = jax.tree.map(np.asarray, out)
+    return out, np.asarray(covs)
+
+
+def first_unobservable(model, out, covs, every, dt):
+    """The first direction the online monitor reports in any seed: (time s, description) or
+    None. Sampled every `every` ticks, as aicon_node samples once per diagnostics period, with
+    the robot's speed and the interconnections' data over each period."""
+    from aicon_ros.diagnosis import UnobservableMonitor, excited
+
+    speed = out["speed"]
+    first = None
+    for seed, seed_covs in enumerate(covs):
+        mon = UnobservableMonitor(model.state_labels)
+        for k, cov in enumerate(seed_covs):
+            period = slice(k * every, (k + 1) * every)
+            d = mon.sample(cov, excited(speed[seed, period], out["applied"][seed, period]))
+            if d is not None:
+                t = (k + 1) * every * dt
+                if first is None or t < first[0]:
+                    first = (t, d.describe())
+                break
+    return first
+
+
+def evaluate(prep: Prepared, out, covs, wall_s=float("nan")) -> dict:
+    """The suite's figures for one scenario and whether its criterion holds."""
+    sc, crit = prep.scenario, prep.scenario.criterion
+    a, b = crit["window"]
+    d, d_hat, sig = out["d"][:, a:b], out["d_hat"][:, a:b], out["sigma_d"][:, a:b]
+    err = np.abs(d - sc.desired_distance)
+    est = d_hat - d
+    z2 = (est / np.maximum(sig, 1e-12)) ** 2
+    every = max(1, int(round(SAMPLE_PERIOD_S / float(sc.params.dt))))
+    unobs = first_unobservable(prep.model, out, covs, every, float(sc.params.dt))
+    res = {
+        "scenario": sc.name,
+        "model": prep.model.name,
+        "seeds": int(d.shape[0]),
+        "task_error": float(err.mean()),
+        "worst_seed": float(err.mean(axis=1).max()),
+        "estimate_error": float(np.abs(est).mean()),
+        "nees": float(z2.mean()),
+        "frac_outside_3sigma": float((z2 > 9.0).mean()),
+        "collisions": int(out["collided"][:, -1].sum()),
+        "unobservable": None if unobs is None else {"t": unobs[0], "direction": unobs[1]},
+        "mean_speed": float(np.linalg.norm(out["action"][:, a:b, :2], axis=-1).mean()),
+        "criterion": crit,
+        "wall_s": wall_s,
+    }
+    res["passed"], res["why"] = judge(res, crit)
+    return res
+
+
+def judge(res, crit):
+    """(passed, reason): does a result meet its scenario's criterion?"""
+    why = []
+    if crit["expect"] == "fail":
+        if res["task_error"] <= crit["task_error"]:
+            why.append(f"expected failure, but task error {res['task_error']:.3f} m "
+                       f"<= {crit['task_error']:g} m")
+        if crit["unobservable"] and res["unobservable"] is None:
+            why.append("expected an unobservability report, got none")
+        return not why, "; ".join(why) or "fails as expected"
+    if res["task_error"] > crit["task_error"]:
+        why.append(f"task error {res['task_error']:.3f} m > {crit['task_error']:g} m")
+    if crit.get("worst_seed") is not None and res["worst_seed"] > crit["worst_seed"]:
+        why.append(f"worst seed {res['worst_seed']:.3f} m > {crit['worst_seed']:g} m")
+    if res["collisions"] > crit["collisions"]:
+        why.append(f"{res['collisions']} seeds collided (allowed {crit['collisions']})")
+    lo, hi = crit["nees"]
+    if not lo <= res["nees"] <= hi:
+        why.append(f"NEES {res['nees']:.2f} outside [{lo:g}, {hi:g}]")
+    if res["frac_outside_3sigma"] > crit["outside_3sigma"]:
+        why.append(f"{100 * res['frac_outside_3sigma']:.1f} % of steps outside 3 sigma "
+                   f"(allowed {100 * crit['outside_3sigma']:g} %)")
+    if res["unobservable"] is not None:
+        why.append(f"unobservable direction reported: {res['unobservable']['direction']}")
+    return not why, "; ".join(why) or "ok"
+
+
+def run_suite(names=None, seeds=20, model=None, allow_mismatch=False, progress=None,
+              keep_records=False):
+    """Run scenarios (None: every file in config/scenarios). `progress(i, n, name)` is called
+    before each. Returns the list of result dicts (with "records" if keep_records)."""
+    names = list(names or scenario_names())
+    results = []
+    for i, name in enumerate(names):
+        if progress is not None:
+            progress(i, len(names), name)
+        prep = prepare(name, model=model, allow_mismatch=allow_mismatch)
+        t0 = time.perf_counter()
+        out, covs = run(prep, seeds)
+        res = evaluate(prep, out, covs, wall_s=time.perf_counter() - t0)
+        if keep_records:
+            res["records"] = out
+        results.append(res)
+    return results
