@@ -1,20 +1,27 @@
 """Online diagnosis of an unobservable direction in the filter's joint belief (ROS-free,
 numpy; used by aicon_node's diagnostics and by the scenario suite alike).
 
-When the encoded regularities cannot pin a combination of states, measurements remove nothing
-from its variance while prediction keeps adding process noise: the largest eigenvalue of the
-joint covariance grows at every sample. The paper's one failure is of this kind: with
-acceleration control and no velocity measurement (E1 without z^vel), a common velocity of robot
-and target changes no measurement, so "robot.vy + target.vy" (the integration constant of the
-acceleration) drifts unboundedly.
+When the encoded regularities cannot pin a combination of states, no measurement carries
+information about it, while prediction keeps adding process noise. The paper's one failure
+is of this kind: with acceleration control and no velocity measurement (E1 without z^vel), a
+common velocity of robot and target changes no measurement (R3 and R4 see only their
+difference), so that combination, the integration constant of the acceleration, drifts
+without bound.
 
-Rule (:class:`UnobservableMonitor`): sample the joint covariance at a fixed period; if its
-largest eigenvalue has grown at each of the last `window` samples and by more than `growth`
-(relative) over them, report that eigenvector, named by its dominant states. Only periods in
-which the network was *excited* count: the robot moved (a robot at rest cannot see its
-distance either, which is no failure of the model) and its interconnections had data (a target
-out of view is not observed, which is no failure either); a period without excitation restarts
-the count.
+Rule (:class:`UnobservableMonitor`), evaluated once per period (aicon_node: its diagnostics
+period) from
+- the joint covariance P at the end of the period, and
+- W, the Fisher information of every measurement update of the period summed (the core's
+  info["information"], H^T (G R G^T)^-1 H per interconnection):
+the eigenvalues mu of P^(1/2) W P^(1/2) are the shares of variance the period's measurements
+remove along its eigen-directions. The directions with mu < `seen` (numerically zero: no
+measurement depends on them at all) form the unseen subspace; it is unobservable when it is
+present in each of the last `window` periods and its variance grew at each by more than
+`growth` overall, while every estimator it involves received measurements (a target out of
+view is not observed, which is no fault of the regularities). Only periods in
+which the robot moved count (at rest the distance is not observable either, which is no
+failure of the model); a period at rest, or without any measurement, restarts the count. The
+report names the direction by its dominant states.
 """
 
 from __future__ import annotations
@@ -24,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+MIN_SPEED = 0.5  # m/s: mean robot speed over a period for it to count
+
 
 @dataclass(frozen=True)
 class Direction:
@@ -31,6 +40,7 @@ class Direction:
 
     components: tuple  # ((label, weight), ...) by decreasing |weight|, |weight| >= 0.25
     variance: float
+    information: float  # share of its variance one period's measurements remove
 
     def describe(self) -> str:
         parts = []
@@ -40,62 +50,71 @@ class Direction:
         return " ".join(parts)
 
 
-def dominant_direction(cov, labels, min_weight=0.25) -> Direction:
-    """The eigenvector of the largest eigenvalue of `cov`, sign fixed so that its largest
-    component is positive, with its states of weight at least `min_weight`."""
-    vals, vecs = np.linalg.eigh(np.asarray(cov, dtype=np.float64))
-    v = vecs[:, -1]
-    v = v * np.sign(v[np.argmax(np.abs(v))])
-    order = np.argsort(-np.abs(v))
-    comps = tuple((labels[i], float(v[i])) for i in order if abs(v[i]) >= min_weight)
-    return Direction(comps, float(vals[-1]))
-
-
-MIN_SPEED = 0.5  # m/s: mean robot speed over a period for it to count as excited
-MIN_DATA = 0.8  # share of ticks with every interconnection applied, for the same
-
-
-def excited(speeds, applied) -> bool:
-    """Whether a period excited the network: mean speed (m/s, per tick) above MIN_SPEED and
-    every interconnection applied in at least MIN_DATA of the ticks (`applied`: ticks x
-    interconnections, bool)."""
-    speeds = np.asarray(speeds, dtype=np.float64)
-    applied = np.asarray(applied, dtype=bool)
-    if speeds.size == 0:
-        return False
-    return bool(speeds.mean() > MIN_SPEED and np.all(applied.mean(axis=0) >= MIN_DATA))
+def unseen_subspace(cov, information, labels, seen, min_weight=0.25) -> Direction | None:
+    """The directions of state space whose variance the accumulated `information` reduces by
+    less than `seen` (relative to that variance), as one Direction: the combination of
+    largest variance within them, with the subspace's total variance. None if there is none.
+    (A common velocity of robot and target is two such directions, x and y.)"""
+    p = np.asarray(cov, dtype=np.float64)
+    w = np.asarray(information, dtype=np.float64)
+    vals, vecs = np.linalg.eigh(0.5 * (p + p.T))
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))  # P = root root^T
+    m = root.T @ w @ root
+    mu, u = np.linalg.eigh(0.5 * (m + m.T))
+    k = int(np.sum(mu < seen))
+    if k == 0:
+        return None
+    basis, _ = np.linalg.qr(root @ u[:, :k])  # orthonormal, in state coordinates
+    sub = basis.T @ p @ basis
+    lam, v = np.linalg.eigh(0.5 * (sub + sub.T))
+    d = basis @ v[:, -1]
+    d = d * np.sign(d[np.argmax(np.abs(d))])
+    order = np.argsort(-np.abs(d))
+    comps = tuple((labels[i], float(d[i])) for i in order if abs(d[i]) >= min_weight)
+    return Direction(comps, float(np.trace(sub)), float(max(mu[k - 1], 0.0)))
 
 
 class UnobservableMonitor:
-    """Watches sampled joint covariances for a direction whose variance keeps growing."""
+    """Watches, period by period, for a direction no measurement sees whose variance grows."""
 
-    def __init__(self, labels, window: int = 3, growth: float = 0.1):
+    def __init__(self, labels, window: int = 2, growth: float = 0.1, seen: float = 1e-9):
         self.labels = list(labels)
         self.window = int(window)
         self.growth = float(growth)
-        self.history: deque[float] = deque(maxlen=self.window + 1)
-        self.last: Direction | None = None
+        self.seen = float(seen)
+        self.history: deque[Direction] = deque(maxlen=self.window + 1)
 
     def reset(self) -> None:
         self.history.clear()
-        self.last = None
 
-    def sample(self, cov, excited: bool = True) -> Direction | None:
-        """Add one sample (`excited`: the robot moved and the interconnections had data over
-        the period that ends here); returns the growing direction, or None while all is
-        well."""
+    def _measured(self, d: Direction, information) -> bool:
+        """Whether every estimator of the direction got information this period."""
+        names = {label.split(".", 1)[0] for label, _ in d.components}
+        diag = np.diagonal(information)
+        for name in names:
+            idx = [i for i, lab in enumerate(self.labels) if lab.split(".", 1)[0] == name]
+            if not np.any(diag[idx] > 0.0):
+                return False
+        return True
+
+    def sample(self, cov, information, moving: bool = True) -> Direction | None:
+        """Add one period: covariance at its end, information summed over it, whether the
+        robot moved. Returns the unobservable direction, or None while all is well."""
         cov = np.asarray(cov, dtype=np.float64)
-        if not excited or not np.all(np.isfinite(cov)):
+        information = np.asarray(information, dtype=np.float64)
+        if (not moving or not np.any(information)
+                or not (np.all(np.isfinite(cov)) and np.all(np.isfinite(information)))):
             self.reset()
             return None
-        self.last = dominant_direction(cov, self.labels)
-        self.history.append(self.last.variance)
-        return self.growing()
-
-    def growing(self) -> Direction | None:
+        d = unseen_subspace(cov, information, self.labels, self.seen)
+        if d is None or not self._measured(d, information):
+            self.reset()
+            return None
+        self.history.append(d)
         if len(self.history) < self.window + 1:
             return None
-        h = np.asarray(self.history)
-        if np.all(np.diff(h) > 0.0) and (h[-1] - h[0]) > self.growth * max(h[0], 1e-12):
-            return self.last
+        first, last = self.history[0], self.history[-1]
+        grows = all(b.variance > a.variance for a, b in zip(self.history, list(self.history)[1:]))
+        if grows and last.variance - first.variance > self.growth * first.variance:
+            return last
         return None

@@ -106,7 +106,9 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     `index`: (joint indices of the connected estimators' states in the constraint's order,
     sizes per estimator), static. `manoeuvre`: per connected state, the manoeuvre noise std
     (innovation check above; None or gate None: no check). Returns
-    (mean, cov, applied, nis, beta).
+    (mean, cov, applied, nis, beta, information) with `information` = H^T (G R G^T)^-1 H, the
+    Fisher information this measurement carries about the joint state (zero when skipped and
+    in the look-ahead), which aicon_ros.diagnosis accumulates to find unseen directions.
 
     innovation=False is the look-ahead: the interconnection is fed the measurement it expects,
     so c = 0 and only the covariance changes (P - U S^-1 U^T). For constraints affine in z (all
@@ -143,11 +145,13 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     # An innovation variance this small means a degenerate belief with no sensor noise: refuse.
     s_ok = jnp.all(jnp.isfinite(s)) & jnp.all(jnp.diagonal(s) > 1e-30)
     zero = jnp.zeros(())
+    n = mean.shape[0]
     if not innovation:
         valid = valid & s_ok
         s = jnp.where(valid, s, jnp.eye(m))
         p = cov - mm(u, solve_spd(s, u.T))
-        return mean, jnp.where(valid, condition(p, floor), cov), valid, zero, zero
+        return (mean, jnp.where(valid, condition(p, floor), cov), valid, zero, zero,
+                jnp.zeros((n, n)))
     valid = valid & s_ok & jnp.all(jnp.isfinite(res))
     # Where the update is skipped, compute on a harmless S so no NaN leaks into gradients.
     s = jnp.where(valid, s, jnp.eye(m))
@@ -165,7 +169,6 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         cov = cov.at[idx, idx].add(beta * qm)
         u = mm(cov[:, idx], h.T)
         s = jnp.where(valid, s + beta * c, jnp.eye(m))
-    n = mean.shape[0]
     k = solve_spd(s, u.T).T  # P H^T S^-1
     new_mean = mean - mm(jax.lax.stop_gradient(k), res)
     for _ in range(iterations - 1):
@@ -186,5 +189,7 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     i_kh = jnp.eye(n) - mm(k, h_full)
     p = condition(sandwich(i_kh, cov) + sandwich(k, b), floor)
     ok = valid & jnp.all(jnp.isfinite(new_mean))
+    b_safe = jnp.where(ok, b, jnp.eye(m))
+    information = jnp.where(ok, mm(h_full.T, solve_spd(b_safe, h_full)), 0.0)
     return (jnp.where(ok, new_mean, mean), jnp.where(ok, p, cov), ok,
-            jnp.where(valid, nis, 0.0), beta)
+            jnp.where(valid, nis, 0.0), beta, information)

@@ -421,12 +421,13 @@ class CompiledModel:
 
     def _update(self, mean, cov, obs, enabled, params, innovation):
         """Interconnections in configuration order (step 2, or the look-ahead's).
-        Returns (mean, cov, applied flags, nis, inflation)."""
+        Returns (mean, cov, applied flags, nis, inflation, information)."""
         applied, nis, beta = [], [], []
+        information = jnp.zeros((self.n_state, self.n_state))
         for k, ic in enumerate(self.spec.interconnections):
             zk = obs.z[k]
             gate = _chi2_gate(params["innovation_gate"], zk.shape[0]) if innovation else None
-            mean, cov, ok, nis_k, beta_k = ekf.update(
+            mean, cov, ok, nis_k, beta_k, info_k = ekf.update(
                 mean, cov, self._ic_index[k], ic.constraint, params, zk,
                 self._weighted(k, obs.std[k], mean, params), enabled[k], params["cov_floor"],
                 innovation=innovation, gate=gate, manoeuvre=self._manoeuvre(ic, params),
@@ -436,7 +437,9 @@ class CompiledModel:
             applied.append(ok)
             nis.append(nis_k)
             beta.append(beta_k)
-        return mean, cov, jnp.stack(applied), jnp.stack(nis), jnp.stack(beta)
+            information = information + info_k
+        return (mean, cov, jnp.stack(applied), jnp.stack(nis), jnp.stack(beta),
+                0.5 * (information + information.T))
 
     def _manoeuvre(self, ic, params):
         parts = []
@@ -560,8 +563,8 @@ class CompiledModel:
         # A broken belief handed in is reset before it can spread through the joint update.
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
         pm, pc = self._predict(mean, cov, state.action, params, level=state.manoeuvre)
-        mean, cov, applied, nis, beta = self._update(pm, pc, obs, enabled, params,
-                                                     innovation=True)
+        mean, cov, applied, nis, beta, information = self._update(pm, pc, obs, enabled, params,
+                                                                  innovation=True)
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
         reset = reset | reset_in
@@ -572,7 +575,8 @@ class CompiledModel:
         pred = NetworkState(mean=pm, cov=pc, action=state.action, manoeuvre=state.manoeuvre,
                             blocks=self.blocks)
         return post, pred, obs, {"applied": applied, "nis": nis, "inflation": beta,
-                                 "reset": reset, "manoeuvre": level}
+                                 "reset": reset, "manoeuvre": level,
+                                 "information": information}
 
     def _reset_unhealthy(self, mean, cov, params):
         """An estimator whose block is non-finite, has a non-positive variance or leaves the
@@ -617,6 +621,9 @@ class CompiledModel:
             "inflation": finfo["inflation"],
             "manoeuvre": finfo["manoeuvre"],
             "std_predicted": {n: pred_std[s:s + k] for n, (s, k) in self.slices.items()},
+            # Fisher information of this tick's measurements about the joint state: summed
+            # over time it shows which directions the measurements never see (diagnosis.py)
+            "information": finfo["information"],
             "std_posterior": {n: post_std[s:s + k] for n, (s, k) in self.slices.items()},
         }
         if contributions:

@@ -111,13 +111,15 @@ def _runner(model, steps, sample_every):
                 # the robot's speed as the network believes it (what aicon_node knows)
                 "speed": jnp.linalg.norm(st.mean[r0:r0 + 2]),
                 "reset": jnp.any(info["reset"]),
+                "information": info["information"],
             }
             ws, meas, mask = W.world_step(ws, action, wp)
             return (ws, st, meas, mask), out
 
         def block(carry, _):
             carry, out = jax.lax.scan(body, carry, None, length=sample_every)
-            return carry, (out, carry[1].cov)
+            information = jnp.sum(out.pop("information"), axis=0)
+            return carry, (out, jnp.stack([carry[1].cov, information]))
 
         init = (ws, model.init_state(params), meas, mask)
         _, (out, covs) = jax.lax.scan(block, init, None, length=n_blocks)
@@ -131,8 +133,9 @@ def _runner(model, steps, sample_every):
 
 
 def run(prep: Prepared, seeds=20, steps=None):
-    """Records of `seeds` episodes (numpy): per-step arrays (seeds, steps, ...) and the joint
-    covariance sampled once per SAMPLE_PERIOD_S (seeds, samples, n, n)."""
+    """Records of `seeds` episodes (numpy): per-step arrays (seeds, steps, ...) and, once per
+    SAMPLE_PERIOD_S, the joint covariance and the measurements' information summed over the
+    period (seeds, samples, 2, n, n)."""
     import jax
 
     sc, m = prep.scenario, prep.model
@@ -147,8 +150,8 @@ def run(prep: Prepared, seeds=20, steps=None):
 def first_unobservable(model, out, covs, every, dt):
     """The first direction the online monitor reports in any seed: (time s, description) or
     None. Sampled every `every` ticks, as aicon_node samples once per diagnostics period, with
-    the robot's speed and the interconnections' data over each period."""
-    from aicon_ros.diagnosis import UnobservableMonitor, excited
+    the information summed and the robot's mean speed over each period."""
+    from aicon_ros.diagnosis import MIN_SPEED, UnobservableMonitor
 
     speed = out["speed"]
     first = None
@@ -156,7 +159,7 @@ def first_unobservable(model, out, covs, every, dt):
         mon = UnobservableMonitor(model.state_labels)
         for k, cov in enumerate(seed_covs):
             period = slice(k * every, (k + 1) * every)
-            d = mon.sample(cov, excited(speed[seed, period], out["applied"][seed, period]))
+            d = mon.sample(cov[0], cov[1], float(speed[seed, period].mean()) > MIN_SPEED)
             if d is not None:
                 t = (k + 1) * every * dt
                 if first is None or t < first[0]:
