@@ -11,10 +11,13 @@ few estimators; with H = dc/dx (zero outside its estimators), G = dc/dz and R = 
 This is the exact EKF update of the stacked state: every estimator correlated with the touched
 ones moves too, and information used once is never counted twice.
 
-Innovation check (manoeuvre detection). The constant-velocity and constant-size assumptions
-of R1/R2 are wrong whenever a target manoeuvres, grows, or the robot is pushed. Such a break
-shows as an innovation far outside its predicted spread: normalised innovation squared
-NIS = c^T S^-1 c above `gate`. The update then first adds manoeuvre noise to the connected
+Innovation check (outliers and manoeuvres). The constant-velocity and constant-size
+assumptions of R1/R2 are wrong whenever a target manoeuvres, grows, or the robot is pushed.
+Such a break shows as an innovation far outside its predicted spread: normalised innovation
+squared NIS = c^T S^-1 c above `gate`. A single excess may be a bad measurement: it is
+rejected. When the next innovation of the same interconnection exceeds the gate again, or a
+single one exceeds `jump_gate` (far beyond any sensor noise: a kick), the assumption broke:
+the update then first adds manoeuvre noise to the connected
 estimators, P <- P + beta Q_m (Q_m = diag(m^2) over their states, zero elsewhere; `m` is each
 estimator's manoeuvre scale), with beta chosen so the inflated NIS equals the gate. Q_m spans
 every way the assumption can break (a jump in bearing, distance, velocity or size), not only
@@ -100,12 +103,17 @@ def linearize_constraint(constraint, means, z, params):
 
 
 def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
-           innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1):
+           innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1,
+           persistent=None, jump_gate=None):
     """One interconnection on the joint state.
 
     `index`: (joint indices of the connected estimators' states in the constraint's order,
     sizes per estimator), static. `manoeuvre`: per connected state, the manoeuvre noise std
-    (innovation check above; None or gate None: no check). Returns
+    (innovation check above; None or gate None: no check). `persistent`: whether this
+    interconnection's previous innovation exceeded the gate too; a first excess below
+    `jump_gate` is taken for an outlier and the measurement is rejected (not applied), a
+    second one in a row, or one above `jump_gate` (far beyond what sensor noise produces: a
+    kick), for a manoeuvre (None: every excess is a manoeuvre). Returns
     (mean, cov, applied, nis, beta, information) with `information` = H^T (G R G^T)^-1 H, the
     Fisher information this measurement carries about the joint state (zero when skipped and
     in the look-ahead), which aicon_ros.diagnosis accumulates to find unseen directions.
@@ -158,6 +166,10 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     res = jnp.where(valid, res, 0.0)
     nis = jnp.sum(res * solve_spd(s, res))
     beta = zero
+    measured = valid  # the NIS is reported even for a rejected measurement
+    if gate is not None and persistent is not None:
+        # outlier: a first excess is not applied
+        valid = valid & ~((nis > gate) & (nis < jump_gate) & ~persistent)
     if gate is not None and manoeuvre is not None:
         qm = jnp.asarray(manoeuvre) ** 2
         c = mm(h * qm[None, :], h.T)  # H Q_m H^T
@@ -192,4 +204,4 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     b_safe = jnp.where(ok, b, jnp.eye(m))
     information = jnp.where(ok, mm(h_full.T, solve_spd(b_safe, h_full)), 0.0)
     return (jnp.where(ok, new_mean, mean), jnp.where(ok, p, cov), ok,
-            jnp.where(valid, nis, 0.0), beta, information)
+            jnp.where(measured, nis, 0.0), beta, information)

@@ -125,20 +125,21 @@ def _block_diag(blocks, xp):
 
 @jax.tree_util.register_pytree_node_class
 class NetworkState:
-    """The network's belief, the action issued at the previous tick and the manoeuvre levels,
-    stored as ONE flat array (one pytree leaf: cheaper jit dispatch and scan carries): every
-    estimator's mean (configuration order), the joint covariance over them, the action, and
-    per estimator the log of its manoeuvre level (network module docstring).
+    """The network's belief, the action issued at the previous tick and the filter's
+    adaptation state, stored as ONE flat array (one pytree leaf: cheaper jit dispatch and scan
+    carries): every estimator's mean (configuration order), the joint covariance over them,
+    the action, and `adapt`: per estimator the log of its manoeuvre level, then per
+    interconnection whether its last innovation exceeded the gate (network module docstring).
 
     `state.beliefs` gives each estimator's marginal Belief, `state.mean` / `state.cov` the joint.
     `NetworkState(beliefs, action)` builds a state from per-estimator beliefs with no
-    cross-covariance and the lowest manoeuvre levels (numpy in, numpy out: no device ops); the
-    model's `init_state` and `state_from_beliefs` give the levels.
+    cross-covariance and the given adaptation state (numpy in, numpy out: no device ops); the
+    model's `init_state` and `state_from_beliefs` give its starting value.
     """
 
     __slots__ = ("flat", "blocks", "n_action")
 
-    def __init__(self, beliefs=None, action=None, *, mean=None, cov=None, manoeuvre=None,
+    def __init__(self, beliefs=None, action=None, *, mean=None, cov=None, adapt=None,
                  blocks=None, flat=None, n_action=None):
         if flat is None:
             if beliefs is not None:
@@ -152,12 +153,12 @@ class NetworkState:
                                    for b in beliefs.values()], xp)
             else:
                 xp = np if isinstance(mean, np.ndarray) and isinstance(cov, np.ndarray) else jnp
-            if manoeuvre is None:
-                manoeuvre = np.zeros(len(blocks))
+            if adapt is None:
+                adapt = np.zeros(0)
             action = xp.asarray(action, dtype=np.float64)
             n_action = int(action.shape[-1])
             flat = xp.concatenate([xp.ravel(mean), xp.ravel(cov), xp.ravel(action),
-                                   xp.ravel(xp.asarray(manoeuvre, dtype=np.float64))])
+                                   xp.ravel(xp.asarray(adapt, dtype=np.float64))])
         self.flat, self.blocks, self.n_action = flat, tuple(blocks), int(n_action)
 
     @property
@@ -179,8 +180,8 @@ class NetworkState:
         return self.flat[..., n + n * n: n + n * n + self.n_action]
 
     @property
-    def manoeuvre(self):
-        """Per estimator, the log of its manoeuvre level (network module docstring)."""
+    def adapt(self):
+        """The filter's adaptation state (manoeuvre levels, outlier flags)."""
         return self.flat[..., self.n_state * (self.n_state + 1) + self.n_action:]
 
     @property
@@ -193,12 +194,12 @@ class NetworkState:
             s += n
         return out
 
-    def _replace(self, action=None, mean=None, cov=None, manoeuvre=None):
+    def _replace(self, action=None, mean=None, cov=None, adapt=None):
         return NetworkState(
             action=self.action if action is None else action,
             mean=self.mean if mean is None else mean,
             cov=self.cov if cov is None else cov,
-            manoeuvre=self.manoeuvre if manoeuvre is None else manoeuvre,
+            adapt=self.adapt if adapt is None else adapt,
             blocks=self.blocks,
         )
 
@@ -324,7 +325,7 @@ class CompiledModel:
             if not np.all(np.isfinite(np.asarray(v))):
                 raise ValueError(f"parameter {k!r} is not finite: {v}")
         positive = ["dt", "cov_floor", "measurement_bound", "state_bound", "innovation_gate"]
-        positive += ["manoeuvre_level_min", "manoeuvre_level_max"]
+        positive += ["manoeuvre_level_min", "manoeuvre_level_max", "jump_gate"]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
@@ -359,17 +360,27 @@ class CompiledModel:
     def init_state(self, params):
         mean, cov = self._prior_joint(params)
         return NetworkState(mean=mean, cov=cov, action=jnp.zeros(len(self.action_labels)),
-                            manoeuvre=self._lowest_levels(params), blocks=self.blocks)
+                            adapt=self._initial_adapt(params), blocks=self.blocks)
 
     def state_from_beliefs(self, beliefs, action, params=None):
         """A NetworkState from per-estimator beliefs (model order, no cross-covariance) with
         the lowest manoeuvre levels (of `params`, default the model's)."""
         floor = float(np.log((params or self.spec.params)["manoeuvre_level_min"]))
-        return NetworkState({n: beliefs[n] for n in self.estimator_names}, action,
-                            manoeuvre=np.full(len(self.estimator_names), floor))
+        adapt = np.concatenate([np.full(len(self.estimator_names), floor),
+                                np.zeros(len(self.interconnection_names))])
+        return NetworkState({n: beliefs[n] for n in self.estimator_names}, action, adapt=adapt)
 
     def _lowest_levels(self, params):
         return jnp.full(len(self.estimator_names), jnp.log(params["manoeuvre_level_min"]))
+
+    def _initial_adapt(self, params):
+        return jnp.concatenate([self._lowest_levels(params),
+                                jnp.zeros(len(self.interconnection_names))])
+
+    def _split_adapt(self, adapt):
+        """(log manoeuvre levels per estimator, outlier flags per interconnection)."""
+        n = len(self.estimator_names)
+        return adapt[:n], adapt[n:] > 0.5
 
     def empty_measurements(self):
         """Zero measurements and an all-False mask with the model's channel keys and shapes."""
@@ -419,10 +430,11 @@ class CompiledModel:
         w = jnp.clip(mean[self._ic_weight[k]], params["weight_floor"], 1.0)
         return std / jnp.sqrt(w)
 
-    def _update(self, mean, cov, obs, enabled, params, innovation):
-        """Interconnections in configuration order (step 2, or the look-ahead's).
-        Returns (mean, cov, applied flags, nis, inflation, information)."""
-        applied, nis, beta = [], [], []
+    def _update(self, mean, cov, obs, enabled, params, innovation, outlier=None):
+        """Interconnections in configuration order (step 2, or the look-ahead's). `outlier`:
+        per interconnection, whether its previous innovation exceeded the gate (ekf.update).
+        Returns (mean, cov, applied flags, nis, inflation, information, exceeded)."""
+        applied, nis, beta, exceeded = [], [], [], []
         information = jnp.zeros((self.n_state, self.n_state))
         for k, ic in enumerate(self.spec.interconnections):
             zk = obs.z[k]
@@ -433,13 +445,16 @@ class CompiledModel:
                 innovation=innovation, gate=gate, manoeuvre=self._manoeuvre(ic, params),
                 inflation_max=params["inflation_max"],
                 iterations=self.spec.iterations if innovation else 1,
+                persistent=None if outlier is None else outlier[k],
+                jump_gate=_chi2_gate(params["jump_gate"], zk.shape[0]) if innovation else None,
             )
             applied.append(ok)
             nis.append(nis_k)
             beta.append(beta_k)
+            exceeded.append(nis_k > gate if gate is not None else jnp.asarray(False))
             information = information + info_k
         return (mean, cov, jnp.stack(applied), jnp.stack(nis), jnp.stack(beta),
-                0.5 * (information + information.T))
+                0.5 * (information + information.T), jnp.stack(exceeded))
 
     def _manoeuvre(self, ic, params):
         parts = []
@@ -562,21 +577,23 @@ class CompiledModel:
         obs, enabled = self._observe(meas, mask, params)
         # A broken belief handed in is reset before it can spread through the joint update.
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
-        pm, pc = self._predict(mean, cov, state.action, params, level=state.manoeuvre)
-        mean, cov, applied, nis, beta, information = self._update(pm, pc, obs, enabled, params,
-                                                                  innovation=True)
+        level, outlier = self._split_adapt(state.adapt)
+        pm, pc = self._predict(mean, cov, state.action, params, level=level)
+        mean, cov, applied, nis, beta, information, exceeded = self._update(
+            pm, pc, obs, enabled, params, innovation=True, outlier=outlier)
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
         reset = reset | reset_in
-        level = self._adapt_manoeuvre(state.manoeuvre, nis, applied, params)
+        level = self._adapt_manoeuvre(level, nis, applied | exceeded, params)
         level = jnp.where(reset, self._lowest_levels(params), level)
-        post = NetworkState(mean=mean, cov=cov, action=state.action, manoeuvre=level,
+        adapt = jnp.concatenate([level, exceeded.astype(jnp.float64)])
+        post = NetworkState(mean=mean, cov=cov, action=state.action, adapt=adapt,
                             blocks=self.blocks)
-        pred = NetworkState(mean=pm, cov=pc, action=state.action, manoeuvre=state.manoeuvre,
+        pred = NetworkState(mean=pm, cov=pc, action=state.action, adapt=state.adapt,
                             blocks=self.blocks)
         return post, pred, obs, {"applied": applied, "nis": nis, "inflation": beta,
-                                 "reset": reset, "manoeuvre": level,
-                                 "information": information}
+                                 "outlier": exceeded & ~applied, "reset": reset,
+                                 "manoeuvre": level, "information": information}
 
     def _reset_unhealthy(self, mean, cov, params):
         """An estimator whose block is non-finite, has a non-positive variance or leaves the
@@ -620,6 +637,7 @@ class CompiledModel:
             "nis": finfo["nis"],
             "inflation": finfo["inflation"],
             "manoeuvre": finfo["manoeuvre"],
+            "outlier": finfo["outlier"],
             "std_predicted": {n: pred_std[s:s + k] for n, (s, k) in self.slices.items()},
             # Fisher information of this tick's measurements about the joint state: summed
             # over time it shows which directions the measurements never see (diagnosis.py)
@@ -710,7 +728,8 @@ def _validate_spec(spec):
             if est not in labels or lab not in labels[est]:
                 raise ValueError(f"interconnection {ic.name!r}: weight {est}.{lab} is no state")
     required = {"dt", "leak", "gain", "saturation_knee", "cov_floor", "measurement_bound"}
-    required |= {"state_bound", "innovation_gate", "inflation_max", "manoeuvre_adaptation"}
+    required |= {"state_bound", "innovation_gate", "jump_gate", "inflation_max"}
+    required |= {"manoeuvre_adaptation"}
     required |= {"manoeuvre_level_min", "manoeuvre_level_max"}
     required |= {lim.param for lim in spec.limits}
     required |= {i.noise for i in spec.interconnections}

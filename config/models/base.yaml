@@ -74,17 +74,18 @@ params:
   floor_theta_dot: 0.002
   floor_phi_dot: 0.001
   q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
-  q_target: [0.0001, 0.001, 0.05, 0.05, 0.001, 0.005]
+  q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.00001]
   manoeuvre_target: [0.05, 0.5, 0.5, 0.5, 0.05, 0.1]
   agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
   prior_mean_robot: [0.0, 0.0, 0.0]
   prior_std_robot: [0.5, 0.5, 0.5]
   prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0, 0.0]
-  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 0.5, 0.01]
-  innovation_gate: 9.0           # NIS above which the covariance is inflated (3 sigma in 1-D)
+  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 1.0, 0.001]
+  innovation_gate: 9.0           # NIS beyond which an innovation is an outlier (3 sigma in 1-D)
+  jump_gate: 100.0               # beyond which it is a jump at once (10 sigma)
   inflation_max: 1.0e4           # largest manoeuvre-noise multiple beta of one update
   manoeuvre_adaptation: 0.05     # rate of the manoeuvre level (log variance per tick)
-  manoeuvre_level_min: 0.001     # lowest manoeuvre level (variance multiplier)
+  manoeuvre_level_min: 0.0001    # lowest manoeuvre level (variance multiplier)
   manoeuvre_level_max: 1.0       # highest
   cov_floor: 1.0e-9              # jitter added to every covariance diagonal (keeps P > 0)
   measurement_bound: 1.0e6       # |z| at or above: channel invalid
