@@ -17,6 +17,7 @@ CONSOLE_SCRIPTS = [
     "aicon-bag = aicon_ros.bag.cli:main",
     "aicon-analyze = aicon_ros.analysis.cli:main",
     "aicon-sim = sim_node.node:main",
+    "aicon-train = aicon_ros.baselines.train:main",
 ]
 
 
@@ -47,6 +48,9 @@ setup(
     version="0.1.0",
     packages=find_packages(include=["aicon_ros", "aicon_ros.*", "sim_node", "sim_node.*"]),
     data_files=data_files,
+    # the learned baselines' shipped weights (and their training logs), inside the package so
+    # that a non-editable install evaluates without training
+    package_data={"aicon_ros.baselines": ["weights/*.zip", "weights/*.json", "weights/*.png"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="aicon_ros maintainers",
