@@ -145,22 +145,29 @@ def test_parameter_counts(algo, learned):
     assert trainable_parameters(fresh) == PARAMETERS[algo]
 
 
-@pytest.mark.parametrize("algo", sorted(PARAMETERS))
-def test_shipped_policy_acts_within_limits_and_beats_zero_policy(algo, learned, base):
-    lb = learned[algo]
-    d_star = base.desired_distance
-    run = episode_batch(lb.controller, STEPS)
-    out = jax.tree.map(np.asarray, run(_keys(offset=100), lb.default_params(d_star=d_star),
-                                       base.params))
+@pytest.fixture(scope="module")
+def zero_policy_error(base):
+    """Task error of standing still (the robot stays 20 m away) on the same seeds."""
+
     def stand_still(state, meas, mask, params):
         return state, jnp.zeros(3), {"d_hat": jnp.nan, "sigma_d": jnp.nan,
                                      "reset": jnp.asarray(False)}
 
     zero = Controller("zero", lambda p: jnp.zeros(0), stand_still)
-    out0 = jax.tree.map(np.asarray, episode_batch(zero, STEPS)(_keys(offset=100), None,
-                                                               base.params))
+    out = episode_batch(zero, STEPS)(_keys(offset=100), None, base.params)
+    return task_error(out, base.desired_distance)[0]
+
+
+@pytest.mark.parametrize("algo", sorted(PARAMETERS))
+def test_shipped_policy_acts_within_limits_and_beats_zero_policy(algo, learned, base,
+                                                                 zero_policy_error):
+    lb = learned[algo]
+    d_star = base.desired_distance
+    run = episode_batch(lb.controller, STEPS)
+    out = jax.tree.map(np.asarray, run(_keys(offset=100), lb.default_params(d_star=d_star),
+                                       base.params))
     err, per_seed = task_error(out, d_star)
-    err0, _ = task_error(out0, d_star)
+    err0 = zero_policy_error
     print(f"{algo}: mean |d - d*| steps 100-300 = {err:.3f} m (worst seed {per_seed.max():.3f});"
           f" zero policy {err0:.3f} m")
     assert _within_limits(out["action"])
@@ -221,9 +228,10 @@ def test_short_training_run_improves_its_policy(tmp_path):
     untrained = LearnedBaseline("ppo", sb3_model=make_model("ppo", JaxVecEnv(32, steps=5), 1))
     trained = LearnedBaseline("ppo", path=str(tmp_path / "ppo.zip"))
 
+    run = episode_batch(trained.controller, STEPS)  # same architecture: one compile for both
+
     def ret(lb):
-        out = episode_batch(lb.controller, STEPS)(_keys(8, 300), lb.default_params(),
-                                                  base.params)
+        out = run(_keys(8, 300), lb.default_params(), base.params)
         return float(np.mean(F.reward(np.asarray(out["d"]), 10.0).sum(axis=1)))
 
     r0, r1 = ret(untrained), ret(trained)
