@@ -48,8 +48,33 @@ import sys
 import time
 
 import numpy as np
+from aicon_msgs.msg import (
+    CameraMeasurement,
+    CameraMeasurementArray,
+    VisualMeasurement,
+    VisualMeasurementArray,
+    WheelCommandStamped,
+)
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import UInt64
+from std_srvs.srv import Trigger
 
 from aicon_ros.nodes.params import ParamSpec, descriptor, validate
+from sim_node.runtime import SimCore
+from sim_node.scenario import load_scenario, resolve_scenario_path
+
+try:
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # /tf only when tf2_msgs is installed
+    TFMessage = None
 
 VAR_SUFFIX = ":var"  # sim_node.world's key suffix of a channel's reported noise variance
 
@@ -101,422 +126,327 @@ def ns_to_stamp(ns: int, cls):
     return msg
 
 
-class SimCore:
-    """The world of one scenario with integer-nanosecond simulated time (no ROS)."""
-
-    def __init__(self, scenario, seed: int, start_ns: int):
-        import jax
-
-        from sim_node import world as W
-
-        self.scenario = scenario
-        params = scenario.params
-        self.seed = int(seed)
-        self.dt_ns = int(round(float(params.dt) * 1e9))
-        self.start_ns = int(start_ns)
-        self.actuation = params.static.actuation
-        self.n_obstacles = W.n_obstacles(params)
-
-        def init_all(key):
-            s = W.init_world(key, params)
-            m, k = W.observe(s, params)
-            return s, m, k, W.truth(s, params)
-
-        def step_all(s, c):
-            s, m, k = W.world_step(s, c, params)
-            return s, m, k, W.truth(s, params)
-
-        self._jax = jax
-        self._init = jax.jit(init_all)
-        self._step = jax.jit(step_all)
-        self.episode = -1
-        self.k = 0
-        self.base_ns = self.start_ns
-        self.state = None
-        self.last = None  # (meas, mask, truth) as numpy
-
-    def warm_up(self):
-        """Compile and run both functions once (nothing is published from this)."""
-        jax = self._jax
-        s, *_ = self._init(jax.random.PRNGKey(0))
-        dim = 2 if self.actuation == "diffdrive" else 3
-        jax.block_until_ready(self._step(s, np.zeros(dim)))
-
-    def reset(self, reset_clock: bool):
-        jax = self._jax
-        if self.episode >= 0 and not reset_clock:
-            self.base_ns = self.now_ns + self.dt_ns  # time goes on
-        else:
-            self.base_ns = self.start_ns
-        self.episode += 1
-        self.k = 0
-        s, m, k, t = self._init(jax.random.PRNGKey(self.seed + self.episode))
-        self.state = s
-        self.last = jax.device_get((m, k, t))
-
-    def step(self, command):
-        s, m, k, t = self._step(self.state, np.asarray(command, dtype=np.float64))
-        self.state = s
-        self.k += 1
-        self.last = self._jax.device_get((m, k, t))
-
-    @property
-    def now_ns(self) -> int:
-        return self.base_ns + self.k * self.dt_ns
-
-
 def _yaw_quaternion(q, yaw):
     q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
 
-def make_node():
-    """Build the rclpy node class lazily (this module imports without ROS)."""
-    from aicon_msgs.msg import (
-        CameraMeasurement,
-        CameraMeasurementArray,
-        VisualMeasurement,
-        VisualMeasurementArray,
-        WheelCommandStamped,
-    )
-    from builtin_interfaces.msg import Time
-    from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
-    from nav_msgs.msg import Odometry
-    from rcl_interfaces.msg import SetParametersResult
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock as ClockMsg
-    from std_msgs.msg import UInt64
-    from std_srvs.srv import Trigger
+class SimNode(Node):
+    """The simulator node. ``SimNode(**node_kwargs)`` (rclpy Node keyword arguments); raises
+    ValueError on invalid start-up parameters or scenario."""
 
-    from sim_node.scenario import load_scenario, resolve_scenario_path
+    def __init__(self, **node_kwargs):
+        node_kwargs.setdefault("node_name", "sim_node")
+        super().__init__(**node_kwargs)
+        self.p = {}
+        for spec in SIM_PARAMS:
+            value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+            reason = validate(spec, value)
+            if reason:
+                raise ValueError(f"parameter {reason}")
+            self.p[spec.name] = value
+        sc = load_scenario(resolve_scenario_path(self.p["scenario"]))
+        self.scenario = sc
+        self.episode_steps = self.p["episode_steps"] or sc.episode_steps
+        seed = sc.seed if self.p["seed"] < 0 else self.p["seed"]
+        self.core = SimCore(sc, seed, int(round(self.p["start_time"] * 1e9)))
+        t0 = time.monotonic()
+        self.core.warm_up()  # compile before any publisher exists
+        self.get_logger().info(
+            f"scenario {sc.name} ({self.core.actuation}, {self.core.n_obstacles} obstacles), "
+            f"seed {seed}, mode {self.p['mode']}, {self.episode_steps} steps/episode; "
+            f"world compiled in {time.monotonic() - t0:.1f} s")
+        self.counts = {"stale": 0, "future": 0, "non_finite": 0, "timeout": 0,
+                       "after_end": 0, "resent": 0}
+        self._warned = set()
+        self.episode_over = False
+        self.latest = None  # (stamp_ns, receive_ns, command) realtime mode
+        self._make_io(sc)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.core.reset(self.p["reset_clock"])
+        self._controller_seen_at = None  # lockstep: step 0 waits for a controller
+        self._started = self.p["mode"] == "realtime"
+        self._published_at = self._sent_at = time.monotonic()
+        if self._started:
+            self._publish_step()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.p["mode"] == "realtime":
+            rate = self.p["rate"] or 1e9 / self.core.dt_ns
+            self.timer = self.create_timer(1.0 / rate, self._on_tick, clock=steady)
+        else:
+            self.watch = self.create_timer(0.02, self._on_watch, clock=steady)
 
-    try:
-        from geometry_msgs.msg import TransformStamped
-        from tf2_msgs.msg import TFMessage
-    except ImportError:
-        TFMessage = None
+    # ---- set-up ----------------------------------------------------------------------
 
-    class SimNode(Node):
-        def __init__(self):
-            super().__init__("sim_node")
-            self.p = {}
-            for spec in SIM_PARAMS:
-                value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
-                reason = validate(spec, value)
-                if reason:
-                    raise ValueError(f"parameter {reason}")
-                self.p[spec.name] = value
-            sc = load_scenario(resolve_scenario_path(self.p["scenario"]))
-            self.scenario = sc
-            self.episode_steps = self.p["episode_steps"] or sc.episode_steps
-            seed = sc.seed if self.p["seed"] < 0 else self.p["seed"]
-            self.core = SimCore(sc, seed, int(round(self.p["start_time"] * 1e9)))
-            t0 = time.monotonic()
-            self.core.warm_up()  # compile before any publisher exists
-            self.get_logger().info(
-                f"scenario {sc.name} ({self.core.actuation}, {self.core.n_obstacles} obstacles), "
-                f"seed {seed}, mode {self.p['mode']}, {self.episode_steps} steps/episode; "
-                f"world compiled in {time.monotonic() - t0:.1f} s")
-            self.counts = {"stale": 0, "future": 0, "non_finite": 0, "timeout": 0,
-                           "after_end": 0, "resent": 0}
-            self._warned = set()
-            self.episode_over = False
-            self.latest = None  # (stamp_ns, receive_ns, command) realtime mode
-            self._make_io(sc)
-            self.add_on_set_parameters_callback(self._on_set_parameters)
-            self.core.reset(self.p["reset_clock"])
-            self._controller_seen_at = None  # lockstep: step 0 waits for a controller
-            self._started = self.p["mode"] == "realtime"
-            self._published_at = self._sent_at = time.monotonic()
-            if self._started:
-                self._publish_step()
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            if self.p["mode"] == "realtime":
-                rate = self.p["rate"] or 1e9 / self.core.dt_ns
-                self.timer = self.create_timer(1.0 / rate, self._on_tick, clock=steady)
+    def _make_io(self, sc):
+        depth = self.p["qos_depth"]
+        qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        prm = sc.params
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
+        self.gt_robot_pub = self.create_publisher(Odometry, "ground_truth/robot", qos)
+        self.gt_target_pub = self.create_publisher(Odometry, "ground_truth/target", qos)
+        self.vel_pub = (self.create_publisher(TwistStamped, "velocity", qos)
+                        if bool(prm.vel_sensor.enabled) else None)
+        self.vis_pub = (self.create_publisher(VisualMeasurementArray, "visual_measurements",
+                                              qos)
+                        if bool(prm.visual_sensor.enabled) else None)
+        self.cam_pub = (self.create_publisher(CameraMeasurementArray, "camera_measurements",
+                                              qos)
+                        if bool(prm.camera_sensor.enabled) else None)
+        self.tv_pub = (self.create_publisher(TwistStamped, "target/velocity", qos)
+                       if bool(prm.target_vel_sensor.enabled) else None)
+        self._meas_pubs = [p for p in (self.vel_pub, self.vis_pub, self.cam_pub, self.tv_pub)
+                           if p is not None]
+        self._subs_seen = 0
+        self.end_pub = self.create_publisher(UInt64, "episode_end", latched)
+        self.tf_pub = None
+        if self.p["publish_tf"]:
+            if TFMessage is None:
+                self.get_logger().info("tf2_msgs not installed: no /tf")
             else:
-                self.watch = self.create_timer(0.02, self._on_watch, clock=steady)
+                self.tf_pub = self.create_publisher(TFMessage, "/tf", qos)
+        topic = COMMAND_TOPIC[self.core.actuation]
+        if self.core.actuation == "velocity":
+            typ = TwistStamped if self.p["stamped"] else Twist
+        elif self.core.actuation == "acceleration":
+            typ = AccelStamped
+        else:
+            typ = WheelCommandStamped
+        self.cmd_sub = self.create_subscription(typ, topic, self._on_command, qos)
+        self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
 
-        # ---- set-up ----------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        for prm in params:
+            spec = SIM_PARAM_BY_NAME.get(prm.name)
+            if spec is None:
+                continue  # use_sim_time and friends
+            if spec.read_only:
+                return SetParametersResult(successful=False,
+                                           reason=f"{prm.name} is read-only")
+            reason = validate(spec, prm.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        for prm in params:
+            if prm.name in SIM_PARAM_BY_NAME:
+                self.p[prm.name] = prm.value
+        return SetParametersResult(successful=True)
 
-        def _make_io(self, sc):
-            depth = self.p["qos_depth"]
-            qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
-            latched = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            prm = sc.params
-            self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
-            self.gt_robot_pub = self.create_publisher(Odometry, "ground_truth/robot", qos)
-            self.gt_target_pub = self.create_publisher(Odometry, "ground_truth/target", qos)
-            self.vel_pub = (self.create_publisher(TwistStamped, "velocity", qos)
-                            if bool(prm.vel_sensor.enabled) else None)
-            self.vis_pub = (self.create_publisher(VisualMeasurementArray, "visual_measurements",
-                                                  qos)
-                            if bool(prm.visual_sensor.enabled) else None)
-            self.cam_pub = (self.create_publisher(CameraMeasurementArray, "camera_measurements",
-                                                  qos)
-                            if bool(prm.camera_sensor.enabled) else None)
-            self.tv_pub = (self.create_publisher(TwistStamped, "target/velocity", qos)
-                           if bool(prm.target_vel_sensor.enabled) else None)
-            self._meas_pubs = [p for p in (self.vel_pub, self.vis_pub, self.cam_pub, self.tv_pub)
-                               if p is not None]
-            self._subs_seen = 0
-            self.end_pub = self.create_publisher(UInt64, "episode_end", latched)
-            self.tf_pub = None
-            if self.p["publish_tf"]:
-                if TFMessage is None:
-                    self.get_logger().info("tf2_msgs not installed: no /tf")
-                else:
-                    self.tf_pub = self.create_publisher(TFMessage, "/tf", qos)
-            topic = COMMAND_TOPIC[self.core.actuation]
-            if self.core.actuation == "velocity":
-                typ = TwistStamped if self.p["stamped"] else Twist
-            elif self.core.actuation == "acceleration":
-                typ = AccelStamped
+    def _warn_once(self, key, text):
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text + " (reported once; counted)")
+
+    # ---- commands --------------------------------------------------------------------
+
+    def _parse(self, msg):
+        if isinstance(msg, Twist):
+            return 0, [msg.linear.x, msg.linear.y, msg.angular.z]
+        if isinstance(msg, TwistStamped):
+            t = msg.twist
+            return stamp_to_ns(msg.header.stamp), [t.linear.x, t.linear.y, t.angular.z]
+        if isinstance(msg, AccelStamped):
+            a = msg.accel
+            return stamp_to_ns(msg.header.stamp), [a.linear.x, a.linear.y, a.angular.z]
+        return stamp_to_ns(msg.header.stamp), [msg.left_velocity, msg.right_velocity]
+
+    def _on_command(self, msg):
+        stamp, cmd = self._parse(msg)
+        cmd = np.asarray(cmd, dtype=np.float64)
+        if not np.all(np.isfinite(cmd)):
+            self.counts["non_finite"] += 1
+            self._warn_once("nf", "non-finite command: robot stopped")
+            cmd = np.full_like(cmd, np.nan)  # the world stops the robot
+        if self.p["mode"] == "realtime":
+            self.latest = (stamp, self.core.now_ns, cmd)
+            return
+        if not self._started:
+            return  # nothing published yet: no step to answer
+        if self.episode_over:
+            self.counts["after_end"] += 1
+            return
+        now = self.core.now_ns
+        if stamp != 0 and stamp != now:
+            key = "stale" if stamp < now else "future"
+            self.counts[key] += 1
+            self._warn_once(key, f"{key} command (stamp {stamp} ns, step {now} ns) ignored")
+            return
+        self._advance(cmd)
+
+    def _on_tick(self):
+        if self.episode_over:
+            return
+        cmd = None
+        if self.latest is not None:
+            stamp, received, c = self.latest
+            ref = stamp if stamp != 0 else received
+            if self.core.now_ns - ref <= self.p["command_timeout"] * 1e9:
+                cmd = c
             else:
-                typ = WheelCommandStamped
-            self.cmd_sub = self.create_subscription(typ, topic, self._on_command, qos)
-            self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
-
-        def _on_set_parameters(self, params):
-            for prm in params:
-                spec = SIM_PARAM_BY_NAME.get(prm.name)
-                if spec is None:
-                    continue  # use_sim_time and friends
-                if spec.read_only:
-                    return SetParametersResult(successful=False,
-                                               reason=f"{prm.name} is read-only")
-                reason = validate(spec, prm.value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-            for prm in params:
-                if prm.name in SIM_PARAM_BY_NAME:
-                    self.p[prm.name] = prm.value
-            return SetParametersResult(successful=True)
-
-        def _warn_once(self, key, text):
-            if key not in self._warned:
-                self._warned.add(key)
-                self.get_logger().warning(text + " (reported once; counted)")
-
-        # ---- commands --------------------------------------------------------------------
-
-        def _parse(self, msg):
-            if isinstance(msg, Twist):
-                return 0, [msg.linear.x, msg.linear.y, msg.angular.z]
-            if isinstance(msg, TwistStamped):
-                t = msg.twist
-                return stamp_to_ns(msg.header.stamp), [t.linear.x, t.linear.y, t.angular.z]
-            if isinstance(msg, AccelStamped):
-                a = msg.accel
-                return stamp_to_ns(msg.header.stamp), [a.linear.x, a.linear.y, a.angular.z]
-            return stamp_to_ns(msg.header.stamp), [msg.left_velocity, msg.right_velocity]
-
-        def _on_command(self, msg):
-            stamp, cmd = self._parse(msg)
-            cmd = np.asarray(cmd, dtype=np.float64)
-            if not np.all(np.isfinite(cmd)):
-                self.counts["non_finite"] += 1
-                self._warn_once("nf", "non-finite command: robot stopped")
-                cmd = np.full_like(cmd, np.nan)  # the world stops the robot
-            if self.p["mode"] == "realtime":
-                self.latest = (stamp, self.core.now_ns, cmd)
-                return
-            if not self._started:
-                return  # nothing published yet: no step to answer
-            if self.episode_over:
-                self.counts["after_end"] += 1
-                return
-            now = self.core.now_ns
-            if stamp != 0 and stamp != now:
-                key = "stale" if stamp < now else "future"
-                self.counts[key] += 1
-                self._warn_once(key, f"{key} command (stamp {stamp} ns, step {now} ns) ignored")
-                return
-            self._advance(cmd)
-
-        def _on_tick(self):
-            if self.episode_over:
-                return
-            cmd = None
-            if self.latest is not None:
-                stamp, received, c = self.latest
-                ref = stamp if stamp != 0 else received
-                if self.core.now_ns - ref <= self.p["command_timeout"] * 1e9:
-                    cmd = c
-                else:
-                    self.counts["timeout"] += 1
-            if cmd is None:
-                dim = 2 if self.core.actuation == "diffdrive" else 3
-                cmd = np.full(dim, np.nan)  # no fresh command: stop
-            self._advance(cmd)
-
-        def _on_watch(self):
-            if self.episode_over:
-                return
-            if not self._started:
-                now = time.monotonic()
-                if self._controller_seen_at is None:
-                    if self.cmd_sub.get_publisher_count() > 0:
-                        self._controller_seen_at = now
-                    return
-                if now - self._controller_seen_at >= self.p["start_settle"]:
-                    self._started = True
-                    self._publish_step()
-                return
-            waited = time.monotonic() - self._published_at
-            timeout = self.p["lockstep_timeout"]
-            if timeout > 0 and waited >= timeout:
                 self.counts["timeout"] += 1
-                self._warn_once("lt", f"no command for the current step within {timeout:g} s: "
-                                "stepping with the robot stopped")
-                dim = 2 if self.core.actuation == "diffdrive" else 3
-                self._advance(np.full(dim, np.nan))
+        if cmd is None:
+            cmd = self.core.stop_command()  # no fresh command: stop
+        self._advance(cmd)
+
+    def _on_watch(self):
+        if self.episode_over:
+            return
+        if not self._started:
+            now = time.monotonic()
+            if self._controller_seen_at is None:
+                if self.cmd_sub.get_publisher_count() > 0:
+                    self._controller_seen_at = now
                 return
-            # A new subscriber (e.g. the controller coming up after us) gets the unanswered
-            # measurements at once instead of after a resend period.
-            subs = sum(pub.get_subscription_count() for pub in self._meas_pubs)
-            grew, self._subs_seen = subs > self._subs_seen, subs
-            period = self.p["resend_period"]
-            if grew or (period > 0 and time.monotonic() - self._sent_at >= period):
-                self.counts["resent"] += 1
-                self._publish_clock()  # same time again: harmless, and late joiners get it
-                self._publish_measurements()  # ground truth is not repeated (bags stay clean)
+            if now - self._controller_seen_at >= self.p["start_settle"]:
+                self._started = True
+                self._publish_step()
+            return
+        waited = time.monotonic() - self._published_at
+        timeout = self.p["lockstep_timeout"]
+        if timeout > 0 and waited >= timeout:
+            self.counts["timeout"] += 1
+            self._warn_once("lt", f"no command for the current step within {timeout:g} s: "
+                            "stepping with the robot stopped")
+            self._advance(self.core.stop_command())
+            return
+        # A new subscriber (e.g. the controller coming up after us) gets the unanswered
+        # measurements at once instead of after a resend period.
+        subs = sum(pub.get_subscription_count() for pub in self._meas_pubs)
+        grew, self._subs_seen = subs > self._subs_seen, subs
+        period = self.p["resend_period"]
+        if grew or (period > 0 and time.monotonic() - self._sent_at >= period):
+            self.counts["resent"] += 1
+            self._publish_clock()  # same time again: harmless, and late joiners get it
+            self._publish_measurements()  # ground truth is not repeated (bags stay clean)
 
-        def _advance(self, cmd):
-            self.core.step(cmd)
-            self._publish_step()
-            if self.core.k >= self.episode_steps:
-                # log first: a runner may stop this process as soon as episode_end arrives
-                self.get_logger().info(f"episode {self.core.episode} ended after "
-                                       f"{self.core.k} steps; counts {self.counts}")
-                self.end_pub.publish(UInt64(data=self.core.episode))
-                if self.p["auto_reset"]:
-                    self.core.reset(self.p["reset_clock"])
-                    self._publish_step()
-                else:
-                    self.episode_over = True
+    def _advance(self, cmd):
+        self.core.step(cmd)
+        self._publish_step()
+        if self.core.k >= self.episode_steps:
+            # log first: a runner may stop this process as soon as episode_end arrives
+            self.get_logger().info(f"episode {self.core.episode} ended after "
+                                   f"{self.core.k} steps; counts {self.counts}")
+            self.end_pub.publish(UInt64(data=self.core.episode))
+            if self.p["auto_reset"]:
+                self.core.reset(self.p["reset_clock"])
+                self._publish_step()
+            else:
+                self.episode_over = True
 
-        def _on_reset(self, _req, resp):
-            self.core.reset(self.p["reset_clock"])
-            self.episode_over = False
-            self.latest = None
-            self._started = True
-            self._publish_step()
-            resp.success = True
-            resp.message = (f"episode {self.core.episode}, seed "
-                            f"{self.core.seed + self.core.episode}, t {self.core.now_ns} ns")
-            return resp
+    def _on_reset(self, _req, resp):
+        self.core.reset(self.p["reset_clock"])
+        self.episode_over = False
+        self.latest = None
+        self._started = True
+        self._publish_step()
+        resp.success = True
+        resp.message = (f"episode {self.core.episode}, seed "
+                        f"{self.core.seed + self.core.episode}, t {self.core.now_ns} ns")
+        return resp
 
-        # ---- publishing ------------------------------------------------------------------
+    # ---- publishing ------------------------------------------------------------------
 
-        def _publish_clock(self):
-            clock = ClockMsg()
-            clock.clock = ns_to_stamp(self.core.now_ns, Time)
-            self.clock_pub.publish(clock)
+    def _publish_clock(self):
+        clock = ClockMsg()
+        clock.clock = ns_to_stamp(self.core.now_ns, Time)
+        self.clock_pub.publish(clock)
 
-        def _publish_step(self):
-            stamp = ns_to_stamp(self.core.now_ns, Time)
-            self._publish_clock()
-            self._publish_truth(stamp)
-            self._publish_measurements()
-            self._published_at = time.monotonic()
+    def _publish_step(self):
+        stamp = ns_to_stamp(self.core.now_ns, Time)
+        self._publish_clock()
+        self._publish_truth(stamp)
+        self._publish_measurements()
+        self._published_at = time.monotonic()
 
-        def _publish_truth(self, stamp):
-            _, _, tr = self.core.last
-            wf, bf = self.p["world_frame"], self.p["base_frame"]
-            x, y, yaw = (float(v) for v in tr["robot_pose"])
-            odo = Odometry()
-            odo.header.stamp, odo.header.frame_id, odo.child_frame_id = stamp, wf, bf
-            odo.pose.pose.position.x, odo.pose.pose.position.y = x, y
-            _yaw_quaternion(odo.pose.pose.orientation, yaw)
-            vw = tr["robot_vel_world"]  # includes drift: the true motion
-            c, s = math.cos(yaw), math.sin(yaw)
-            odo.twist.twist.linear.x = float(c * vw[0] + s * vw[1])
-            odo.twist.twist.linear.y = float(-s * vw[0] + c * vw[1])
-            odo.twist.twist.angular.z = float(vw[2])
-            self.gt_robot_pub.publish(odo)
-            tgt = Odometry()
-            tgt.header.stamp, tgt.header.frame_id, tgt.child_frame_id = stamp, wf, "target"
-            tgt.pose.pose.position.x, tgt.pose.pose.position.y = (float(v)
-                                                                  for v in tr["target_pos"])
-            tgt.pose.pose.orientation.w = 1.0
-            tgt.twist.twist.linear.x, tgt.twist.twist.linear.y = (float(v)
-                                                                  for v in tr["target_vel"])
-            self.gt_target_pub.publish(tgt)
-            if self.tf_pub is not None:
-                tf = TransformStamped()
-                tf.header.stamp, tf.header.frame_id, tf.child_frame_id = stamp, wf, bf
-                tf.transform.translation.x, tf.transform.translation.y = x, y
-                _yaw_quaternion(tf.transform.rotation, yaw)
-                self.tf_pub.publish(TFMessage(transforms=[tf]))
+    def _publish_truth(self, stamp):
+        _, _, tr = self.core.last
+        wf, bf = self.p["world_frame"], self.p["base_frame"]
+        x, y, yaw = (float(v) for v in tr["robot_pose"])
+        odo = Odometry()
+        odo.header.stamp, odo.header.frame_id, odo.child_frame_id = stamp, wf, bf
+        odo.pose.pose.position.x, odo.pose.pose.position.y = x, y
+        _yaw_quaternion(odo.pose.pose.orientation, yaw)
+        vw = tr["robot_vel_world"]  # includes drift: the true motion
+        c, s = math.cos(yaw), math.sin(yaw)
+        odo.twist.twist.linear.x = float(c * vw[0] + s * vw[1])
+        odo.twist.twist.linear.y = float(-s * vw[0] + c * vw[1])
+        odo.twist.twist.angular.z = float(vw[2])
+        self.gt_robot_pub.publish(odo)
+        tgt = Odometry()
+        tgt.header.stamp, tgt.header.frame_id, tgt.child_frame_id = stamp, wf, "target"
+        tgt.pose.pose.position.x, tgt.pose.pose.position.y = (float(v)
+                                                              for v in tr["target_pos"])
+        tgt.pose.pose.orientation.w = 1.0
+        tgt.twist.twist.linear.x, tgt.twist.twist.linear.y = (float(v)
+                                                              for v in tr["target_vel"])
+        self.gt_target_pub.publish(tgt)
+        if self.tf_pub is not None:
+            tf = TransformStamped()
+            tf.header.stamp, tf.header.frame_id, tf.child_frame_id = stamp, wf, bf
+            tf.transform.translation.x, tf.transform.translation.y = x, y
+            _yaw_quaternion(tf.transform.rotation, yaw)
+            self.tf_pub.publish(TFMessage(transforms=[tf]))
 
-        def _objects(self):
-            return ["target"] + [f"obstacle{i}" for i in range(self.core.n_obstacles)]
-
-        def _publish_measurements(self):
-            meas, mask, _ = self.core.last
-            stamp = ns_to_stamp(self.core.now_ns, Time)
-            bf = self.p["base_frame"]
-            nan = float("nan")
-            if self.vel_pub is not None:
-                v = TwistStamped()
-                v.header.stamp, v.header.frame_id = stamp, bf
-                vx, vy, wz = (float(a) for a in meas["vel"]) if mask["vel"] else (nan,) * 3
-                v.twist.linear.x, v.twist.linear.y, v.twist.angular.z = vx, vy, wz
-                self.vel_pub.publish(v)
-            if self.vis_pub is not None:
-                arr = VisualMeasurementArray()
-                arr.header.stamp, arr.header.frame_id = stamp, bf
-                for i, obj in enumerate(self._objects()):
-                    m = VisualMeasurement()
-                    m.header = arr.header
-                    m.object_id = 0 if i == 0 else i - 1
-                    m.kind = (VisualMeasurement.KIND_TARGET if i == 0
-                              else VisualMeasurement.KIND_OBSTACLE)
-                    m.visible = bool(mask[f"{obj}/theta"])
-                    chans = ("theta", "phi", "theta_dot", "phi_dot")
-                    vals = ([float(meas[f"{obj}/{c}"]) for c in chans] if m.visible
-                            else [nan] * 4)
-                    (m.bearing, m.visual_angle, m.bearing_rate, m.visual_angle_rate) = vals
-                    # the sensor's own noise model (0: exact, i.e. unknown to the receiver)
-                    (m.bearing_variance, m.visual_angle_variance, m.bearing_rate_variance,
-                     m.visual_angle_rate_variance) = ([float(meas[f"{obj}/{c}{VAR_SUFFIX}"])
-                                                      for c in chans] if m.visible else [0.0] * 4)
-                    arr.measurements.append(m)
-                self.vis_pub.publish(arr)
-            if self.cam_pub is not None:
-                arr = CameraMeasurementArray()
-                arr.header.stamp, arr.header.frame_id = stamp, bf
-                for i, obj in enumerate(self._objects()):
-                    m = CameraMeasurement()
-                    m.header = arr.header
-                    m.object_id = 0 if i == 0 else i - 1
-                    m.kind = (VisualMeasurement.KIND_TARGET if i == 0
-                              else VisualMeasurement.KIND_OBSTACLE)
-                    m.visible = bool(mask[f"{obj}/edges"])
-                    e = meas[f"{obj}/edges"] if m.visible else (nan, nan)
-                    r = meas[f"{obj}/edges_dot"] if m.visible else (nan, nan)
-                    m.right_edge, m.left_edge = float(e[0]), float(e[1])
-                    m.right_edge_rate, m.left_edge_rate = float(r[0]), float(r[1])
-                    if m.visible:  # one variance per pair in the message: the larger edge's
-                        m.edge_variance = float(max(meas[f"{obj}/edges{VAR_SUFFIX}"]))
-                        m.edge_rate_variance = float(max(meas[f"{obj}/edges_dot{VAR_SUFFIX}"]))
-                    arr.measurements.append(m)
-                self.cam_pub.publish(arr)
-            if self.tv_pub is not None:
-                v = TwistStamped()
-                v.header.stamp, v.header.frame_id = stamp, bf
-                tv = meas["target/vel"] if mask["target/vel"] else (nan, nan)
-                v.twist.linear.x, v.twist.linear.y = float(tv[0]), float(tv[1])
-                self.tv_pub.publish(v)
-            self._sent_at = time.monotonic()
-
-    return SimNode
+    def _publish_measurements(self):
+        meas, mask, _ = self.core.last
+        stamp = ns_to_stamp(self.core.now_ns, Time)
+        bf = self.p["base_frame"]
+        nan = float("nan")
+        if self.vel_pub is not None:
+            v = TwistStamped()
+            v.header.stamp, v.header.frame_id = stamp, bf
+            vx, vy, wz = (float(a) for a in meas["vel"]) if mask["vel"] else (nan,) * 3
+            v.twist.linear.x, v.twist.linear.y, v.twist.angular.z = vx, vy, wz
+            self.vel_pub.publish(v)
+        if self.vis_pub is not None:
+            arr = VisualMeasurementArray()
+            arr.header.stamp, arr.header.frame_id = stamp, bf
+            for i, obj in enumerate(self.core.objects):
+                m = VisualMeasurement()
+                m.header = arr.header
+                m.object_id = 0 if i == 0 else i - 1
+                m.kind = (VisualMeasurement.KIND_TARGET if i == 0
+                          else VisualMeasurement.KIND_OBSTACLE)
+                m.visible = bool(mask[f"{obj}/theta"])
+                chans = ("theta", "phi", "theta_dot", "phi_dot")
+                vals = ([float(meas[f"{obj}/{c}"]) for c in chans] if m.visible
+                        else [nan] * 4)
+                (m.bearing, m.visual_angle, m.bearing_rate, m.visual_angle_rate) = vals
+                # the sensor's own noise model (0: exact, i.e. unknown to the receiver)
+                (m.bearing_variance, m.visual_angle_variance, m.bearing_rate_variance,
+                 m.visual_angle_rate_variance) = ([float(meas[f"{obj}/{c}{VAR_SUFFIX}"])
+                                                  for c in chans] if m.visible else [0.0] * 4)
+                arr.measurements.append(m)
+            self.vis_pub.publish(arr)
+        if self.cam_pub is not None:
+            arr = CameraMeasurementArray()
+            arr.header.stamp, arr.header.frame_id = stamp, bf
+            for i, obj in enumerate(self.core.objects):
+                m = CameraMeasurement()
+                m.header = arr.header
+                m.object_id = 0 if i == 0 else i - 1
+                m.kind = (VisualMeasurement.KIND_TARGET if i == 0
+                          else VisualMeasurement.KIND_OBSTACLE)
+                m.visible = bool(mask[f"{obj}/edges"])
+                e = meas[f"{obj}/edges"] if m.visible else (nan, nan)
+                r = meas[f"{obj}/edges_dot"] if m.visible else (nan, nan)
+                m.right_edge, m.left_edge = float(e[0]), float(e[1])
+                m.right_edge_rate, m.left_edge_rate = float(r[0]), float(r[1])
+                if m.visible:  # one variance per pair in the message: the larger edge's
+                    m.edge_variance = float(max(meas[f"{obj}/edges{VAR_SUFFIX}"]))
+                    m.edge_rate_variance = float(max(meas[f"{obj}/edges_dot{VAR_SUFFIX}"]))
+                arr.measurements.append(m)
+            self.cam_pub.publish(arr)
+        if self.tv_pub is not None:
+            v = TwistStamped()
+            v.header.stamp, v.header.frame_id = stamp, bf
+            tv = meas["target/vel"] if mask["target/vel"] else (nan, nan)
+            v.twist.linear.x, v.twist.linear.y = float(tv[0]), float(tv[1])
+            self.tv_pub.publish(v)
+        self._sent_at = time.monotonic()
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Console script ``aicon-sim``. A SingleThreadedExecutor, not the EventsExecutor: the
     realtime mode needs its steady-clock timer, which the EventsExecutor did not fire reliably
     here (docs/design.md, Bags)."""
@@ -524,7 +454,8 @@ def main(args=None) -> int:
 
     from aicon_ros.rosutil import run_node
 
-    return run_node(make_node(), args, executor_factory=SingleThreadedExecutor)
+    return run_node(SimNode, sys.argv if args is None else args,
+                    executor_factory=SingleThreadedExecutor)
 
 
 if __name__ == "__main__":

@@ -26,12 +26,27 @@ command is never published (zero instead, counted, ERROR), and limits are enforc
 from __future__ import annotations
 
 import gc
-import os
 import sys
 import time
 
 import numpy as np
+from aicon_msgs.msg import (
+    AiconStatus,
+    CameraMeasurementArray,
+    EstimatorBelief,
+    EstimatorBeliefArray,
+    VisualMeasurementArray,
+    WheelCommandStamped,
+)
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from aicon_ros.core import load_model
 from aicon_ros.nodes import inputs as inp
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
 from aicon_ros.nodes.params import (
@@ -45,6 +60,13 @@ from aicon_ros.nodes.params import (
     validate,
     validate_model_param,
     validate_node_set,
+)
+from aicon_ros.nodes.runtime import (
+    ControllerRuntime,
+    configure_jax,
+    enable_compilation_cache,
+    host_defaults,
+    process_age_s,
 )
 
 # Which command message a model's action maps to, by its action labels.
@@ -85,591 +107,400 @@ def stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def enable_compilation_cache(path: str) -> str | None:
-    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir."""
-    if not path:
-        return None
-    import jax
+class AiconNode(Node):
+    """The controller node. ``AiconNode(**node_kwargs)`` (rclpy Node keyword arguments);
+    raises ValueError on invalid start-up parameters."""
 
-    path = os.path.expanduser(path)
-    os.makedirs(path, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return path
-
-
-def dummy_measurements(model):
-    """Plausible, finite measurements and an all-valid mask (numpy, the runtime's dtypes)."""
-    meas = {}
-    for ch, n in model.channels.items():
-        shape = () if n == 1 else (n,)
-        meas[ch] = np.full(shape, 0.1, dtype=np.float64)
-    return meas, {ch: np.bool_(True) for ch in model.channels}
-
-
-def host_params(params) -> dict:
-    """The core's Packed params as a dict of numpy arrays, sliced on the host (slicing the
-    device array would run, and at start-up compile, one small XLA op per entry)."""
-    from aicon_ros.core.packed import Packed
-
-    return {k: np.asarray(v) for k, v in Packed(np.asarray(params.flat), params.layout).items()}
-
-
-def prior_state(model, params_np):
-    """The model's initial NetworkState (prior beliefs, zero action) built with numpy.
-
-    Same values as ``model.init_state`` but without eager JAX ops: each of those is a small XLA
-    compile at start-up (about 15 of them, 0.3-0.6 s with an empty compilation cache).
-    """
-    from aicon_ros.core.gaussian import Belief
-
-    beliefs = {
-        e.name: Belief(np.array(params_np[e.prior_mean], dtype=np.float64),
-                       np.diag(np.asarray(params_np[e.prior_std], dtype=np.float64) ** 2))
-        for e in model.spec.estimators
-    }
-    return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)))
-
-
-class CompiledTick:
-    """The node's compiled control step: flat inputs, ONE flat output fetched with one transfer.
-
-    ``tick(state, z, var, valid, params) -> (new_state, out)`` wraps the core's step (the
-    documented way: ``jax.jit`` with the core's compiler options around ``model.step_fn``):
-    ``z`` / ``var`` / ``valid`` are :meth:`MeasurementAssembler.take_flat`'s arrays (3 leaves
-    instead of 3 per channel),
-    ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
-    the step's info and the posterior beliefs. :meth:`unpack` reads a host copy of ``out``.
-    Measured: per-leaf transfers and dispatch were a third of the node's tick.
-    """
-
-    def __init__(self, model, contributions: bool):
-        from aicon_ros.core.network import jit
-
-        self.model = model
-        self.contributions = contributions
-        self.channels = [(ch, n) for ch, n in model.channels.items()]
-        self.n_action = len(model.action_labels)
-        self.info_layout = None  # set while tracing (the layout is static)
-        self._belief_slots = []
-        offset = 0
-        for e in model.spec.estimators:
-            n = len(e.labels)
-            self._belief_slots.append((e.name, n, offset))
-            offset += n + n * n
-        self._beliefs_size = offset
-        self._fn = jit(self._tick)
-
-    def _tick(self, state, z, var, valid, params):
-        import jax.numpy as jnp
-
-        from aicon_ros.core.network import VAR_SUFFIX
-
-        meas, mask, offset = {}, {}, 0
-        for i, (ch, n) in enumerate(self.channels):
-            meas[ch] = z[offset] if n == 1 else z[offset:offset + n]
-            meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
-            mask[ch] = valid[i]
-            offset += n
-        new_state, action, info = self.model.step_fn(state, meas, mask, params,
-                                                     contributions=self.contributions)
-        self.info_layout = info.layout
-        parts = [jnp.ravel(action), info.flat]
-        for name, _, _ in self._belief_slots:
-            b = new_state.beliefs[name]
-            parts += [jnp.ravel(b.mean), jnp.ravel(b.cov)]
-        return new_state, jnp.concatenate(parts)
-
-    def __call__(self, state, z, var, valid, params):
-        return self._fn(state, z, var, valid, params)
-
-    def unpack(self, host):
-        """(action, info as a numpy-backed Packed mapping, {estimator: (mean, cov)})."""
-        from aicon_ros.core.packed import Packed
-
-        n_a = self.n_action
-        n_info = self.info_layout.size
-        info = Packed(host[n_a:n_a + n_info], self.info_layout)
-        base = n_a + n_info
-        beliefs = {}
-        for name, n, off in self._belief_slots:
-            a = base + off
-            beliefs[name] = (host[a:a + n], host[a + n:a + n + n * n].reshape(n, n))
-        return host[:n_a], info, beliefs
-
-
-def configure_jax():
-    """Process-wide JAX settings for a latency-bound node, unless the user set them.
-
-    The node always waits for the step's result at once, so CPU async dispatch only adds a
-    thread hand-off (and a wake-up) per tick.
-    """
-    import jax
-
-    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
-        jax.config.update("jax_cpu_enable_async_dispatch", False)
-
-
-def process_age_s() -> float | None:
-    """Seconds since this process started (Linux /proc; None elsewhere): start-up reporting."""
-    try:
-        with open("/proc/self/stat") as f:
-            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
-        return time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError, AttributeError):
-        return None
-
-
-def make_node(**node_kwargs):
-    """Build the node (imports rclpy). Raises ValueError on invalid start-up parameters."""
-    configure_jax()
-    from aicon_msgs.msg import (
-        AiconStatus,
-        CameraMeasurementArray,
-        EstimatorBelief,
-        EstimatorBeliefArray,
-        VisualMeasurementArray,
-        WheelCommandStamped,
-    )
-    from builtin_interfaces.msg import Time
-    from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
-    from rcl_interfaces.msg import SetParametersResult
-    from rclpy.clock import Clock, ClockType
-    from rclpy.node import Node
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-    from aicon_ros.core import load_model
-
-    class _AiconNode(Node):
-        def __init__(self):
-            super().__init__("aicon_node", **node_kwargs)
-            t_start = time.perf_counter()
-            self.p = {}
-            for spec in NODE_PARAMS:
-                value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
-                reason = validate(spec, value)
-                if reason:
-                    raise ValueError(reason)
-                self.p[spec.name] = value
-            reason = validate_node_set(self.p)
+    def __init__(self, **node_kwargs):
+        node_kwargs.setdefault("node_name", "aicon_node")
+        super().__init__(**node_kwargs)
+        t_start = time.perf_counter()
+        self.p = {}
+        for spec in NODE_PARAMS:
+            value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+            reason = validate(spec, value)
             if reason:
                 raise ValueError(reason)
+            self.p[spec.name] = value
+        reason = validate_node_set(self.p)
+        if reason:
+            raise ValueError(reason)
 
-            # ---- model and its params ---------------------------------------------------
-            self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
-            self.model = load_model(self.p["model"])
-            m = self.model
-            self.kind = action_kind(m.action_labels)
-            self.n_action = len(m.action_labels)
-            self.safe_keys = safe_model_keys(m)
-            defaults = host_params(m.default_params())
-            overrides = {}
-            for key in sorted(defaults):
-                value = self.declare_parameter(
-                    MODEL_PREFIX + key, model_param_default(defaults[key]),
-                    model_descriptor(key, key in self.safe_keys)).value
-                arr, reason = validate_model_param(m, defaults, key, value)
-                if reason:
-                    raise ValueError(reason)
-                overrides[key] = arr
-            self.params = m.default_params(**overrides)
-            self._params_np = host_params(self.params)
-            self._limit_params = [(tuple(lim.indices), lim.param) for lim in m.spec.limits]
-
-            self._refresh_limit_groups()
-
-            # ---- compile + warm up before anything can trigger a tick ---------------------
-            self._tick = CompiledTick(m, self.p["contributions"])
-            meas, mask = dummy_measurements(m)
-            z = np.concatenate([np.ravel(meas[ch]) for ch in m.channels])
-            var = np.full(z.shape, np.nan)
-            valid = np.ones(len(m.channels), dtype=bool)
-            self._prior = prior_state(m, self._params_np)  # immutable: reused on every reset
-            for _ in range(2):
-                _, out = self._tick(self._prior, z, var, valid, self.params)
-                self._tick.unpack(np.asarray(out))
-            self.traces_after_warmup = m.trace_count
-            self.state = self._prior
-            self.warmup_s = time.perf_counter() - t_start
-
-            # ---- input handling ------------------------------------------------------------
-            channel_shapes = {ch: (() if n == 1 else (n,)) for ch, n in m.channels.items()}
-            req = [t for t in self.p["required_inputs"] if t]
-            self.required = tuple(req) if req else required_topics_for(m.channels)
-            for t in self.required:
-                if t not in inp.TOPICS:
-                    raise ValueError(f"required_inputs: unknown topic {t!r}, known {inp.TOPICS}")
-            limits = inp.InputLimits(self.p["max_input_speed"], self.p["max_input_yaw_rate"],
-                                     self.p["max_input_angle_rate"], self.p["max_objects"])
-            self.assembler = inp.MeasurementAssembler(
-                channel_shapes, self.required, limits, self.p["reset_after_out_of_order"])
-            self._time_resets = 0
-            self.watchdog = inp.InputWatchdog(
-                self.p["input_timeout"], self.p["stop_speed"], self.p["stop_ticks"])
-            self.diag = NodeDiagnostics(
-                self.get_name(), {e: list(lbl) for e, lbl in m.labels.items()},
-                expected_rate=self.p["rate"] if self.p["trigger"] == "timer" else None,
-                step_warn_s=self.p["step_time_warn"], step_error_s=self.p["step_time_error"],
-                unobservable_window=self.p["unobservable_window"],
-                unobservable_growth=self.p["unobservable_growth"],
-                unobservable_error_variance=self.p["unobservable_error_variance"])
-            self.ticks = 0
-            self.reanswered = 0  # commands repeated for re-sent measurements (lost command)
-            self._last_answer = None  # (stamp answered, command) of the newest tick
-            self._reanswered_at = 0.0
-
-            # ---- publishers ------------------------------------------------------------------
-            cmd_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            if self.kind == "velocity":
-                cmd_type = TwistStamped if self.p["stamped"] else Twist
-                self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", cmd_qos)
-            elif self.kind == "wheels":
-                self.cmd_pub = self.create_publisher(WheelCommandStamped, "wheel_cmd", cmd_qos)
-            else:
-                self.cmd_pub = self.create_publisher(AccelStamped, "cmd_accel", cmd_qos)
-            self._cmd_msg = cmd_type() if self.kind == "velocity" else (
-                WheelCommandStamped() if self.kind == "wheels" else AccelStamped())
-            self._cb_t0 = time.perf_counter()
-            self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
-            self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
-            self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-            self._msg_types = (EstimatorBelief, EstimatorBeliefArray, AiconStatus)
-
-            # ---- subscriptions -----------------------------------------------------------------
-            rel = (ReliabilityPolicy.BEST_EFFORT if self.p["qos_reliability"] == "best_effort"
-                   else ReliabilityPolicy.RELIABLE)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"],
-                             reliability=rel)
-            self.subs = [self.create_subscription(TwistStamped, "velocity", self._on_velocity, qos)]
-            if inp.VISUAL in self.required or any("/" in ch for ch in m.channels):
-                self.subs.append(self.create_subscription(
-                    VisualMeasurementArray, "visual_measurements", self._on_visual, qos))
-            if inp.CAMERA in self.required:
-                self.subs.append(self.create_subscription(
-                    CameraMeasurementArray, "camera_measurements", self._on_camera, qos))
-            if "target/vel" in m.channels:
-                self.subs.append(self.create_subscription(
-                    TwistStamped, "target/velocity", self._on_target_velocity, qos))
-
-            # ---- timers ----------------------------------------------------------------------
-            self.tick_timer = self.create_timer(1.0 / self.p["rate"], self._on_timer)
-            self.diag_timer = self.create_timer(self.p["diagnostics_period"], self._on_diag)
-            self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self.partial_timer = self.create_timer(
-                max(self.p["partial_set_timeout"], 1e-3), self._on_partial, clock=self._steady)
-            self.partial_timer.cancel()
-            self._partial_stamp = None
-
-            self.add_on_set_parameters_callback(self._on_set_parameters)
-            self.add_post_set_parameters_callback(self._post_set_parameters)
-            # Start-up made ~10^6 long-lived objects (JAX, rclpy, traced code); a full GC pass
-            # over them takes tens of ms and would land inside some tick. Freeze them out of
-            # the collector; later garbage is still collected.
-            gc.collect()
-            gc.freeze()
-            cache = f", compilation cache {self.cache_dir}" if self.cache_dir else ""
-            age = process_age_s()
-            ready = f"; ready {age:.2f} s after process start" if age is not None else ""
-            self.get_logger().info(
-                f"model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
-                f"inputs {list(self.required)}; compiled and warmed up in "
-                f"{self.warmup_s:.2f} s{cache}{ready}")
-
-        # ---- helpers -------------------------------------------------------------------------
-        def _now_ns(self) -> int:
-            return self.get_clock().now().nanoseconds
-
-        @staticmethod
-        def _stamp_msg(ns: int):
-            return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-        def _refresh_limit_groups(self):
-            """Limit groups for the final guard, from the current model params (on change only)."""
-            self._limit_groups = [(idx, float(self._params_np[key]))
-                                  for idx, key in self._limit_params]
-
-        def _reset_state(self):
-            self.state = self._prior
-
-        # ---- inputs --------------------------------------------------------------------------
-        def _on_velocity(self, msg):
-            self._cb_t0 = time.perf_counter()
-            self._reanswer(msg.header.stamp)
-            t = msg.twist
-            self.assembler.add_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
-                                        t.linear.x, t.linear.y, t.angular.z)
-            self._after_input()
-
-        def _on_target_velocity(self, msg):
-            self._cb_t0 = time.perf_counter()
-            self._reanswer(msg.header.stamp)
-            t = msg.twist
-            self.assembler.add_target_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
-                                               t.linear.x, t.linear.y)
-            self._after_input()
-
-        def _on_visual(self, msg):
-            self._cb_t0 = time.perf_counter()
-            self._reanswer(msg.header.stamp)
-            self.assembler.add_visual(stamp_ns(msg.header.stamp), self._now_ns(),
-                                      inp.visual_objects(msg))
-            self._after_input()
-
-        def _on_camera(self, msg):
-            self._cb_t0 = time.perf_counter()
-            self._reanswer(msg.header.stamp)
-            self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(),
-                                      inp.camera_objects(msg))
-            self._after_input()
-
-        def _reanswer(self, msg_stamp):
-            """A re-sent measurement of the step we already answered means our command was lost
-            (lock-step would stall for ever): publish the same command again, without
-            re-filtering. At most once per 0.2 s, as the sender re-sends every topic."""
-            last = self._last_answer
-            if last is None or stamp_ns(msg_stamp) != last[0]:
-                return
-            now = time.monotonic()
-            if now - self._reanswered_at < 0.2:
-                return
-            self._reanswered_at = now
-            self.reanswered += 1
-            self._publish_command(last[1], last[0], "repeat")
-
-        def _after_input(self):
-            if self.assembler.time_resets != self._time_resets:
-                self._time_resets = self.assembler.time_resets
-                self.get_logger().warning("input stamps jumped back: source restarted its clock;"
-                                          " filter reset to the prior")
-                self._reset_state()
-            if self.p["trigger"] != "measurements":
-                return
-            stamp = self.assembler.complete_stamp()
-            if stamp is not None:
-                if self._partial_stamp is not None:  # armed (an rcl call: skip it otherwise)
-                    self.partial_timer.cancel()
-                    self._partial_stamp = None
-                self._control_tick(stamp)
-            pending = self.assembler.pending_stamp()
-            if pending is not None and pending != self._partial_stamp:
-                self._partial_stamp = pending
-                self.partial_timer.reset()
-
-        def _on_partial(self):
-            self.partial_timer.cancel()
-            pending = self.assembler.pending_stamp()
-            if pending is None:
-                self._partial_stamp = None
-                return
-            if pending != self._partial_stamp:  # a newer partial set: give it its full wait
-                self._partial_stamp = pending
-                self.partial_timer.reset()
-                return
-            self._partial_stamp = None
-            self._control_tick(pending)
-
-        # ---- ticks -----------------------------------------------------------------------
-        def _watchdog(self) -> str:
-            a = self.assembler
-            return self.watchdog.tick(self._now_ns(), a.oldest_required_receive_ns(),
-                                      a.last_velocity, a.last_velocity_receive_ns)
-
-        def _on_timer(self):
-            decision = self._watchdog()
-            if decision == "zero":
-                self._publish_zero()
-            elif decision == "control" and self.p["trigger"] == "timer":
-                self._control_tick(None)
-
-        def _publish_zero(self):
-            self.state = self.state._replace(action=np.zeros(self.n_action))
-            self._publish_command(np.zeros(self.n_action), self._now_ns(), "zero")
-
-        def _control_tick(self, stamp):
-            was = self.watchdog.state
-            decision = self._watchdog()
-            if decision != "control":
-                # the set is older than input_timeout: drop it, the timer handles stopping
-                self.assembler.take(stamp)
-                return
-            if was in ("stopping", "quiet"):
-                self.get_logger().info("inputs back: control resumes")
-                self.state = self.state._replace(action=np.zeros(self.n_action))
-            z, var, valid, answered = self.assembler.take_flat(stamp)
-            t0 = time.perf_counter()
-            state, out = self._tick(self.state, z, var, valid, self.params)
-            host = np.asarray(out)  # the one device->host transfer of the tick
-            step_time = time.perf_counter() - t0
-            cmd, event = inp.safe_command(host[:self.n_action], self.n_action,
-                                          self._limit_groups)
-            out_stamp = answered if answered is not None else self._now_ns()
-            self._publish_command(cmd, out_stamp, event)
-            self._last_answer = (answered, cmd) if answered is not None else None
-            # Latency of this command inside the node; everything below is off that path.
-            t_pub = time.perf_counter()
-            if event == "non_finite":
-                self.get_logger().error("core produced a non-finite command: published zero",
-                                        throttle_duration_sec=1.0)
-                state = state._replace(action=np.zeros(self.n_action))
-            elif event == "clipped":
-                state = state._replace(action=cmd)
-            self.state = state
-            _, info, beliefs = self._tick.unpack(host)
-            stamp_to_pub = None
-            if answered is not None and not self._clock_is_sim():
-                stamp_to_pub = (self._now_ns() - answered) * 1e-9
-            self.ticks += 1
-            self.diag.on_tick(self._now_ns() * 1e-9, step_time)
-            self.diag.on_latency(t_pub - self._cb_t0 if stamp is not None else None,
-                                 stamp_to_pub)
-            reset = info["reset"]
-            for name, r in zip(self.model.estimator_names, reset):
-                if r:
-                    self.diag.on_estimator_reset(name, "non-finite state")
-                    self.get_logger().error(f"estimator {name!r} state non-finite: reset to prior",
-                                            throttle_duration_sec=1.0)
-            if self.p["publish_beliefs"] or self.diag.monitors:
-                self.diag.on_beliefs({n: np.diag(cov) for n, (_, cov) in beliefs.items()})
-                if self.p["publish_beliefs"]:
-                    self._publish_beliefs(beliefs, out_stamp)
-            if self.p["publish_status"]:
-                self._publish_status(cmd, info, step_time, out_stamp)
-
-        def _clock_is_sim(self) -> bool:
-            return self.get_clock().ros_time_is_active
-
-        # ---- outputs ---------------------------------------------------------------------
-        def _publish_command(self, cmd, ns, event):
-            # One preallocated message per type: publish() serialises at once, so reuse is safe
-            # and saves constructing ~6 nested message objects per tick.
-            msg = self._cmd_msg
-            x = cmd.tolist()
-            if self.kind == "velocity":
-                if self.p["stamped"]:
-                    h = msg.header
-                    h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
-                    h.frame_id = self.p["frame_id"]
-                    tw = msg.twist
-                else:
-                    tw = msg
-                tw.linear.x, tw.linear.y, tw.angular.z = x
-            elif self.kind == "wheels":
-                h = msg.header
-                h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
-                h.frame_id = self.p["frame_id"]
-                msg.left_velocity, msg.right_velocity = x
-            else:
-                h = msg.header
-                h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
-                h.frame_id = self.p["frame_id"]
-                msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z = x
-            self.cmd_pub.publish(msg)
-            self.diag.on_command(event)
-
-        def _publish_beliefs(self, beliefs, ns):
-            EB, EBA, _ = self._msg_types
-            arr = EBA()
-            arr.header.stamp = self._stamp_msg(ns)
-            arr.header.frame_id = self.p["frame_id"]
-            for name in self.model.estimator_names:
-                mean, cov = beliefs[name]
-                eb = EB()
-                eb.header = arr.header
-                eb.name = name
-                eb.labels = list(self.model.labels[name])
-                eb.mean = mean.tolist()
-                eb.covariance = cov.ravel().tolist()
-                arr.beliefs.append(eb)
-            self.beliefs_pub.publish(arr)
-
-        def _publish_status(self, cmd, info, step_time, ns):
-            _, _, AS = self._msg_types
-            msg = AS()
-            msg.header.stamp = self._stamp_msg(ns)
-            msg.model = self.model.name
-            msg.goal = float(info["goal"])
-            msg.goal_term_names = list(self.model.goal_names)
-            terms = info["goal_terms"]
-            msg.goal_terms = [float(terms[g]) for g in self.model.goal_names]
-            msg.action_labels = list(self.model.action_labels)
-            msg.action = cmd.tolist()
-            msg.action_gradient = np.ravel(info["action_gradient"]).tolist()
-            if "contributions" in info:
-                msg.contribution_names = list(self.model.interconnection_names)
-                msg.contributions = np.asarray(info["contributions"]).ravel().tolist()
-            msg.step_time = float(step_time)
-            self.status_pub.publish(msg)
-
-        def _on_diag(self):
-            now = self._now_ns()
-            inputs = {}
-            for topic, ts in self.assembler.topics.items():
-                if topic not in self.required and not ts.counts:
-                    continue
-                age = None if ts.last_receive_ns is None else (now - ts.last_receive_ns) * 1e-9
-                inputs[topic] = {"age": age, "required": topic in self.required,
-                                 "counts": dict(ts.counts)}
-            statuses = self.diag.statuses(now * 1e-9, inputs, self.watchdog.state)
-            if self.model.trace_count != self.traces_after_warmup:
-                statuses[1].level = max(statuses[1].level, 1)
-                statuses[1].message += "; the step was recompiled after warm-up"
-            self.diag_pub.publish(to_msg(statuses, self._stamp_msg(now), self.get_name()))
-
-        # ---- parameters ------------------------------------------------------------------
-        def _on_set_parameters(self, params):
-            merged = dict(self.p)
-            for prm in params:
-                name, value = prm.name, prm.value
-                if name in NODE_PARAM_BY_NAME:
-                    reason = validate(NODE_PARAM_BY_NAME[name], value)
-                    if reason:
-                        return SetParametersResult(successful=False, reason=reason)
-                    merged[name] = value
-                elif name.startswith(MODEL_PREFIX):
-                    key = name[len(MODEL_PREFIX):]
-                    if key not in self.safe_keys:
-                        return SetParametersResult(
-                            successful=False, reason=f"{name} is read-only (set at start-up)")
-                    _, reason = validate_model_param(self.model, self._params_np, key, value)
-                    if reason:
-                        return SetParametersResult(successful=False, reason=reason)
-            reason = validate_node_set(merged)
+        # ---- model, its params and the compiled tick (before any subscription or timer) -
+        configure_jax()
+        self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
+        self.model = m = load_model(self.p["model"])
+        self.kind = action_kind(m.action_labels)
+        self.n_action = len(m.action_labels)
+        self.safe_keys = safe_model_keys(m)
+        defaults = host_defaults(m)
+        values = {}
+        for key in sorted(defaults):
+            value = self.declare_parameter(
+                MODEL_PREFIX + key, model_param_default(defaults[key]),
+                model_descriptor(key, key in self.safe_keys)).value
+            arr, reason = validate_model_param(m, defaults, key, value)
             if reason:
-                return SetParametersResult(successful=False, reason=reason)
-            return SetParametersResult(successful=True)
+                raise ValueError(reason)
+            values[key] = arr
+        self.runtime = ControllerRuntime(m, values, self.p["contributions"])
+        self.runtime.warm_up()
+        self.warmup_s = time.perf_counter() - t_start
 
-        def _post_set_parameters(self, params):
-            changed_model = False
-            for prm in params:
-                name, value = prm.name, prm.value
-                if name in NODE_PARAM_BY_NAME:
-                    self.p[name] = value
-                elif name.startswith(MODEL_PREFIX):
-                    key = name[len(MODEL_PREFIX):]
-                    arr, _ = validate_model_param(self.model, self._params_np, key, value)
-                    self._params_np[key] = np.asarray(arr)
-                    changed_model = True
-            if changed_model:  # same layout, new values: the compiled step is reused
-                self.params = self.model.pack_params(self._params_np)
-                self._refresh_limit_groups()
-                self._prior = prior_state(self.model, self._params_np)
-            w = self.watchdog
-            w.timeout_ns = int(self.p["input_timeout"] * 1e9)
-            w.stop_speed, w.stop_ticks = self.p["stop_speed"], self.p["stop_ticks"]
-            self.diag.step_warn_s = self.p["step_time_warn"]
-            self.diag.step_error_s = self.p["step_time_error"]
-            self.get_logger().info("parameters changed: " + ", ".join(
-                f"{prm.name}={prm.value}" for prm in params))
+        # ---- input handling ------------------------------------------------------------
+        channel_shapes = {ch: (() if n == 1 else (n,)) for ch, n in m.channels.items()}
+        req = [t for t in self.p["required_inputs"] if t]
+        self.required = tuple(req) if req else required_topics_for(m.channels)
+        for t in self.required:
+            if t not in inp.TOPICS:
+                raise ValueError(f"required_inputs: unknown topic {t!r}, known {inp.TOPICS}")
+        limits = inp.InputLimits(self.p["max_input_speed"], self.p["max_input_yaw_rate"],
+                                 self.p["max_input_angle_rate"], self.p["max_objects"])
+        self.assembler = inp.MeasurementAssembler(
+            channel_shapes, self.required, limits, self.p["reset_after_out_of_order"])
+        self._time_resets = 0
+        self.watchdog = inp.InputWatchdog(
+            self.p["input_timeout"], self.p["stop_speed"], self.p["stop_ticks"])
+        self.diag = NodeDiagnostics(
+            self.get_name(), {e: list(lbl) for e, lbl in m.labels.items()},
+            expected_rate=self.p["rate"] if self.p["trigger"] == "timer" else None,
+            step_warn_s=self.p["step_time_warn"], step_error_s=self.p["step_time_error"],
+            unobservable_window=self.p["unobservable_window"],
+            unobservable_growth=self.p["unobservable_growth"],
+            unobservable_error_variance=self.p["unobservable_error_variance"])
+        self.ticks = 0
+        self.reanswered = 0  # commands repeated for re-sent measurements (lost command)
+        self._last_answer = None  # (stamp answered, command) of the newest tick
+        self._reanswered_at = 0.0
 
-    return _AiconNode()
+        # ---- publishers ------------------------------------------------------------------
+        cmd_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        if self.kind == "velocity":
+            cmd_type = TwistStamped if self.p["stamped"] else Twist
+            self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", cmd_qos)
+        elif self.kind == "wheels":
+            self.cmd_pub = self.create_publisher(WheelCommandStamped, "wheel_cmd", cmd_qos)
+        else:
+            self.cmd_pub = self.create_publisher(AccelStamped, "cmd_accel", cmd_qos)
+        self._cmd_msg = cmd_type() if self.kind == "velocity" else (
+            WheelCommandStamped() if self.kind == "wheels" else AccelStamped())
+        self._cb_t0 = time.perf_counter()
+        self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
+        self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._msg_types = (EstimatorBelief, EstimatorBeliefArray, AiconStatus)
+
+        # ---- subscriptions -----------------------------------------------------------------
+        rel = (ReliabilityPolicy.BEST_EFFORT if self.p["qos_reliability"] == "best_effort"
+               else ReliabilityPolicy.RELIABLE)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"],
+                         reliability=rel)
+        self.subs = [self.create_subscription(TwistStamped, "velocity", self._on_velocity, qos)]
+        if inp.VISUAL in self.required or any("/" in ch for ch in m.channels):
+            self.subs.append(self.create_subscription(
+                VisualMeasurementArray, "visual_measurements", self._on_visual, qos))
+        if inp.CAMERA in self.required:
+            self.subs.append(self.create_subscription(
+                CameraMeasurementArray, "camera_measurements", self._on_camera, qos))
+        if "target/vel" in m.channels:
+            self.subs.append(self.create_subscription(
+                TwistStamped, "target/velocity", self._on_target_velocity, qos))
+
+        # ---- timers ----------------------------------------------------------------------
+        self.tick_timer = self.create_timer(1.0 / self.p["rate"], self._on_timer)
+        self.diag_timer = self.create_timer(self.p["diagnostics_period"], self._on_diag)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.partial_timer = self.create_timer(
+            max(self.p["partial_set_timeout"], 1e-3), self._on_partial, clock=self._steady)
+        self.partial_timer.cancel()
+        self._partial_stamp = None
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+        # Start-up made ~10^6 long-lived objects (JAX, rclpy, traced code); a full GC pass
+        # over them takes tens of ms and would land inside some tick. Freeze them out of
+        # the collector; later garbage is still collected.
+        gc.collect()
+        gc.freeze()
+        cache = f", compilation cache {self.cache_dir}" if self.cache_dir else ""
+        age = process_age_s()
+        ready = f"; ready {age:.2f} s after process start" if age is not None else ""
+        self.get_logger().info(
+            f"model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
+            f"inputs {list(self.required)}; compiled and warmed up in "
+            f"{self.warmup_s:.2f} s{cache}{ready}")
+
+    # ---- helpers -------------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    @staticmethod
+    def _stamp_msg(ns: int):
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+    # ---- inputs --------------------------------------------------------------------------
+    def _on_velocity(self, msg):
+        self._cb_t0 = time.perf_counter()
+        self._reanswer(msg.header.stamp)
+        t = msg.twist
+        self.assembler.add_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
+                                    t.linear.x, t.linear.y, t.angular.z)
+        self._after_input()
+
+    def _on_target_velocity(self, msg):
+        self._cb_t0 = time.perf_counter()
+        self._reanswer(msg.header.stamp)
+        t = msg.twist
+        self.assembler.add_target_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
+                                           t.linear.x, t.linear.y)
+        self._after_input()
+
+    def _on_visual(self, msg):
+        self._cb_t0 = time.perf_counter()
+        self._reanswer(msg.header.stamp)
+        self.assembler.add_visual(stamp_ns(msg.header.stamp), self._now_ns(),
+                                  inp.visual_objects(msg))
+        self._after_input()
+
+    def _on_camera(self, msg):
+        self._cb_t0 = time.perf_counter()
+        self._reanswer(msg.header.stamp)
+        self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(),
+                                  inp.camera_objects(msg))
+        self._after_input()
+
+    def _reanswer(self, msg_stamp):
+        """A re-sent measurement of the step we already answered means our command was lost
+        (lock-step would stall for ever): publish the same command again, without
+        re-filtering. At most once per 0.2 s, as the sender re-sends every topic."""
+        last = self._last_answer
+        if last is None or stamp_ns(msg_stamp) != last[0]:
+            return
+        now = time.monotonic()
+        if now - self._reanswered_at < 0.2:
+            return
+        self._reanswered_at = now
+        self.reanswered += 1
+        self._publish_command(last[1], last[0], "repeat")
+
+    def _after_input(self):
+        if self.assembler.time_resets != self._time_resets:
+            self._time_resets = self.assembler.time_resets
+            self.get_logger().warning("input stamps jumped back: source restarted its clock;"
+                                      " filter reset to the prior")
+            self.runtime.reset()
+        if self.p["trigger"] != "measurements":
+            return
+        stamp = self.assembler.complete_stamp()
+        if stamp is not None:
+            if self._partial_stamp is not None:  # armed (an rcl call: skip it otherwise)
+                self.partial_timer.cancel()
+                self._partial_stamp = None
+            self._control_tick(stamp)
+        pending = self.assembler.pending_stamp()
+        if pending is not None and pending != self._partial_stamp:
+            self._partial_stamp = pending
+            self.partial_timer.reset()
+
+    def _on_partial(self):
+        self.partial_timer.cancel()
+        pending = self.assembler.pending_stamp()
+        if pending is None:
+            self._partial_stamp = None
+            return
+        if pending != self._partial_stamp:  # a newer partial set: give it its full wait
+            self._partial_stamp = pending
+            self.partial_timer.reset()
+            return
+        self._partial_stamp = None
+        self._control_tick(pending)
+
+    # ---- ticks -----------------------------------------------------------------------
+    def _watchdog(self) -> str:
+        a = self.assembler
+        return self.watchdog.tick(self._now_ns(), a.oldest_required_receive_ns(),
+                                  a.last_velocity, a.last_velocity_receive_ns)
+
+    def _on_timer(self):
+        decision = self._watchdog()
+        if decision == "zero":
+            self._publish_zero()
+        elif decision == "control" and self.p["trigger"] == "timer":
+            self._control_tick(None)
+
+    def _publish_zero(self):
+        self.runtime.zero_action()
+        self._publish_command(np.zeros(self.n_action), self._now_ns(), "zero")
+
+    def _control_tick(self, stamp):
+        was = self.watchdog.state
+        decision = self._watchdog()
+        if decision != "control":
+            # the set is older than input_timeout: drop it, the timer handles stopping
+            self.assembler.take(stamp)
+            return
+        if was in ("stopping", "quiet"):
+            self.get_logger().info("inputs back: control resumes")
+            self.runtime.zero_action()
+        z, var, valid, answered = self.assembler.take_flat(stamp)
+        cmd, event, host, step_time = self.runtime.control(z, var, valid)
+        out_stamp = answered if answered is not None else self._now_ns()
+        self._publish_command(cmd, out_stamp, event)
+        self._last_answer = (answered, cmd) if answered is not None else None
+        # Latency of this command inside the node; everything below is off that path.
+        t_pub = time.perf_counter()
+        if event == "non_finite":
+            self.get_logger().error("core produced a non-finite command: published zero",
+                                    throttle_duration_sec=1.0)
+        _, info, beliefs = self.runtime.tick.unpack(host)
+        stamp_to_pub = None
+        if answered is not None and not self._clock_is_sim():
+            stamp_to_pub = (self._now_ns() - answered) * 1e-9
+        self.ticks += 1
+        self.diag.on_tick(self._now_ns() * 1e-9, step_time)
+        self.diag.on_latency(t_pub - self._cb_t0 if stamp is not None else None,
+                             stamp_to_pub)
+        reset = info["reset"]
+        for name, r in zip(self.model.estimator_names, reset):
+            if r:
+                self.diag.on_estimator_reset(name, "non-finite state")
+                self.get_logger().error(f"estimator {name!r} state non-finite: reset to prior",
+                                        throttle_duration_sec=1.0)
+        if self.p["publish_beliefs"] or self.diag.monitors:
+            self.diag.on_beliefs({n: np.diag(cov) for n, (_, cov) in beliefs.items()})
+            if self.p["publish_beliefs"]:
+                self._publish_beliefs(beliefs, out_stamp)
+        if self.p["publish_status"]:
+            self._publish_status(cmd, info, step_time, out_stamp)
+
+    def _clock_is_sim(self) -> bool:
+        return self.get_clock().ros_time_is_active
+
+    # ---- outputs ---------------------------------------------------------------------
+    def _publish_command(self, cmd, ns, event):
+        # One preallocated message per type: publish() serialises at once, so reuse is safe
+        # and saves constructing ~6 nested message objects per tick.
+        msg = self._cmd_msg
+        x = cmd.tolist()
+        if self.kind == "velocity":
+            if self.p["stamped"]:
+                h = msg.header
+                h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
+                h.frame_id = self.p["frame_id"]
+                tw = msg.twist
+            else:
+                tw = msg
+            tw.linear.x, tw.linear.y, tw.angular.z = x
+        elif self.kind == "wheels":
+            h = msg.header
+            h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
+            h.frame_id = self.p["frame_id"]
+            msg.left_velocity, msg.right_velocity = x
+        else:
+            h = msg.header
+            h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
+            h.frame_id = self.p["frame_id"]
+            msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z = x
+        self.cmd_pub.publish(msg)
+        self.diag.on_command(event)
+
+    def _publish_beliefs(self, beliefs, ns):
+        EB, EBA, _ = self._msg_types
+        arr = EBA()
+        arr.header.stamp = self._stamp_msg(ns)
+        arr.header.frame_id = self.p["frame_id"]
+        for name in self.model.estimator_names:
+            mean, cov = beliefs[name]
+            eb = EB()
+            eb.header = arr.header
+            eb.name = name
+            eb.labels = list(self.model.labels[name])
+            eb.mean = mean.tolist()
+            eb.covariance = cov.ravel().tolist()
+            arr.beliefs.append(eb)
+        self.beliefs_pub.publish(arr)
+
+    def _publish_status(self, cmd, info, step_time, ns):
+        _, _, AS = self._msg_types
+        msg = AS()
+        msg.header.stamp = self._stamp_msg(ns)
+        msg.model = self.model.name
+        msg.goal = float(info["goal"])
+        msg.goal_term_names = list(self.model.goal_names)
+        terms = info["goal_terms"]
+        msg.goal_terms = [float(terms[g]) for g in self.model.goal_names]
+        msg.action_labels = list(self.model.action_labels)
+        msg.action = cmd.tolist()
+        msg.action_gradient = np.ravel(info["action_gradient"]).tolist()
+        if "contributions" in info:
+            msg.contribution_names = list(self.model.interconnection_names)
+            msg.contributions = np.asarray(info["contributions"]).ravel().tolist()
+        msg.step_time = float(step_time)
+        self.status_pub.publish(msg)
+
+    def _on_diag(self):
+        now = self._now_ns()
+        inputs = {}
+        for topic, ts in self.assembler.topics.items():
+            if topic not in self.required and not ts.counts:
+                continue
+            age = None if ts.last_receive_ns is None else (now - ts.last_receive_ns) * 1e-9
+            inputs[topic] = {"age": age, "required": topic in self.required,
+                             "counts": dict(ts.counts)}
+        statuses = self.diag.statuses(now * 1e-9, inputs, self.watchdog.state)
+        if self.runtime.recompiled:
+            statuses[1].level = max(statuses[1].level, 1)
+            statuses[1].message += "; the step was recompiled after warm-up"
+        self.diag_pub.publish(to_msg(statuses, self._stamp_msg(now), self.get_name()))
+
+    # ---- parameters ------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        merged = dict(self.p)
+        for prm in params:
+            name, value = prm.name, prm.value
+            if name in NODE_PARAM_BY_NAME:
+                reason = validate(NODE_PARAM_BY_NAME[name], value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+                merged[name] = value
+            elif name.startswith(MODEL_PREFIX):
+                key = name[len(MODEL_PREFIX):]
+                if key not in self.safe_keys:
+                    return SetParametersResult(
+                        successful=False, reason=f"{name} is read-only (set at start-up)")
+                _, reason = validate_model_param(self.model, self.runtime.values, key, value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        reason = validate_node_set(merged)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, params):
+        changed = {}
+        for prm in params:
+            name, value = prm.name, prm.value
+            if name in NODE_PARAM_BY_NAME:
+                self.p[name] = value
+            elif name.startswith(MODEL_PREFIX):
+                key = name[len(MODEL_PREFIX):]
+                changed[key], _ = validate_model_param(self.model, self.runtime.values, key,
+                                                       value)
+        if changed:  # same layout, new values: the compiled step is reused
+            self.runtime.set_values(changed)
+        w = self.watchdog
+        w.timeout_ns = int(self.p["input_timeout"] * 1e9)
+        w.stop_speed, w.stop_ticks = self.p["stop_speed"], self.p["stop_ticks"]
+        self.diag.step_warn_s = self.p["step_time_warn"]
+        self.diag.step_error_s = self.p["step_time_error"]
+        self.get_logger().info("parameters changed: " + ", ".join(
+            f"{prm.name}={prm.value}" for prm in params))
 
 
 def main(args: list[str] | None = None) -> int:
     from aicon_ros.rosutil import run_node
 
-    return run_node(make_node, sys.argv if args is None else args)
+    return run_node(AiconNode, sys.argv if args is None else args)
 
 
 if __name__ == "__main__":

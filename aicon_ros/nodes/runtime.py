@@ -1,0 +1,212 @@
+"""aicon_node's runtime, free of ROS: the model, its parameters on the host, the prior, the
+compiled tick and the process-wide JAX settings.
+
+* **Parameters flow one way.** The runtime holds the model parameters as host values (a dict of
+  numpy arrays, already validated by :mod:`aicon_ros.nodes.params`) and packs them ONCE into the
+  core's single-leaf params at the device boundary. A runtime change replaces host values and
+  packs again: same layout, so the compiled step is reused (no retrace).
+* **One tick** (:meth:`ControllerRuntime.control`): the compiled step on flat inputs, one
+  device->host transfer, then the final guard (:func:`aicon_ros.nodes.inputs.safe_command`)
+  with the limit groups of the current params. A non-finite command leaves a zero action in
+  the state, a clipped one the clipped action.
+* **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
+  data; :attr:`ControllerRuntime.recompiled` tells whether it was traced again afterwards.
+  The prior is built with numpy: eager JAX ops would each compile at start-up.
+* **JAX settings** (:func:`configure_jax`, :func:`enable_compilation_cache`) must run before the
+  first compile.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from aicon_ros.nodes.inputs import safe_command
+
+
+def configure_jax() -> None:
+    """Process-wide JAX settings for a latency-bound node, unless the user set them.
+
+    The node always waits for the step's result at once, so CPU async dispatch only adds a
+    thread hand-off (and a wake-up) per tick.
+    """
+    import jax
+
+    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
+
+
+def enable_compilation_cache(path: str) -> str | None:
+    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir."""
+    if not path:
+        return None
+    import jax
+
+    path = os.path.expanduser(path)
+    os.makedirs(path, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path
+
+
+def process_age_s() -> float | None:
+    """Seconds since this process started (Linux /proc; None elsewhere): start-up reporting."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+
+
+def host_defaults(model) -> dict[str, np.ndarray]:
+    """The model file's parameter values as host arrays (what ``default_params`` packs)."""
+    return {k: np.asarray(v, dtype=np.float64) for k, v in model.spec.params.items()}
+
+
+def prior_state(model, values):
+    """The model's initial NetworkState (prior beliefs, zero action) built with numpy.
+
+    Same values as ``model.init_state`` but without eager JAX ops: each of those is a small XLA
+    compile at start-up (about 15 of them, 0.3-0.6 s with an empty compilation cache).
+    """
+    from aicon_ros.core.gaussian import Belief
+
+    beliefs = {
+        e.name: Belief(np.array(values[e.prior_mean], dtype=np.float64),
+                       np.diag(np.asarray(values[e.prior_std], dtype=np.float64) ** 2))
+        for e in model.spec.estimators
+    }
+    return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)))
+
+
+class CompiledTick:
+    """The node's compiled control step: flat inputs, ONE flat output fetched with one transfer.
+
+    ``tick(state, z, var, valid, params) -> (new_state, out)`` wraps the core's step (the
+    documented way: ``jax.jit`` with the core's compiler options around ``model.step_fn``):
+    ``z`` / ``var`` / ``valid`` are :meth:`MeasurementAssembler.take_flat`'s arrays (3 leaves
+    instead of 3 per channel),
+    ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
+    the step's info and the posterior beliefs. :meth:`unpack` reads a host copy of ``out``.
+    Measured: per-leaf transfers and dispatch were a third of the node's tick.
+    """
+
+    def __init__(self, model, contributions: bool):
+        from aicon_ros.core.network import jit
+
+        self.model = model
+        self.contributions = contributions
+        self.channels = [(ch, n) for ch, n in model.channels.items()]
+        self.n_action = len(model.action_labels)
+        self.info_layout = None  # set while tracing (the layout is static)
+        self._belief_slots = []
+        offset = 0
+        for e in model.spec.estimators:
+            n = len(e.labels)
+            self._belief_slots.append((e.name, n, offset))
+            offset += n + n * n
+        self._fn = jit(self._tick)
+
+    def _tick(self, state, z, var, valid, params):
+        import jax.numpy as jnp
+
+        from aicon_ros.core.network import VAR_SUFFIX
+
+        meas, mask, offset = {}, {}, 0
+        for i, (ch, n) in enumerate(self.channels):
+            meas[ch] = z[offset] if n == 1 else z[offset:offset + n]
+            meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
+            mask[ch] = valid[i]
+            offset += n
+        new_state, action, info = self.model.step_fn(state, meas, mask, params,
+                                                     contributions=self.contributions)
+        self.info_layout = info.layout
+        parts = [jnp.ravel(action), info.flat]
+        for name, _, _ in self._belief_slots:
+            b = new_state.beliefs[name]
+            parts += [jnp.ravel(b.mean), jnp.ravel(b.cov)]
+        return new_state, jnp.concatenate(parts)
+
+    def __call__(self, state, z, var, valid, params):
+        return self._fn(state, z, var, valid, params)
+
+    def unpack(self, host):
+        """(action, info as a numpy-backed Packed mapping, {estimator: (mean, cov)})."""
+        from aicon_ros.core.packed import Packed
+
+        n_a = self.n_action
+        n_info = self.info_layout.size
+        info = Packed(host[n_a:n_a + n_info], self.info_layout)
+        base = n_a + n_info
+        beliefs = {}
+        for name, n, off in self._belief_slots:
+            a = base + off
+            beliefs[name] = (host[a:a + n], host[a + n:a + n + n * n].reshape(n, n))
+        return host[:n_a], info, beliefs
+
+
+class ControllerRuntime:
+    """The model with its host-side params, prior, compiled tick and current network state."""
+
+    def __init__(self, model, values: dict, contributions: bool = False):
+        self.model = model
+        self.n_action = len(model.action_labels)
+        self.values = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
+        self.tick = CompiledTick(model, contributions)
+        self._limit_params = [(tuple(lim.indices), lim.param) for lim in model.spec.limits]
+        self._to_device()
+        self.state = self.prior
+        self.traces_after_warmup = None
+
+    def _to_device(self) -> None:
+        """The device boundary: pack the host values once; derive what depends on them."""
+        self.params = self.model.pack_params(self.values)
+        self.limit_groups = [(idx, float(self.values[key])) for idx, key in self._limit_params]
+        self.prior = prior_state(self.model, self.values)  # immutable: reused on every reset
+
+    def set_values(self, changed: dict) -> None:
+        """Replace validated host values (same shapes: the compiled step is reused)."""
+        self.values.update({k: np.asarray(v, dtype=np.float64) for k, v in changed.items()})
+        self._to_device()
+
+    def warm_up(self, runs: int = 2) -> None:
+        """Compile and run the step on plausible dummy data (nothing of it is kept)."""
+        m = self.model
+        z = np.concatenate([np.full(n, 0.1) for n in m.channels.values()])
+        var = np.full(z.shape, np.nan)
+        valid = np.ones(len(m.channels), dtype=bool)
+        for _ in range(runs):
+            _, out = self.tick(self.prior, z, var, valid, self.params)
+            self.tick.unpack(np.asarray(out))
+        self.traces_after_warmup = m.trace_count
+
+    @property
+    def recompiled(self) -> bool:
+        return self.traces_after_warmup is not None and (
+            self.model.trace_count != self.traces_after_warmup)
+
+    def reset(self) -> None:
+        """Back to the prior (source restarted its clock)."""
+        self.state = self.prior
+
+    def zero_action(self) -> None:
+        """Forget the previous action (after zero commands, when control resumes)."""
+        self.state = self.state._replace(action=np.zeros(self.n_action))
+
+    def control(self, z, var, valid):
+        """One tick: (command, guard event, host copy of the tick's output, step time in s)."""
+        t0 = time.perf_counter()
+        state, out = self.tick(self.state, z, var, valid, self.params)
+        host = np.asarray(out)  # the one device->host transfer of the tick
+        step_time = time.perf_counter() - t0
+        cmd, event = safe_command(host[:self.n_action], self.n_action, self.limit_groups)
+        if event == "non_finite":
+            state = state._replace(action=np.zeros(self.n_action))
+        elif event == "clipped":
+            state = state._replace(action=cmd)
+        self.state = state
+        return cmd, event, host, step_time
