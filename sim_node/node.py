@@ -55,7 +55,6 @@ from aicon_msgs.msg import (
     VisualMeasurementArray,
     WheelCommandStamped,
 )
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -66,6 +65,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
+from aicon_ros import messages as msgs
 from aicon_ros.nodes.params import ParamSpec, descriptor, validate
 from sim_node.runtime import SimCore
 from sim_node.scenario import load_scenario, resolve_scenario_path
@@ -75,8 +75,6 @@ try:
     from tf2_msgs.msg import TFMessage
 except ImportError:  # /tf only when tf2_msgs is installed
     TFMessage = None
-
-VAR_SUFFIX = ":var"  # sim_node.world's key suffix of a channel's reported noise variance
 
 P = ParamSpec
 SIM_PARAMS = (
@@ -113,21 +111,16 @@ SIM_PARAMS = (
       read_only=True),
 )
 SIM_PARAM_BY_NAME = {p.name: p for p in SIM_PARAMS}
-COMMAND_TOPIC = {"velocity": "cmd_vel", "acceleration": "cmd_accel", "diffdrive": "wheel_cmd"}
 
 
-def stamp_to_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def ns_to_stamp(ns: int, cls):
-    msg = cls()
-    msg.sec, msg.nanosec = divmod(int(ns), 1_000_000_000)
-    return msg
-
-
-def _yaw_quaternion(q, yaw):
-    q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+# Per measurement topic: message type and the scenario's sensor that feeds it; object items.
+MEASUREMENT_TYPES = {msgs.VELOCITY: TwistStamped, msgs.VISUAL: VisualMeasurementArray,
+                     msgs.CAMERA: CameraMeasurementArray, msgs.TARGET_VELOCITY: TwistStamped}
+SENSOR_OF_TOPIC = {msgs.VELOCITY: "vel_sensor", msgs.VISUAL: "visual_sensor",
+                   msgs.CAMERA: "camera_sensor", msgs.TARGET_VELOCITY: "target_vel_sensor"}
+OBJECT_ITEM_TYPES = {msgs.VISUAL: VisualMeasurement, msgs.CAMERA: CameraMeasurement}
+COMMAND_TYPES = {"velocity": TwistStamped, "acceleration": AccelStamped,
+                 "diffdrive": WheelCommandStamped}
 
 
 class SimNode(Node):
@@ -186,18 +179,9 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", qos)
         self.gt_robot_pub = self.create_publisher(Odometry, "ground_truth/robot", qos)
         self.gt_target_pub = self.create_publisher(Odometry, "ground_truth/target", qos)
-        self.vel_pub = (self.create_publisher(TwistStamped, "velocity", qos)
-                        if bool(prm.vel_sensor.enabled) else None)
-        self.vis_pub = (self.create_publisher(VisualMeasurementArray, "visual_measurements",
-                                              qos)
-                        if bool(prm.visual_sensor.enabled) else None)
-        self.cam_pub = (self.create_publisher(CameraMeasurementArray, "camera_measurements",
-                                              qos)
-                        if bool(prm.camera_sensor.enabled) else None)
-        self.tv_pub = (self.create_publisher(TwistStamped, "target/velocity", qos)
-                       if bool(prm.target_vel_sensor.enabled) else None)
-        self._meas_pubs = [p for p in (self.vel_pub, self.vis_pub, self.cam_pub, self.tv_pub)
-                           if p is not None]
+        self._meas_pubs = {t: self.create_publisher(MEASUREMENT_TYPES[t], t, qos)
+                           for t, sensor in SENSOR_OF_TOPIC.items()
+                           if bool(getattr(prm, sensor).enabled)}
         self._subs_seen = 0
         self.end_pub = self.create_publisher(UInt64, "episode_end", latched)
         self.tf_pub = None
@@ -206,14 +190,11 @@ class SimNode(Node):
                 self.get_logger().info("tf2_msgs not installed: no /tf")
             else:
                 self.tf_pub = self.create_publisher(TFMessage, "/tf", qos)
-        topic = COMMAND_TOPIC[self.core.actuation]
-        if self.core.actuation == "velocity":
-            typ = TwistStamped if self.p["stamped"] else Twist
-        elif self.core.actuation == "acceleration":
-            typ = AccelStamped
-        else:
-            typ = WheelCommandStamped
-        self.cmd_sub = self.create_subscription(typ, topic, self._on_command, qos)
+        typ = COMMAND_TYPES[self.core.actuation]
+        if self.core.actuation == "velocity" and not self.p["stamped"]:
+            typ = Twist
+        self.cmd_sub = self.create_subscription(typ, msgs.COMMANDS[self.core.actuation][0],
+                                                self._on_command, qos)
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
 
     def _on_set_parameters(self, params):
@@ -239,19 +220,8 @@ class SimNode(Node):
 
     # ---- commands --------------------------------------------------------------------
 
-    def _parse(self, msg):
-        if isinstance(msg, Twist):
-            return 0, [msg.linear.x, msg.linear.y, msg.angular.z]
-        if isinstance(msg, TwistStamped):
-            t = msg.twist
-            return stamp_to_ns(msg.header.stamp), [t.linear.x, t.linear.y, t.angular.z]
-        if isinstance(msg, AccelStamped):
-            a = msg.accel
-            return stamp_to_ns(msg.header.stamp), [a.linear.x, a.linear.y, a.angular.z]
-        return stamp_to_ns(msg.header.stamp), [msg.left_velocity, msg.right_velocity]
-
     def _on_command(self, msg):
-        stamp, cmd = self._parse(msg)
+        stamp, cmd = msgs.command_values(msg)
         cmd = np.asarray(cmd, dtype=np.float64)
         if not np.all(np.isfinite(cmd)):
             self.counts["non_finite"] += 1
@@ -311,7 +281,7 @@ class SimNode(Node):
             return
         # A new subscriber (e.g. the controller coming up after us) gets the unanswered
         # measurements at once instead of after a resend period.
-        subs = sum(pub.get_subscription_count() for pub in self._meas_pubs)
+        subs = sum(pub.get_subscription_count() for pub in self._meas_pubs.values())
         grew, self._subs_seen = subs > self._subs_seen, subs
         period = self.p["resend_period"]
         if grew or (period > 0 and time.monotonic() - self._sent_at >= period):
@@ -348,101 +318,51 @@ class SimNode(Node):
 
     def _publish_clock(self):
         clock = ClockMsg()
-        clock.clock = ns_to_stamp(self.core.now_ns, Time)
+        msgs.set_stamp(clock.clock, self.core.now_ns)
         self.clock_pub.publish(clock)
 
     def _publish_step(self):
-        stamp = ns_to_stamp(self.core.now_ns, Time)
         self._publish_clock()
-        self._publish_truth(stamp)
+        self._publish_truth(self.core.now_ns)
         self._publish_measurements()
         self._published_at = time.monotonic()
 
-    def _publish_truth(self, stamp):
+    def _publish_truth(self, ns):
         _, _, tr = self.core.last
         wf, bf = self.p["world_frame"], self.p["base_frame"]
         x, y, yaw = (float(v) for v in tr["robot_pose"])
-        odo = Odometry()
-        odo.header.stamp, odo.header.frame_id, odo.child_frame_id = stamp, wf, bf
-        odo.pose.pose.position.x, odo.pose.pose.position.y = x, y
-        _yaw_quaternion(odo.pose.pose.orientation, yaw)
         vw = tr["robot_vel_world"]  # includes drift: the true motion
         c, s = math.cos(yaw), math.sin(yaw)
-        odo.twist.twist.linear.x = float(c * vw[0] + s * vw[1])
-        odo.twist.twist.linear.y = float(-s * vw[0] + c * vw[1])
-        odo.twist.twist.angular.z = float(vw[2])
+        odo = Odometry()  # twist in the body frame
+        msgs.fill_odometry(odo, ns, wf, bf, (x, y, yaw),
+                           (c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], vw[2]))
         self.gt_robot_pub.publish(odo)
-        tgt = Odometry()
-        tgt.header.stamp, tgt.header.frame_id, tgt.child_frame_id = stamp, wf, "target"
-        tgt.pose.pose.position.x, tgt.pose.pose.position.y = (float(v)
-                                                              for v in tr["target_pos"])
-        tgt.pose.pose.orientation.w = 1.0
-        tgt.twist.twist.linear.x, tgt.twist.twist.linear.y = (float(v)
-                                                              for v in tr["target_vel"])
+        tgt = Odometry()  # target axes parallel to the world
+        msgs.fill_odometry(tgt, ns, wf, "target", (*tr["target_pos"], 0.0),
+                           (*tr["target_vel"], 0.0))
         self.gt_target_pub.publish(tgt)
         if self.tf_pub is not None:
             tf = TransformStamped()
-            tf.header.stamp, tf.header.frame_id, tf.child_frame_id = stamp, wf, bf
+            msgs.set_header(tf.header, ns, wf)
+            tf.child_frame_id = bf
             tf.transform.translation.x, tf.transform.translation.y = x, y
-            _yaw_quaternion(tf.transform.rotation, yaw)
+            msgs.set_yaw(tf.transform.rotation, yaw)
             self.tf_pub.publish(TFMessage(transforms=[tf]))
 
     def _publish_measurements(self):
         meas, mask, _ = self.core.last
-        stamp = ns_to_stamp(self.core.now_ns, Time)
-        bf = self.p["base_frame"]
-        nan = float("nan")
-        if self.vel_pub is not None:
-            v = TwistStamped()
-            v.header.stamp, v.header.frame_id = stamp, bf
-            vx, vy, wz = (float(a) for a in meas["vel"]) if mask["vel"] else (nan,) * 3
-            v.twist.linear.x, v.twist.linear.y, v.twist.angular.z = vx, vy, wz
-            self.vel_pub.publish(v)
-        if self.vis_pub is not None:
-            arr = VisualMeasurementArray()
-            arr.header.stamp, arr.header.frame_id = stamp, bf
-            for i, obj in enumerate(self.core.objects):
-                m = VisualMeasurement()
-                m.header = arr.header
-                m.object_id = 0 if i == 0 else i - 1
-                m.kind = (VisualMeasurement.KIND_TARGET if i == 0
-                          else VisualMeasurement.KIND_OBSTACLE)
-                m.visible = bool(mask[f"{obj}/theta"])
-                chans = ("theta", "phi", "theta_dot", "phi_dot")
-                vals = ([float(meas[f"{obj}/{c}"]) for c in chans] if m.visible
-                        else [nan] * 4)
-                (m.bearing, m.visual_angle, m.bearing_rate, m.visual_angle_rate) = vals
-                # the sensor's own noise model (0: exact, i.e. unknown to the receiver)
-                (m.bearing_variance, m.visual_angle_variance, m.bearing_rate_variance,
-                 m.visual_angle_rate_variance) = ([float(meas[f"{obj}/{c}{VAR_SUFFIX}"])
-                                                  for c in chans] if m.visible else [0.0] * 4)
-                arr.measurements.append(m)
-            self.vis_pub.publish(arr)
-        if self.cam_pub is not None:
-            arr = CameraMeasurementArray()
-            arr.header.stamp, arr.header.frame_id = stamp, bf
-            for i, obj in enumerate(self.core.objects):
-                m = CameraMeasurement()
-                m.header = arr.header
-                m.object_id = 0 if i == 0 else i - 1
-                m.kind = (VisualMeasurement.KIND_TARGET if i == 0
-                          else VisualMeasurement.KIND_OBSTACLE)
-                m.visible = bool(mask[f"{obj}/edges"])
-                e = meas[f"{obj}/edges"] if m.visible else (nan, nan)
-                r = meas[f"{obj}/edges_dot"] if m.visible else (nan, nan)
-                m.right_edge, m.left_edge = float(e[0]), float(e[1])
-                m.right_edge_rate, m.left_edge_rate = float(r[0]), float(r[1])
-                if m.visible:  # one variance per pair in the message: the larger edge's
-                    m.edge_variance = float(max(meas[f"{obj}/edges{VAR_SUFFIX}"]))
-                    m.edge_rate_variance = float(max(meas[f"{obj}/edges_dot{VAR_SUFFIX}"]))
-                arr.measurements.append(m)
-            self.cam_pub.publish(arr)
-        if self.tv_pub is not None:
-            v = TwistStamped()
-            v.header.stamp, v.header.frame_id = stamp, bf
-            tv = meas["target/vel"] if mask["target/vel"] else (nan, nan)
-            v.twist.linear.x, v.twist.linear.y = float(tv[0]), float(tv[1])
-            self.tv_pub.publish(v)
+        ns, bf = self.core.now_ns, self.p["base_frame"]
+        for topic, pub in self._meas_pubs.items():
+            msg = MEASUREMENT_TYPES[topic]()
+            msgs.set_header(msg.header, ns, bf)
+            if topic in msgs.OBJECT_CHANNELS:
+                msgs.fill_objects(msg, OBJECT_ITEM_TYPES[topic], topic, self.core.objects,
+                                  meas, mask)
+            else:  # not delivered this step: NaN, which the receiver masks
+                ch = "vel" if topic == msgs.VELOCITY else "target/vel"
+                msgs.set_twist(msg, *(meas[ch] if mask[ch] else np.full(np.size(meas[ch]),
+                                                                         math.nan)))
+            pub.publish(msg)
         self._sent_at = time.monotonic()
 
 

@@ -1,8 +1,9 @@
 """Offline re-filtering: run an AICON model's filter over a bag's measurements and commands.
 
-The measurement topics are turned into the core's channel sets by aicon_node's own ROS-free
-rules (`aicon_ros.nodes.inputs.MeasurementAssembler`: stamps, validity, sets), so a tick here
-sees what the node saw. The action applied between ticks k−1 and k is the command recorded at
+The measurement topics are turned into the core's channel sets by aicon_node's own intake: the
+message adapter (`aicon_ros.messages.measurement_values`) and its ROS-free rules
+(`aicon_ros.nodes.inputs.MeasurementAssembler`: stamps, validity, sets), so a tick here sees
+what the node saw. The action applied between ticks k−1 and k is the command recorded at
 tick k−1 (`aicon/status` action, else `cmd_vel`), i.e. the robot's real commands, not the
 re-filtering model's. All ticks run in one `lax.scan` over the model's jitted filter
 (predict + update, docs/design.md steps 1–2); no action is generated.
@@ -19,12 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aicon_ros import messages as msgs
 from aicon_ros.bag.reader import iter_messages
 
-from .runs import BELIEFS, GT_ROBOT, GT_TARGET, _target_d, _topic_key
+from .runs import BELIEFS, GT_ROBOT, GT_TARGET, STATUS, _topic_key
 
-MEAS_TOPICS = ('velocity', 'visual_measurements', 'camera_measurements', 'target/velocity')
-STATUS = 'aicon/status'
 CMD_VEL = 'cmd_vel'
 
 
@@ -57,10 +57,6 @@ class RefilterResult:
         }
 
 
-def _stamp(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
 def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
                   required=('velocity', 'visual_measurements'), estimator='target', label='d'):
     """(stamps, measurement list, mask list, previous actions, recorded d/σ, d_true) per tick."""
@@ -74,22 +70,13 @@ def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
     recorded: dict[int, tuple[float, float]] = {}
     gt: dict[str, dict[int, tuple[float, float]]] = {GT_ROBOT: {}, GT_TARGET: {}}
     recorded_model = ''
-    wanted = {*MEAS_TOPICS, STATUS, CMD_VEL, BELIEFS, GT_ROBOT, GT_TARGET}
+    wanted = {*msgs.TOPICS, STATUS, CMD_VEL, BELIEFS, GT_ROBOT, GT_TARGET}
     ns = namespace.strip('/')
     topics = [('/' + ns + '/' if ns else '/') + k for k in wanted]
     for topic, _, log_ns, msg in iter_messages(bag, topics):
         key = _topic_key(topic, namespace)
-        if key in MEAS_TOPICS:
-            stamp = _stamp(msg)
-            if key == 'velocity':
-                tw = msg.twist
-                asm.add_velocity(stamp, log_ns, tw.linear.x, tw.linear.y, tw.angular.z)
-            elif key == 'target/velocity':
-                asm.add_target_velocity(stamp, log_ns, msg.twist.linear.x, msg.twist.linear.y)
-            elif key == 'visual_measurements':
-                asm.add_visual(stamp, log_ns, inputs.visual_objects(msg))
-            else:
-                asm.add_camera(stamp, log_ns, inputs.camera_objects(msg))
+        if key in msgs.TOPICS:  # the node's own intake, message by message
+            asm.add(key, msgs.header_ns(msg), log_ns, msgs.measurement_values(key, msg))
             done = asm.complete_stamp()
             if done is not None:
                 meas, mask, answered = asm.take(done)
@@ -97,18 +84,16 @@ def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
                 meas_list.append(meas)
                 mask_list.append(mask)
         elif key == STATUS:
-            actions[_stamp(msg)] = np.asarray(msg.action, dtype=float)
+            actions[msgs.header_ns(msg)] = np.asarray(msg.action, dtype=float)
             recorded_model = msg.model
         elif key == CMD_VEL:
-            tw = msg.twist
-            cmd_actions[_stamp(msg)] = np.array([tw.linear.x, tw.linear.y, tw.angular.z])
+            cmd_actions[msgs.header_ns(msg)] = np.array(msgs.twist_values(msg))
         elif key == BELIEFS:
-            v = _target_d(msg, estimator, label)
+            v = msgs.belief_entry(msg, estimator, label)
             if v is not None:
-                recorded[_stamp(msg)] = v
+                recorded[msgs.header_ns(msg)] = v
         elif key in gt:
-            p = msg.pose.pose.position
-            gt[key][_stamp(msg)] = (p.x, p.y)
+            gt[key][msgs.header_ns(msg)] = msgs.odometry_xy(msg)
     return ticks, meas_list, mask_list, actions or cmd_actions, recorded, gt, recorded_model
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from aicon_ros.bag.reader import iter_messages
+from aicon_ros.messages import belief_entry
 
 GT_ROBOT = 'ground_truth/robot'
 GT_TARGET = 'ground_truth/target'
@@ -112,21 +113,6 @@ def _topic_key(topic: str, namespace: str) -> str | None:
     return bare
 
 
-def _target_d(belief_array, estimator: str, label: str) -> tuple[float, float] | None:
-    for b in belief_array.beliefs:
-        if b.name != estimator:
-            continue
-        labels = list(b.labels)
-        if label not in labels:
-            return None
-        i = labels.index(label)
-        n = len(labels)
-        cov = np.asarray(b.covariance, dtype=float)
-        var = float(cov[i * n + i]) if cov.size == n * n else math.nan
-        return float(b.mean[i]), math.sqrt(var) if var >= 0 else math.nan
-    return None
-
-
 def bag_custom_data(path: str | os.PathLike[str]) -> dict:
     meta = Path(path) / 'metadata.yaml'
     if not meta.exists():
@@ -193,7 +179,7 @@ def _build_run(name, d_star, series, estimator, label) -> Run:
         run.t_gt = (ts_r - t0) / 1e9
         run.d_true = np.hypot(tx - [robot[s].x for s in ts_r], ty - [robot[s].y for s in ts_r])
 
-    est = [(s, _target_d(m, estimator, label)) for s, m in series[BELIEFS]]
+    est = [(s, belief_entry(m, estimator, label)) for s, m in series[BELIEFS]]
     est = [(s, v) for s, v in est if v is not None]
     if est:
         run.t_est = np.array([sec(s) for s, _ in est])

@@ -25,6 +25,7 @@ command is never published (zero instead, counted, ERROR), and limits are enforc
 
 from __future__ import annotations
 
+import functools
 import gc
 import sys
 import time
@@ -38,7 +39,6 @@ from aicon_msgs.msg import (
     VisualMeasurementArray,
     WheelCommandStamped,
 )
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
 from rcl_interfaces.msg import SetParametersResult
@@ -46,6 +46,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from aicon_ros import messages as msgs
 from aicon_ros.core import load_model
 from aicon_ros.nodes import inputs as inp
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
@@ -69,42 +70,11 @@ from aicon_ros.nodes.runtime import (
     process_age_s,
 )
 
-# Which command message a model's action maps to, by its action labels.
-ACTION_KINDS = {
-    ("vx", "vy", "wz"): "velocity",
-    ("ax", "ay", "alpha"): "accel",
-    ("v_left", "v_right"): "wheels",
-}
-
-
-def action_kind(labels) -> str:
-    labels = tuple(labels)
-    if labels in ACTION_KINDS:
-        return ACTION_KINDS[labels]
-    if len(labels) == 2 and "left" in labels[0] and "right" in labels[1]:
-        return "wheels"
-    if len(labels) == 3 and all(lbl.startswith(("a", "d")) for lbl in labels):
-        return "accel"
-    raise ValueError(f"no command message for action labels {labels}")
-
-
-def required_topics_for(channels) -> tuple[str, ...]:
-    """Topics a complete measurement set needs, from the model's channel names."""
-    topics = []
-    names = list(channels)
-    if "vel" in names:
-        topics.append(inp.VELOCITY)
-    if any(n.split("/")[-1] in ("theta", "phi", "theta_dot", "phi_dot") for n in names):
-        topics.append(inp.VISUAL)
-    if any(n.split("/")[-1] in ("edges", "edges_dot") for n in names):
-        topics.append(inp.CAMERA)
-    if "target/vel" in names:
-        topics.append(inp.TARGET_VELOCITY)
-    return tuple(topics)
-
-
-def stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+# Message type per measurement topic and per command (actuation).
+INPUT_TYPES = {msgs.VELOCITY: TwistStamped, msgs.VISUAL: VisualMeasurementArray,
+               msgs.CAMERA: CameraMeasurementArray, msgs.TARGET_VELOCITY: TwistStamped}
+COMMAND_TYPES = {"velocity": TwistStamped, "acceleration": AccelStamped,
+                 "diffdrive": WheelCommandStamped}
 
 
 class AiconNode(Node):
@@ -130,7 +100,7 @@ class AiconNode(Node):
         configure_jax()
         self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
         self.model = m = load_model(self.p["model"])
-        self.kind = action_kind(m.action_labels)
+        self.kind = msgs.actuation_for(m.action_labels)
         self.n_action = len(m.action_labels)
         self.safe_keys = safe_model_keys(m)
         defaults = host_defaults(m)
@@ -150,7 +120,7 @@ class AiconNode(Node):
         # ---- input handling ------------------------------------------------------------
         channel_shapes = {ch: (() if n == 1 else (n,)) for ch, n in m.channels.items()}
         req = [t for t in self.p["required_inputs"] if t]
-        self.required = tuple(req) if req else required_topics_for(m.channels)
+        self.required = tuple(req) if req else inp.required_topics_for(m.channels)
         for t in self.required:
             if t not in inp.TOPICS:
                 raise ValueError(f"required_inputs: unknown topic {t!r}, known {inp.TOPICS}")
@@ -175,36 +145,27 @@ class AiconNode(Node):
 
         # ---- publishers ------------------------------------------------------------------
         cmd_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        if self.kind == "velocity":
-            cmd_type = TwistStamped if self.p["stamped"] else Twist
-            self.cmd_pub = self.create_publisher(cmd_type, "cmd_vel", cmd_qos)
-        elif self.kind == "wheels":
-            self.cmd_pub = self.create_publisher(WheelCommandStamped, "wheel_cmd", cmd_qos)
-        else:
-            self.cmd_pub = self.create_publisher(AccelStamped, "cmd_accel", cmd_qos)
-        self._cmd_msg = cmd_type() if self.kind == "velocity" else (
-            WheelCommandStamped() if self.kind == "wheels" else AccelStamped())
+        cmd_type = COMMAND_TYPES[self.kind]
+        if self.kind == "velocity" and not self.p["stamped"]:
+            cmd_type = Twist
+        self.cmd_pub = self.create_publisher(cmd_type, msgs.COMMANDS[self.kind][0], cmd_qos)
+        # One preallocated command message: publish() serialises at once, so reuse is safe and
+        # saves constructing ~6 nested message objects per tick.
+        self._cmd_msg = cmd_type()
         self._cb_t0 = time.perf_counter()
         self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
         self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._msg_types = (EstimatorBelief, EstimatorBeliefArray, AiconStatus)
 
         # ---- subscriptions -----------------------------------------------------------------
         rel = (ReliabilityPolicy.BEST_EFFORT if self.p["qos_reliability"] == "best_effort"
                else ReliabilityPolicy.RELIABLE)
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"],
                          reliability=rel)
-        self.subs = [self.create_subscription(TwistStamped, "velocity", self._on_velocity, qos)]
-        if inp.VISUAL in self.required or any("/" in ch for ch in m.channels):
-            self.subs.append(self.create_subscription(
-                VisualMeasurementArray, "visual_measurements", self._on_visual, qos))
-        if inp.CAMERA in self.required:
-            self.subs.append(self.create_subscription(
-                CameraMeasurementArray, "camera_measurements", self._on_camera, qos))
-        if "target/vel" in m.channels:
-            self.subs.append(self.create_subscription(
-                TwistStamped, "target/velocity", self._on_target_velocity, qos))
+        wanted = {msgs.VELOCITY, *self.required, *inp.required_topics_for(m.channels)}
+        self.subs = [self.create_subscription(INPUT_TYPES[t], t,
+                                              functools.partial(self._on_input, t), qos)
+                     for t in msgs.TOPICS if t in wanted]
 
         # ---- timers ----------------------------------------------------------------------
         self.tick_timer = self.create_timer(1.0 / self.p["rate"], self._on_timer)
@@ -234,47 +195,20 @@ class AiconNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    @staticmethod
-    def _stamp_msg(ns: int):
-        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
     # ---- inputs --------------------------------------------------------------------------
-    def _on_velocity(self, msg):
+    def _on_input(self, topic, msg):
         self._cb_t0 = time.perf_counter()
-        self._reanswer(msg.header.stamp)
-        t = msg.twist
-        self.assembler.add_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
-                                    t.linear.x, t.linear.y, t.angular.z)
+        stamp = msgs.header_ns(msg)
+        self._reanswer(stamp)
+        self.assembler.add(topic, stamp, self._now_ns(), msgs.measurement_values(topic, msg))
         self._after_input()
 
-    def _on_target_velocity(self, msg):
-        self._cb_t0 = time.perf_counter()
-        self._reanswer(msg.header.stamp)
-        t = msg.twist
-        self.assembler.add_target_velocity(stamp_ns(msg.header.stamp), self._now_ns(),
-                                           t.linear.x, t.linear.y)
-        self._after_input()
-
-    def _on_visual(self, msg):
-        self._cb_t0 = time.perf_counter()
-        self._reanswer(msg.header.stamp)
-        self.assembler.add_visual(stamp_ns(msg.header.stamp), self._now_ns(),
-                                  inp.visual_objects(msg))
-        self._after_input()
-
-    def _on_camera(self, msg):
-        self._cb_t0 = time.perf_counter()
-        self._reanswer(msg.header.stamp)
-        self.assembler.add_camera(stamp_ns(msg.header.stamp), self._now_ns(),
-                                  inp.camera_objects(msg))
-        self._after_input()
-
-    def _reanswer(self, msg_stamp):
+    def _reanswer(self, stamp):
         """A re-sent measurement of the step we already answered means our command was lost
         (lock-step would stall for ever): publish the same command again, without
         re-filtering. At most once per 0.2 s, as the sender re-sends every topic."""
         last = self._last_answer
-        if last is None or stamp_ns(msg_stamp) != last[0]:
+        if last is None or stamp != last[0]:
             return
         now = time.monotonic()
         if now - self._reanswered_at < 0.2:
@@ -378,64 +312,19 @@ class AiconNode(Node):
 
     # ---- outputs ---------------------------------------------------------------------
     def _publish_command(self, cmd, ns, event):
-        # One preallocated message per type: publish() serialises at once, so reuse is safe
-        # and saves constructing ~6 nested message objects per tick.
-        msg = self._cmd_msg
-        x = cmd.tolist()
-        if self.kind == "velocity":
-            if self.p["stamped"]:
-                h = msg.header
-                h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
-                h.frame_id = self.p["frame_id"]
-                tw = msg.twist
-            else:
-                tw = msg
-            tw.linear.x, tw.linear.y, tw.angular.z = x
-        elif self.kind == "wheels":
-            h = msg.header
-            h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
-            h.frame_id = self.p["frame_id"]
-            msg.left_velocity, msg.right_velocity = x
-        else:
-            h = msg.header
-            h.stamp.sec, h.stamp.nanosec = divmod(ns, 1_000_000_000)
-            h.frame_id = self.p["frame_id"]
-            msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z = x
-        self.cmd_pub.publish(msg)
+        msgs.fill_command(self._cmd_msg, self.kind, cmd.tolist(), ns, self.p["frame_id"])
+        self.cmd_pub.publish(self._cmd_msg)
         self.diag.on_command(event)
 
     def _publish_beliefs(self, beliefs, ns):
-        EB, EBA, _ = self._msg_types
-        arr = EBA()
-        arr.header.stamp = self._stamp_msg(ns)
-        arr.header.frame_id = self.p["frame_id"]
-        for name in self.model.estimator_names:
-            mean, cov = beliefs[name]
-            eb = EB()
-            eb.header = arr.header
-            eb.name = name
-            eb.labels = list(self.model.labels[name])
-            eb.mean = mean.tolist()
-            eb.covariance = cov.ravel().tolist()
-            arr.beliefs.append(eb)
+        arr = EstimatorBeliefArray()
+        msgs.fill_beliefs(arr, EstimatorBelief, ns, self.p["frame_id"], self.model.labels,
+                          beliefs)
         self.beliefs_pub.publish(arr)
 
     def _publish_status(self, cmd, info, step_time, ns):
-        _, _, AS = self._msg_types
-        msg = AS()
-        msg.header.stamp = self._stamp_msg(ns)
-        msg.model = self.model.name
-        msg.goal = float(info["goal"])
-        msg.goal_term_names = list(self.model.goal_names)
-        terms = info["goal_terms"]
-        msg.goal_terms = [float(terms[g]) for g in self.model.goal_names]
-        msg.action_labels = list(self.model.action_labels)
-        msg.action = cmd.tolist()
-        msg.action_gradient = np.ravel(info["action_gradient"]).tolist()
-        if "contributions" in info:
-            msg.contribution_names = list(self.model.interconnection_names)
-            msg.contributions = np.asarray(info["contributions"]).ravel().tolist()
-        msg.step_time = float(step_time)
+        msg = AiconStatus()
+        msgs.fill_status(msg, ns, self.model, cmd, info, step_time)
         self.status_pub.publish(msg)
 
     def _on_diag(self):
@@ -451,7 +340,7 @@ class AiconNode(Node):
         if self.runtime.recompiled:
             statuses[1].level = max(statuses[1].level, 1)
             statuses[1].message += "; the step was recompiled after warm-up"
-        self.diag_pub.publish(to_msg(statuses, self._stamp_msg(now), self.get_name()))
+        self.diag_pub.publish(to_msg(statuses, now, self.get_name()))
 
     # ---- parameters ------------------------------------------------------------------
     def _on_set_parameters(self, params):

@@ -266,12 +266,14 @@ class NodeDiagnostics:
         return out
 
 
-def to_msg(statuses: list[Status], stamp, hardware_id: str):
-    """DiagnosticArray from statuses (``stamp``: builtin_interfaces/Time)."""
+def to_msg(statuses: list[Status], stamp_ns: int, hardware_id: str):
+    """DiagnosticArray from statuses, stamped ``stamp_ns``."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
+    from aicon_ros.messages import set_stamp
+
     arr = DiagnosticArray()
-    arr.header.stamp = stamp
+    set_stamp(arr.header.stamp, stamp_ns)
     for s in statuses:
         st = DiagnosticStatus()
         st.level = bytes([s.level])

@@ -1,8 +1,10 @@
 """Input handling of aicon_node, free of ROS: measurements -> the core's channel dict + mask.
 
-The node converts each ROS message into plain Python values and hands them to a
-:class:`MeasurementAssembler`; everything that decides whether a value is used lives here so that
-it is unit-testable without DDS.
+The message adapter (:func:`aicon_ros.messages.measurement_values`) turns each message into
+plain values, which :meth:`MeasurementAssembler.add` takes (aicon_node and the offline re-filter
+alike); everything that decides whether a value is used lives here so that it is unit-testable
+without DDS. Visual and camera objects go through one table-driven intake (their channels:
+:data:`aicon_ros.messages.OBJECT_CHANNELS`).
 
 Rules (documented in docs/design.md, section "aicon_node"):
 
@@ -35,17 +37,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# Topic keys (relative topic names as in docs/design.md).
-VELOCITY = "velocity"
-VISUAL = "visual_measurements"
-CAMERA = "camera_measurements"
-TARGET_VELOCITY = "target/velocity"
-TOPICS = (VELOCITY, VISUAL, CAMERA, TARGET_VELOCITY)
-
-VAR_SUFFIX = ":var"  # the core's key suffix for a channel's reported noise variance
-
-KIND_TARGET = 0
-KIND_OBSTACLE = 1
+from aicon_ros.messages import (  # noqa: F401 - topic keys and plain objects, re-exported
+    CAMERA,
+    OBJECT_CHANNELS,
+    TARGET_VELOCITY,
+    TOPICS,
+    VAR_SUFFIX,
+    VELOCITY,
+    VISUAL,
+    CameraObject,
+    VisualObject,
+    object_prefix,
+)
 
 # Counter names (also the keys shown in diagnostics).
 REJECT_REASONS = (
@@ -67,74 +70,50 @@ class InputLimits:
     max_objects: int = 64  # objects per visual or camera message
 
 
-@dataclass(frozen=True)
-class VisualObject:
-    """One object of a VisualMeasurementArray, as plain values. Variances as the message
-    carries them; 0 or NaN: unknown (the core then uses the model's configured noise)."""
-
-    object_id: int
-    kind: int
-    visible: bool
-    bearing: float
-    visual_angle: float
-    bearing_rate: float
-    visual_angle_rate: float
-    bearing_variance: float = math.nan
-    visual_angle_variance: float = math.nan
-    bearing_rate_variance: float = math.nan
-    visual_angle_rate_variance: float = math.nan
-
-
-@dataclass(frozen=True)
-class CameraObject:
-    """One object of a CameraMeasurementArray (E5), as plain values (variances as in
-    :class:`VisualObject`)."""
-
-    object_id: int
-    kind: int
-    visible: bool
-    right_edge: float
-    left_edge: float
-    right_edge_rate: float
-    left_edge_rate: float
-    edge_variance: float = math.nan
-    edge_rate_variance: float = math.nan
-
-
-def visual_objects(msg) -> list[VisualObject]:
-    """A VisualMeasurementArray (rclpy's or a bag reader's: any object with these fields) as
-    plain values: what aicon_node and the offline re-filter both see."""
-    return [VisualObject(int(m.object_id), int(m.kind), bool(m.visible), float(m.bearing),
-                         float(m.visual_angle), float(m.bearing_rate),
-                         float(m.visual_angle_rate), float(m.bearing_variance),
-                         float(m.visual_angle_variance), float(m.bearing_rate_variance),
-                         float(m.visual_angle_rate_variance))
-            for m in msg.measurements]
-
-
-def camera_objects(msg) -> list[CameraObject]:
-    """A CameraMeasurementArray as plain values (see :func:`visual_objects`)."""
-    return [CameraObject(int(m.object_id), int(m.kind), bool(m.visible), float(m.right_edge),
-                         float(m.left_edge), float(m.right_edge_rate), float(m.left_edge_rate),
-                         float(m.edge_variance), float(m.edge_rate_variance))
-            for m in msg.measurements]
-
-
-def object_prefix(kind: int, object_id: int) -> str | None:
-    """Channel prefix of an object: ``target`` (kind target, id 0) or ``obstacle{i}``."""
-    if kind == KIND_TARGET:
-        return "target" if object_id == 0 else None
-    if kind == KIND_OBSTACLE:
-        return f"obstacle{object_id}"
-    return None
-
-
 def wrap_angle(a: float) -> float:
     """Wrap to (-pi, pi]."""
     w = math.fmod(a + math.pi, 2.0 * math.pi)
     if w <= 0.0:
         w += 2.0 * math.pi
     return w - math.pi
+
+
+_WRAPPED = ("theta",)  # bearings: wrapped to (-pi, pi] before the range check
+
+
+def _object_checks(lim: InputLimits) -> dict:
+    """Physical range per object channel (scalars arrive as floats, pairs as arrays)."""
+
+    def rate(a):
+        return abs(float(a)) <= lim.max_angle_rate
+
+    return {
+        "theta": lambda a: abs(float(a)) <= math.pi,
+        "phi": lambda a: 0.0 < float(a) <= math.pi,
+        "theta_dot": rate,
+        "phi_dot": rate,
+        "edges": lambda a: bool(np.all(np.abs(a) <= 2 * math.pi)),
+        "edges_dot": lambda a: bool(np.all(np.abs(a) <= lim.max_angle_rate)),
+    }
+
+
+def topic_of(channel: str) -> str | None:
+    """The measurement topic that carries a core channel (None: none of ours)."""
+    if channel == "vel":
+        return VELOCITY
+    if channel == "target/vel":
+        return TARGET_VELOCITY
+    name = channel.rsplit("/", 1)[-1]
+    for topic, chans in OBJECT_CHANNELS.items():
+        if "/" in channel and any(ch.name == name for ch in chans):
+            return topic
+    return None
+
+
+def required_topics_for(channels) -> tuple[str, ...]:
+    """Topics a complete measurement set needs: those carrying the model's channels."""
+    used = {topic_of(ch) for ch in channels}
+    return tuple(t for t in TOPICS if t in used)
 
 
 class StampGate:
@@ -212,6 +191,7 @@ class MeasurementAssembler:
         self._flat_size = offset
         self.required = tuple(required_topics)
         self.limits = limits or InputLimits()
+        self._object_checks = _object_checks(self.limits)
         self.max_pending = max_pending
         self.topics = {t: TopicState(StampGate(reset_after)) for t in TOPICS}
         self.time_resets = 0  # the node resets the filter when this changes
@@ -300,79 +280,55 @@ class MeasurementAssembler:
         self._store(TARGET_VELOCITY, stamp, entry)
         return stamp
 
-    def _objects_ok(self, topic: str, objects) -> bool:
+    def add_objects(self, topic: str, stamp_ns: int, receive_ns: int, objects):
+        """Objects of a visual or camera message (``topic`` VISUAL or CAMERA); each object's
+        channels as :data:`aicon_ros.messages.OBJECT_CHANNELS` lists them."""
         if len(objects) > self.limits.max_objects:
             self.topics[topic].counts["oversize"] += 1
-            return False
-        return True
+            return None
+        stamp = self._accept(topic, stamp_ns, receive_ns)
+        if stamp is None:
+            return None
+        entry = _Entry({}, {})
+        seen = set()
+        for ob in objects:
+            prefix = object_prefix(int(ob.kind), int(ob.object_id))
+            if prefix is None or prefix in seen:
+                continue
+            seen.add(prefix)
+            for ch in OBJECT_CHANNELS[topic]:
+                name = f"{prefix}/{ch.name}"
+                if not ob.visible:
+                    if name in self.shapes:
+                        entry.valid[name] = False
+                    continue
+                if len(ch.fields) == 1:
+                    value, var = getattr(ob, ch.fields[0]), getattr(ob, ch.variance)
+                else:  # a pair shares the one variance its message carries
+                    value = [getattr(ob, f) for f in ch.fields]
+                    var = [getattr(ob, ch.variance)] * len(ch.fields)
+                if ch.name in _WRAPPED and math.isfinite(value) and abs(value) <= 2 * math.pi:
+                    value = wrap_angle(value)  # within one extra turn; beyond that: garbage
+                self._put(topic, entry, name, value, self._object_checks[ch.name])
+                entry.var[name] = var
+        self._store(topic, stamp, entry)
+        return stamp
 
     def add_visual(self, stamp_ns: int, receive_ns: int, objects: list[VisualObject]):
         """Visual measurements of several objects (topic ``visual_measurements``)."""
-        if not self._objects_ok(VISUAL, objects):
-            return None
-        stamp = self._accept(VISUAL, stamp_ns, receive_ns)
-        if stamp is None:
-            return None
-        lim = self.limits
-        entry = _Entry({}, {})
-        seen = set()
-        for ob in objects:
-            prefix = object_prefix(int(ob.kind), int(ob.object_id))
-            if prefix is None or prefix in seen:
-                continue
-            seen.add(prefix)
-            if not ob.visible:
-                for ch in ("theta", "phi", "theta_dot", "phi_dot"):
-                    if f"{prefix}/{ch}" in self.shapes:
-                        entry.valid[f"{prefix}/{ch}"] = False
-                continue
-            # Bearings within one extra turn are wrapped; beyond that it is garbage.
-            bearing = ob.bearing
-            if math.isfinite(bearing) and abs(bearing) <= 2 * math.pi:
-                bearing = wrap_angle(bearing)
-            self._put(VISUAL, entry, f"{prefix}/theta", bearing,
-                      lambda a: abs(float(a)) <= math.pi)
-            self._put(VISUAL, entry, f"{prefix}/phi", ob.visual_angle,
-                      lambda a: 0.0 < float(a) <= math.pi)
-            rate_ok = lambda a: abs(float(a)) <= lim.max_angle_rate  # noqa: E731
-            self._put(VISUAL, entry, f"{prefix}/theta_dot", ob.bearing_rate, rate_ok)
-            self._put(VISUAL, entry, f"{prefix}/phi_dot", ob.visual_angle_rate, rate_ok)
-            entry.var.update({f"{prefix}/theta": ob.bearing_variance,
-                              f"{prefix}/phi": ob.visual_angle_variance,
-                              f"{prefix}/theta_dot": ob.bearing_rate_variance,
-                              f"{prefix}/phi_dot": ob.visual_angle_rate_variance})
-        self._store(VISUAL, stamp, entry)
-        return stamp
+        return self.add_objects(VISUAL, stamp_ns, receive_ns, objects)
 
     def add_camera(self, stamp_ns: int, receive_ns: int, objects: list[CameraObject]):
         """E5: edge bearings and rates per object (topic ``camera_measurements``)."""
-        if not self._objects_ok(CAMERA, objects):
-            return None
-        stamp = self._accept(CAMERA, stamp_ns, receive_ns)
-        if stamp is None:
-            return None
-        lim = self.limits
-        entry = _Entry({}, {})
-        seen = set()
-        for ob in objects:
-            prefix = object_prefix(int(ob.kind), int(ob.object_id))
-            if prefix is None or prefix in seen:
-                continue
-            seen.add(prefix)
-            if not ob.visible:
-                for ch in ("edges", "edges_dot"):
-                    if f"{prefix}/{ch}" in self.shapes:
-                        entry.valid[f"{prefix}/{ch}"] = False
-                continue
-            self._put(CAMERA, entry, f"{prefix}/edges", [ob.right_edge, ob.left_edge],
-                      lambda a: bool(np.all(np.abs(a) <= 2 * math.pi)))
-            self._put(CAMERA, entry, f"{prefix}/edges_dot",
-                      [ob.right_edge_rate, ob.left_edge_rate],
-                      lambda a: bool(np.all(np.abs(a) <= lim.max_angle_rate)))
-            entry.var.update({f"{prefix}/edges": [ob.edge_variance] * 2,
-                              f"{prefix}/edges_dot": [ob.edge_rate_variance] * 2})
-        self._store(CAMERA, stamp, entry)
-        return stamp
+        return self.add_objects(CAMERA, stamp_ns, receive_ns, objects)
+
+    def add(self, topic: str, stamp_ns: int, receive_ns: int, values):
+        """One message on ``topic`` as :func:`aicon_ros.messages.measurement_values` gives it."""
+        if topic == VELOCITY:
+            return self.add_velocity(stamp_ns, receive_ns, *values)
+        if topic == TARGET_VELOCITY:
+            return self.add_target_velocity(stamp_ns, receive_ns, *values)
+        return self.add_objects(topic, stamp_ns, receive_ns, values)
 
     # ---- sets ---------------------------------------------------------------------------
 

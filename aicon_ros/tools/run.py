@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import os
 import shutil
 import signal
@@ -213,7 +212,19 @@ class Collected:
 
 
 def stamp_s(stamp):
-    return stamp.sec + stamp.nanosec * 1e-9
+    from aicon_ros.messages import stamp_ns
+
+    return stamp_ns(stamp) * 1e-9
+
+
+def _add_belief(data: Collected, msg):
+    from aicon_ros.messages import belief_entry
+
+    entry = belief_entry(msg, "target", "d")
+    if entry is not None:
+        data.est_t.append(stamp_s(msg.header.stamp))
+        data.d_hat.append(entry[0])
+        data.sigma_d.append(entry[1])
 
 
 def make_watcher(data: Collected, namespace: str, context=None):
@@ -240,13 +251,7 @@ def make_watcher(data: Collected, namespace: str, context=None):
         data.target_xy.append((p.x, p.y))
 
     def on_beliefs(msg):
-        for b in msg.beliefs:
-            if b.name == "target" and "d" in b.labels:
-                i = list(b.labels).index("d")
-                n = len(b.labels)
-                data.est_t.append(stamp_s(msg.header.stamp))
-                data.d_hat.append(b.mean[i])
-                data.sigma_d.append(math.sqrt(max(b.covariance[i * n + i], 0.0)))
+        _add_belief(data, msg)
 
     def on_status(msg):
         data.act_t.append(stamp_s(msg.header.stamp))
@@ -361,12 +366,7 @@ def collected_from_bag(bag: Path, namespace: str = "") -> Collected:
         data.target_t.append(stamp_s(m.header.stamp))
         data.target_xy.append((m.pose.pose.position.x, m.pose.pose.position.y))
     for _, m in got[names[2]]:
-        for b in m.beliefs:
-            if b.name == "target" and "d" in b.labels:
-                i, n = list(b.labels).index("d"), len(b.labels)
-                data.est_t.append(stamp_s(m.header.stamp))
-                data.d_hat.append(float(b.mean[i]))
-                data.sigma_d.append(math.sqrt(max(float(b.covariance[i * n + i]), 0.0)))
+        _add_belief(data, m)
     for _, m in got[names[3]]:
         data.act_t.append(stamp_s(m.header.stamp))
         data.action.append(list(m.action))
