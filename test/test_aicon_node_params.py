@@ -3,15 +3,18 @@
 import numpy as np
 import pytest
 
-from aicon_ros.core import load_model
+from aicon_ros.core import load_model, model_names
 from aicon_ros.nodes.params import (
+    MODEL_PARAM_BY_NAME,
     NODE_PARAM_BY_NAME,
     NODE_PARAMS,
+    check_changes,
     safe_model_keys,
     validate,
     validate_model_param,
     validate_node_set,
 )
+from aicon_ros.nodes.runtime import host_defaults
 
 
 def test_every_param_is_documented_and_its_default_valid():
@@ -66,6 +69,40 @@ def test_model_params():
     ]:
         arr, reason = validate_model_param(model, params, key, value)
         assert arr is None and why in reason, (key, reason)
+
+
+@pytest.mark.parametrize("name", model_names())
+def test_every_model_param_has_an_entry_in_the_table(name):
+    model = load_model(name)
+    missing = set(model.spec.params) - set(MODEL_PARAM_BY_NAME)
+    assert not missing, f"classify {sorted(missing)} in nodes.params.MODEL_PARAMS"
+    for key in safe_model_keys(model):  # runtime keys carry a described range or core rule
+        assert not MODEL_PARAM_BY_NAME[key].read_only and MODEL_PARAM_BY_NAME[key].description
+
+
+def test_action_limits_are_runtime_safe_only_as_the_models_limits():
+    assert {"v_max", "omega_max"} <= safe_model_keys(load_model("base"))
+    diffdrive = safe_model_keys(load_model("e2_diffdrive"))
+    assert "wheel_speed_max" in diffdrive and "omega_max" not in diffdrive  # forward model's
+
+
+def test_check_changes_validates_a_batch_once():
+    model = load_model("base")
+    values = host_defaults(model)
+    node = {spec.name: spec.default for spec in NODE_PARAMS}
+    reason, node_up, model_up = check_changes(node, model, values, [
+        ("model_params.d_desired", 8.0), ("input_timeout", 2), ("use_sim_time", True)])
+    assert reason is None and node_up == {"input_timeout": 2}
+    assert list(model_up) == ["d_desired"] and float(model_up["d_desired"]) == 8.0
+    assert float(values["d_desired"]) == 10.0  # nothing applied yet
+    for changes, why in [
+        ([("model_params.dt", 0.1)], "read-only"),
+        ([("model", "no_r3")], "read-only"),
+        ([("model_params.d_desired", 8.0), ("model_params.leak", 2.0)], "[0, 1]"),
+        ([("step_time_warn", 1.0)], "must not exceed"),
+    ]:
+        reason, node_up, model_up = check_changes(node, model, values, changes)
+        assert reason and why in reason and not node_up and not model_up, (changes, reason)
 
 
 def test_yaml_has_every_key_commented_with_the_declared_default():

@@ -52,8 +52,8 @@ from aicon_ros.nodes import inputs as inp
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
 from aicon_ros.nodes.params import (
     MODEL_PREFIX,
-    NODE_PARAM_BY_NAME,
     NODE_PARAMS,
+    check_changes,
     descriptor,
     model_descriptor,
     model_param_default,
@@ -102,17 +102,16 @@ class AiconNode(Node):
         self.model = m = load_model(self.p["model"])
         self.kind = msgs.actuation_for(m.action_labels)
         self.n_action = len(m.action_labels)
-        self.safe_keys = safe_model_keys(m)
-        defaults = host_defaults(m)
-        values = {}
-        for key in sorted(defaults):
-            value = self.declare_parameter(
-                MODEL_PREFIX + key, model_param_default(defaults[key]),
-                model_descriptor(key, key in self.safe_keys)).value
-            arr, reason = validate_model_param(m, defaults, key, value)
+        # One way: the model file's host values, each declared and validated once, packed
+        # once by the runtime.
+        safe = safe_model_keys(m)
+        values = host_defaults(m)
+        for key in sorted(values):
+            value = self.declare_parameter(MODEL_PREFIX + key, model_param_default(values[key]),
+                                           model_descriptor(key, key in safe)).value
+            values[key], reason = validate_model_param(m, values, key, value)
             if reason:
                 raise ValueError(reason)
-            values[key] = arr
         self.runtime = ControllerRuntime(m, values, self.p["contributions"])
         self.runtime.warm_up()
         self.warmup_s = time.perf_counter() - t_start
@@ -138,6 +137,7 @@ class AiconNode(Node):
             unobservable_window=self.p["unobservable_window"],
             unobservable_growth=self.p["unobservable_growth"],
             unobservable_error_variance=self.p["unobservable_error_variance"])
+        self._staged = ({}, {})  # validated by the on-set callback, applied by the post-set one
         self.ticks = 0
         self.reanswered = 0  # commands repeated for re-sent measurements (lost command)
         self._last_answer = None  # (stamp answered, command) of the newest tick
@@ -343,48 +343,25 @@ class AiconNode(Node):
         self.diag_pub.publish(to_msg(statuses, now, self.get_name()))
 
     # ---- parameters ------------------------------------------------------------------
+    def _apply_node_params(self):
+        """Hand the runtime-changeable node parameters to the watchdog and diagnostics."""
+        self.watchdog.configure(self.p["input_timeout"], self.p["stop_speed"],
+                                self.p["stop_ticks"])
+        self.diag.set_step_bands(self.p["step_time_warn"], self.p["step_time_error"])
+
     def _on_set_parameters(self, params):
-        merged = dict(self.p)
-        for prm in params:
-            name, value = prm.name, prm.value
-            if name in NODE_PARAM_BY_NAME:
-                reason = validate(NODE_PARAM_BY_NAME[name], value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-                merged[name] = value
-            elif name.startswith(MODEL_PREFIX):
-                key = name[len(MODEL_PREFIX):]
-                if key not in self.safe_keys:
-                    return SetParametersResult(
-                        successful=False, reason=f"{name} is read-only (set at start-up)")
-                _, reason = validate_model_param(self.model, self.runtime.values, key, value)
-                if reason:
-                    return SetParametersResult(successful=False, reason=reason)
-        reason = validate_node_set(merged)
-        if reason:
-            return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
+        reason, *self._staged = check_changes(self.p, self.model, self.runtime.values,
+                                              [(prm.name, prm.value) for prm in params])
+        return SetParametersResult(successful=reason is None, reason=reason or "")
 
     def _post_set_parameters(self, params):
-        changed = {}
-        for prm in params:
-            name, value = prm.name, prm.value
-            if name in NODE_PARAM_BY_NAME:
-                self.p[name] = value
-            elif name.startswith(MODEL_PREFIX):
-                key = name[len(MODEL_PREFIX):]
-                changed[key], _ = validate_model_param(self.model, self.runtime.values, key,
-                                                       value)
-        if changed:  # same layout, new values: the compiled step is reused
-            self.runtime.set_values(changed)
-        w = self.watchdog
-        w.timeout_ns = int(self.p["input_timeout"] * 1e9)
-        w.stop_speed, w.stop_ticks = self.p["stop_speed"], self.p["stop_ticks"]
-        self.diag.step_warn_s = self.p["step_time_warn"]
-        self.diag.step_error_s = self.p["step_time_error"]
+        (node_up, model_up), self._staged = self._staged, ({}, {})
+        self.p.update(node_up)
+        if model_up:  # same layout, new values: the compiled step is reused
+            self.runtime.set_values(model_up)
+        self._apply_node_params()
         self.get_logger().info("parameters changed: " + ", ".join(
             f"{prm.name}={prm.value}" for prm in params))
-
 
 def main(args: list[str] | None = None) -> int:
     from aicon_ros.rosutil import run_node

@@ -116,8 +116,7 @@ class NodeDiagnostics:
                  unobservable_growth: float = 0.2, unobservable_error_variance: float = 1e4):
         self.prefix = prefix
         self.expected_rate = expected_rate
-        self.step_warn_s = step_warn_s
-        self.step_error_s = step_error_s
+        self.set_step_bands(step_warn_s, step_error_s)
         self.rate_tolerance = rate_tolerance
         self.tick_times = WindowStats()  # node clock seconds of control ticks
         self.step_times = WindowStats()
@@ -135,6 +134,10 @@ class NodeDiagnostics:
                          "repeat": 0}
         self._last_variances: dict[str, np.ndarray] = {}
         self._non_finite_reported = 0
+
+    def set_step_bands(self, warn_s: float, error_s: float) -> None:
+        """Median step time above which the step-time status is WARN / ERROR (seconds)."""
+        self.step_warn_s, self.step_error_s = warn_s, error_s
 
     # ---- per tick -----------------------------------------------------------------------
 

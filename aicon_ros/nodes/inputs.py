@@ -430,13 +430,17 @@ class InputWatchdog:
     """
 
     def __init__(self, timeout_s: float, stop_speed: float = 0.01, stop_ticks: int = 10):
-        self.timeout_ns = int(timeout_s * 1e9)
-        self.stop_speed = stop_speed
-        self.stop_ticks = stop_ticks
+        self.configure(timeout_s, stop_speed, stop_ticks)
         self.state = "waiting"
         self.zero_ticks = 0
         self.timeouts = 0  # how many times the inputs went stale
         self._stopping_since_ns: int | None = None
+
+    def configure(self, timeout_s: float, stop_speed: float, stop_ticks: int) -> None:
+        """Set the timeout (seconds, kept in ns), stop speed and stop ticks; the state stays."""
+        self.timeout_ns = int(timeout_s * 1e9)
+        self.stop_speed = stop_speed
+        self.stop_ticks = stop_ticks
 
     def is_stale(self, now_ns: int, oldest_receive_ns: int | None) -> bool:
         return oldest_receive_ns is None or now_ns - oldest_receive_ns > self.timeout_ns

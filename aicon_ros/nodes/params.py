@@ -1,17 +1,20 @@
-"""Parameters of aicon_node: declarations, validation, and the runtime path to the core's params.
+"""Parameters of aicon_node: the tables, validation, and the runtime path to the core's params.
 
-Two families:
+Two tables, the single source of every parameter the node declares:
 
 * node parameters (:data:`NODE_PARAMS`): typed, described, range-checked; ``read_only`` ones are
   fixed at start-up (they change the node's structure: model, topics, QoS, publisher types);
-* model parameters ``model_params.<key>``: one per entry of the selected model's params pytree
-  (config/models/<model>.yaml), declared with the model's default. Because every number of the
-  core lives in that pytree, changing one never recompiles the step. Only the *safe* ones may
-  change at runtime (:func:`safe_model_keys`: desired distance, goal weights, gains, leak,
-  limits); the rest (dt, noise, priors) are read-only so filter and world cannot drift apart.
+* model parameters ``model_params.<key>`` (:data:`MODEL_PARAMS`): one per entry of the selected
+  model's params (config/models/<model>.yaml), declared with the model file's value. Because
+  every number of the core lives there, changing one never recompiles the step. Each key says
+  whether it may change at runtime (``read_only=False``: desired distance, goal weights, gains,
+  leak, limits) and the range the node enforces on top of the core's own rules
+  (``model.check_params``); the rest (dt, noise, priors) are read-only so that filter and world
+  cannot drift apart. A key the table does not list (a user's own model) is read-only.
 
-Validation (:func:`validate`, :func:`validate_model_param`) is plain Python and returns a reason
-string on rejection; the node's on-set callback hands it back to the caller unchanged.
+Validation is plain Python and returns a reason string on rejection; the node hands it back to
+the caller unchanged. A runtime change is validated once (:func:`check_changes`, in the node's
+on-set callback) and applied as validated (post-set callback).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class ParamSpec:
     max: float | None = None
     choices: tuple = ()
     read_only: bool = False  # set at start-up only
+    min_exclusive: bool = False  # min itself is not allowed
 
 
 P = ParamSpec
@@ -115,7 +119,7 @@ def validate(spec: ParamSpec, value) -> str | None:
     elif isinstance(d, list):
         if not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value):
             return f"{spec.name} must be a list of strings"
-    if spec.min is not None and value < spec.min:
+    if spec.min is not None and (value < spec.min or (spec.min_exclusive and value == spec.min)):
         return f"{spec.name}={value} below the minimum {spec.min}"
     if spec.max is not None and value > spec.max:
         return f"{spec.name}={value} above the maximum {spec.max}"
@@ -133,14 +137,61 @@ def validate_node_set(values: dict) -> str | None:
 
 # ---- model parameters ---------------------------------------------------------------------
 
+def _model_param(name, description, lo=None, hi=None, *, runtime=False, lo_open=False):
+    """A model param's entry: default=None (the model file gives it); ``runtime``: may change
+    while the node runs; ``lo``/``hi``: the node's range on top of the core's own rules."""
+    return ParamSpec(name, None, description, lo, hi, read_only=not runtime,
+                     min_exclusive=lo_open)
+
+
+M = _model_param
+# Runtime-changeable only where the model limits its action with them (safe_model_keys).
+ACTION_LIMITS = ("v_max", "omega_max", "accel_max", "yaw_accel_max", "wheel_speed_max")
+_FIXED = "read-only: filter and world must agree"
+# Every parameter key of the models in config/models/ (a test checks that none is missing).
+MODEL_PARAMS = (
+    M("d_desired", "m: desired distance to the target (goal)", 0.0, runtime=True,
+      lo_open=True),
+    M("gain", "gradient-step gain k per action component", 0.0, runtime=True),
+    M("leak", "leak lambda of the previous action", 0.0, 1.0, runtime=True),
+    M("saturation_knee", "fraction of a limit where the look-ahead's soft limit starts",
+      runtime=True),
+    *(M(k, "action limit (norm of its components)", 0.0, runtime=True, lo_open=True)
+      for k in ACTION_LIMITS),
+    *(M(k, "goal weight", 0.0, runtime=True)
+      for k in ("w_distance_error", "w_distance_variance", "w_distance_std", "w_out_of_view",
+                "w_safety")),
+    *(M(k, "constant of the robot and its world, " + _FIXED)
+      for k in ("dt", "d_safety", "half_fov", "wheel_separation")),
+    *(M(k, "measurement noise std where a message reports none, " + _FIXED)
+      for k in ("sigma_vel", "sigma_theta", "sigma_phi", "sigma_theta_dot", "sigma_phi_dot",
+                "sigma_target_vel", "sigma_edges", "sigma_edges_dot", "floor_theta_dot",
+                "floor_phi_dot")),
+    *(M(k, "process noise or prior of an estimator, " + _FIXED)
+      for k in ("q_robot", "q_target", "q_obstacle", "manoeuvre_target", "prior_mean_robot",
+                "prior_std_robot", "prior_mean_target", "prior_std_target",
+                "prior_mean_obstacle", "prior_std_obstacle")),
+    *(M(k, "numerical safeguard of the filter, " + _FIXED)
+      for k in ("innovation_gate", "inflation_max", "noise_adaptation", "noise_scale_max",
+                "cov_floor", "measurement_bound", "state_bound")),
+)
+MODEL_PARAM_BY_NAME = {p.name: p for p in MODEL_PARAMS}
+
+
+def model_param_spec(key: str) -> ParamSpec:
+    """The table's entry for a model param; a key it does not know is read-only."""
+    spec = MODEL_PARAM_BY_NAME.get(key)
+    return spec if spec is not None else M(key, "model parameter not in the node's table, "
+                                           + _FIXED)
+
+
 def safe_model_keys(model) -> set[str]:
-    """Model params that may change at runtime: goal weights and targets, gain, leak, limits."""
-    spec = model.spec
-    keys = {"gain", "leak", "saturation_knee"}
-    keys |= {lim.param for lim in spec.limits}
-    keys |= {g.weight for g in spec.goals}
-    keys |= {k for k in spec.params if "desired" in k}
-    return keys & set(spec.params)
+    """Model params that may change at runtime: those :data:`MODEL_PARAMS` marks so, action
+    limits only where this model's action limits use them (elsewhere, e.g. ``omega_max`` in the
+    differential-drive forward model, they are constants of the robot)."""
+    limits = {lim.param for lim in model.spec.limits}
+    return {k for k in model.spec.params if not model_param_spec(k).read_only
+            and (k not in ACTION_LIMITS or k in limits)}
 
 
 def model_param_default(value):
@@ -149,9 +200,23 @@ def model_param_default(value):
     return float(arr) if arr.ndim == 0 else [float(x) for x in arr.ravel()]
 
 
+def _range_reason(spec: ParamSpec, arr) -> str | None:
+    lo, hi, name = spec.min, spec.max, MODEL_PREFIX + spec.name
+    if lo is not None and hi is not None:
+        if np.any(arr < lo) or np.any(arr > hi):
+            return f"{name} must be in [{lo:g}, {hi:g}]"
+    elif lo is not None and spec.min_exclusive:
+        if np.any(arr <= lo):
+            return f"{name} must be > {lo:g}"
+    elif lo is not None and np.any(arr < lo):
+        return f"{name} must be >= {lo:g}"
+    return None
+
+
 def validate_model_param(model, params: dict, key: str, value) -> tuple[object, str | None]:
-    """Check a new value for model param ``key`` against shape, finiteness and the model's own
-    rules (model.check_params on the candidate pytree). Returns (array, reason or None)."""
+    """Check a new value for model param ``key`` against shape, finiteness, the table's range
+    and the model's own rules (model.check_params on the candidate params). ``params``: the
+    current host values. Returns (array, reason or None)."""
     if key not in params:
         return None, f"model {model.name!r} has no parameter {key!r}"
     old = np.asarray(params[key])
@@ -166,13 +231,9 @@ def validate_model_param(model, params: dict, key: str, value) -> tuple[object, 
     arr = arr.reshape(old.shape)
     if not np.all(np.isfinite(arr)):
         return None, f"{MODEL_PREFIX}{key} must be finite"
-    # Rules of the runtime-safe keys the core does not check itself.
-    if "desired" in key and np.any(arr <= 0):
-        return None, f"{MODEL_PREFIX}{key} must be > 0"
-    if key == "leak" and not np.all((arr >= 0) & (arr <= 1)):
-        return None, f"{MODEL_PREFIX}leak must be in [0, 1]"
-    if (key == "gain" or key.startswith("w_")) and np.any(arr < 0):
-        return None, f"{MODEL_PREFIX}{key} must be >= 0"
+    reason = _range_reason(model_param_spec(key), arr)
+    if reason:
+        return None, reason
     candidate = dict(params)
     candidate[key] = arr
     try:
@@ -180,6 +241,34 @@ def validate_model_param(model, params: dict, key: str, value) -> tuple[object, 
     except ValueError as e:
         return None, f"{MODEL_PREFIX}{key}: {e}"
     return arr, None
+
+
+def check_changes(node_values: dict, model, model_values: dict, changes) -> tuple:
+    """Validate one batch of parameter changes ``[(name, value)]``, each once.
+
+    Returns (reason or None, node updates, model updates as validated arrays). Names that are
+    not ours (use_sim_time, ...) pass; read-only ones are refused.
+    """
+    node_up, model_up = {}, {}
+    for name, value in changes:
+        if name in NODE_PARAM_BY_NAME:
+            spec = NODE_PARAM_BY_NAME[name]
+            reason = f"{name} is read-only" if spec.read_only else validate(spec, value)
+            if reason:
+                return reason, {}, {}
+            node_up[name] = value
+        elif name.startswith(MODEL_PREFIX):
+            key = name[len(MODEL_PREFIX):]
+            if key in model_values and key not in safe_model_keys(model):
+                return f"{name} is read-only (set at start-up)", {}, {}
+            arr, reason = validate_model_param(model, {**model_values, **model_up}, key, value)
+            if reason:
+                return reason, {}, {}
+            model_up[key] = arr
+    reason = validate_node_set({**node_values, **node_up})
+    if reason:
+        return reason, {}, {}
+    return None, node_up, model_up
 
 
 # ---- ROS glue (imports rcl_interfaces lazily) ---------------------------------------------
@@ -205,6 +294,5 @@ def model_descriptor(key: str, safe: bool):
 
     what = "runtime-safe" if safe else "read-only (set at start-up)"
     return ParameterDescriptor(
-        description=f"core model parameter {key!r} ({what}); default from the model YAML",
-        read_only=not safe,
-    )
+        description=f"core model parameter {key!r}: {model_param_spec(key).description} "
+                    f"({what}); default from the model YAML", read_only=not safe)
