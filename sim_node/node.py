@@ -66,7 +66,7 @@ from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
 
 from aicon_ros import messages as msgs
-from aicon_ros.nodes.params import ParamSpec, descriptor, validate
+from aicon_ros.params import ParamSpec, check_specs, declare_params
 from sim_node.runtime import SimCore
 from sim_node.scenario import load_scenario, resolve_scenario_path
 
@@ -130,13 +130,7 @@ class SimNode(Node):
     def __init__(self, **node_kwargs):
         node_kwargs.setdefault("node_name", "sim_node")
         super().__init__(**node_kwargs)
-        self.p = {}
-        for spec in SIM_PARAMS:
-            value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
-            reason = validate(spec, value)
-            if reason:
-                raise ValueError(f"parameter {reason}")
-            self.p[spec.name] = value
+        self.p = declare_params(self, SIM_PARAMS)
         sc = load_scenario(resolve_scenario_path(self.p["scenario"]))
         self.scenario = sc
         self.episode_steps = self.p["episode_steps"] or sc.episode_steps
@@ -198,19 +192,10 @@ class SimNode(Node):
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
 
     def _on_set_parameters(self, params):
-        for prm in params:
-            spec = SIM_PARAM_BY_NAME.get(prm.name)
-            if spec is None:
-                continue  # use_sim_time and friends
-            if spec.read_only:
-                return SetParametersResult(successful=False,
-                                           reason=f"{prm.name} is read-only")
-            reason = validate(spec, prm.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        for prm in params:
-            if prm.name in SIM_PARAM_BY_NAME:
-                self.p[prm.name] = prm.value
+        reason, updates = check_specs(SIM_PARAM_BY_NAME, [(p.name, p.value) for p in params])
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        self.p.update(updates)
         return SetParametersResult(successful=True)
 
     def _warn_once(self, key, text):

@@ -23,6 +23,7 @@ from typing import Any
 import jax.numpy as jnp
 import yaml
 
+from aicon_ros.config import config_dirs, find_config
 from sim_node import world as W
 
 SENSOR_COMPONENTS = {"velocity": 3, "visual": 4, "camera": 4, "target_velocity": 2}
@@ -452,25 +453,13 @@ def load_scenario(path: str, overrides: dict | None = None) -> Scenario:
 
 
 def scenario_dir() -> str:
-    """config/scenarios of the source tree, else of the installed share directory."""
-    here = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "config",
-                        "scenarios")
-    if os.path.isdir(here):
-        return here
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return os.path.join(get_package_share_directory("aicon_ros"), "config", "scenarios")
-    except Exception:  # noqa: BLE001 - no ROS index: report the source path
-        return here
+    """The first directory searched for scenarios (:func:`aicon_ros.config.config_dirs`)."""
+    return str(config_dirs("scenarios")[0])
 
 
 def resolve_scenario_path(name_or_path: str) -> str:
-    """A path as given if it exists, else ``<scenario_dir>/<name>[.yaml]``."""
-    if os.path.exists(name_or_path):
-        return name_or_path
-    base = name_or_path if name_or_path.endswith((".yaml", ".yml")) else name_or_path + ".yaml"
-    cand = os.path.join(scenario_dir(), base)
-    if os.path.exists(cand):
-        return cand
-    raise ScenarioError(f"no scenario {name_or_path!r} (looked in {scenario_dir()})")
+    """The scenario file of a name or path (:func:`aicon_ros.config.find_config`)."""
+    try:
+        return str(find_config("scenarios", name_or_path))
+    except FileNotFoundError as exc:
+        raise ScenarioError(str(exc)) from None

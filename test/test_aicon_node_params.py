@@ -10,11 +10,11 @@ from aicon_ros.nodes.params import (
     NODE_PARAMS,
     check_changes,
     safe_model_keys,
-    validate,
     validate_model_param,
     validate_node_set,
 )
 from aicon_ros.nodes.runtime import host_defaults
+from aicon_ros.params import validate
 
 
 def test_every_param_is_documented_and_its_default_valid():
@@ -106,11 +106,11 @@ def test_check_changes_validates_a_batch_once():
 
 
 def test_yaml_has_every_key_commented_with_the_declared_default():
-    from pathlib import Path
-
     import yaml
 
-    path = Path(__file__).resolve().parents[1] / "config" / "aicon_node.yaml"
+    from aicon_ros.config import find_config
+
+    path = find_config("params", "aicon_node")
     text = path.read_text().splitlines()
     values = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
     for spec in NODE_PARAMS:

@@ -16,12 +16,11 @@ constraints) or aicon_ros.core.goals (goal fns: plain "function"); or "package.m
 """
 
 import importlib
-import os
 from functools import lru_cache
-from pathlib import Path
 
 import yaml
 
+from aicon_ros.config import config_names, find_config
 from aicon_ros.core.network import (
     CompiledModel,
     EstimatorSpec,
@@ -34,33 +33,15 @@ from aicon_ros.core.network import (
 _LIST_KEYS = ("estimators", "interconnections", "goals")
 
 
-def model_dirs():
-    """Where model YAMLs are looked up: $AICON_MODEL_PATH (os.pathsep list), the source tree,
-    and the installed share directory."""
-    dirs = [Path(p) for p in os.environ.get("AICON_MODEL_PATH", "").split(os.pathsep) if p]
-    dirs.append(Path(__file__).resolve().parents[2] / "config" / "models")
-    import sys
-
-    dirs.append(Path(sys.prefix) / "share" / "aicon_ros" / "config" / "models")
-    return [d for d in dirs if d.is_dir()]
-
-
 def model_names():
-    names = set()
-    for d in model_dirs():
-        names |= {p.stem for p in d.glob("*.yaml")}
-    return sorted(names)
+    """Every model name that resolves (:func:`aicon_ros.config.config_names`)."""
+    return config_names("models")
 
 
 def _find(name_or_path):
-    p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") and p.is_file():
-        return p
-    for d in model_dirs():
-        cand = d / f"{name_or_path}.yaml"
-        if cand.is_file():
-            return cand
-    raise FileNotFoundError(f"model {name_or_path!r} not found in {[str(d) for d in model_dirs()]}")
+    """A model's YAML: path, $AICON_MODEL_PATH, source tree, installed share directory
+    (:func:`aicon_ros.config.find_config`)."""
+    return find_config("models", name_or_path)
 
 
 def _resolve_fn(ref, default_pkg):

@@ -54,11 +54,9 @@ from aicon_ros.nodes.params import (
     MODEL_PREFIX,
     NODE_PARAMS,
     check_changes,
-    descriptor,
     model_descriptor,
     model_param_default,
     safe_model_keys,
-    validate,
     validate_model_param,
     validate_node_set,
 )
@@ -69,6 +67,7 @@ from aicon_ros.nodes.runtime import (
     host_defaults,
     process_age_s,
 )
+from aicon_ros.params import declare_params
 
 # Message type per measurement topic and per command (actuation).
 INPUT_TYPES = {msgs.VELOCITY: TwistStamped, msgs.VISUAL: VisualMeasurementArray,
@@ -85,13 +84,7 @@ class AiconNode(Node):
         node_kwargs.setdefault("node_name", "aicon_node")
         super().__init__(**node_kwargs)
         t_start = time.perf_counter()
-        self.p = {}
-        for spec in NODE_PARAMS:
-            value = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
-            reason = validate(spec, value)
-            if reason:
-                raise ValueError(reason)
-            self.p[spec.name] = value
+        self.p = declare_params(self, NODE_PARAMS)
         reason = validate_node_set(self.p)
         if reason:
             raise ValueError(reason)

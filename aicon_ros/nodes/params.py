@@ -19,22 +19,9 @@ on-set callback) and applied as validated (post-set callback).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    default: object  # bool, int, float, str or list[str]; fixes the ROS type
-    description: str
-    min: float | None = None
-    max: float | None = None
-    choices: tuple = ()
-    read_only: bool = False  # set at start-up only
-    min_exclusive: bool = False  # min itself is not allowed
+from aicon_ros.params import ParamSpec, check_specs
 
 
 P = ParamSpec
@@ -93,39 +80,6 @@ NODE_PARAMS = (
 NODE_PARAM_BY_NAME = {p.name: p for p in NODE_PARAMS}
 
 MODEL_PREFIX = "model_params."
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
-
-
-def validate(spec: ParamSpec, value) -> str | None:
-    """None if ``value`` is acceptable for ``spec``, else the reason."""
-    d = spec.default
-    if isinstance(d, bool):
-        if not isinstance(value, bool):
-            return f"{spec.name} must be a bool"
-    elif isinstance(d, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            return f"{spec.name} must be an integer"
-    elif isinstance(d, float):
-        if not _is_number(value):
-            return f"{spec.name} must be a number"
-        if not math.isfinite(value):
-            return f"{spec.name} must be finite"
-    elif isinstance(d, str):
-        if not isinstance(value, str):
-            return f"{spec.name} must be a string"
-    elif isinstance(d, list):
-        if not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value):
-            return f"{spec.name} must be a list of strings"
-    if spec.min is not None and (value < spec.min or (spec.min_exclusive and value == spec.min)):
-        return f"{spec.name}={value} below the minimum {spec.min}"
-    if spec.max is not None and value > spec.max:
-        return f"{spec.name}={value} above the maximum {spec.max}"
-    if spec.choices and value not in spec.choices:
-        return f"{spec.name}={value!r} not one of {list(spec.choices)}"
-    return None
 
 
 def validate_node_set(values: dict) -> str | None:
@@ -249,15 +203,12 @@ def check_changes(node_values: dict, model, model_values: dict, changes) -> tupl
     Returns (reason or None, node updates, model updates as validated arrays). Names that are
     not ours (use_sim_time, ...) pass; read-only ones are refused.
     """
-    node_up, model_up = {}, {}
+    reason, node_up = check_specs(NODE_PARAM_BY_NAME, changes)
+    if reason:
+        return reason, {}, {}
+    model_up = {}
     for name, value in changes:
-        if name in NODE_PARAM_BY_NAME:
-            spec = NODE_PARAM_BY_NAME[name]
-            reason = f"{name} is read-only" if spec.read_only else validate(spec, value)
-            if reason:
-                return reason, {}, {}
-            node_up[name] = value
-        elif name.startswith(MODEL_PREFIX):
+        if name.startswith(MODEL_PREFIX):
             key = name[len(MODEL_PREFIX):]
             if key in model_values and key not in safe_model_keys(model):
                 return f"{name} is read-only (set at start-up)", {}, {}
@@ -272,22 +223,6 @@ def check_changes(node_values: dict, model, model_values: dict, changes) -> tupl
 
 
 # ---- ROS glue (imports rcl_interfaces lazily) ---------------------------------------------
-
-def descriptor(spec: ParamSpec):
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-    desc = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-    if spec.choices:
-        desc.additional_constraints = f"one of {list(spec.choices)}"
-    d = spec.default
-    if isinstance(d, float) and spec.min is not None and spec.max is not None:
-        desc.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
-    elif isinstance(d, int) and not isinstance(d, bool) and spec.min is not None:
-        desc.integer_range = [IntegerRange(
-            from_value=int(spec.min), to_value=int(spec.max), step=1)]
-    return desc
-
 
 def model_descriptor(key: str, safe: bool):
     from rcl_interfaces.msg import ParameterDescriptor

@@ -78,35 +78,27 @@ def run_env(base=None):
 
 
 def find_scenario(name):
-    p = Path(name)
-    if p.suffix in (".yaml", ".yml"):
-        if not p.is_file():
-            raise FileNotFoundError(f"scenario file {name} not found")
-        return p.resolve()
-    for d in (REPO / "config" / "scenarios",
-              Path(sys.prefix) / "share" / "aicon_ros" / "config" / "scenarios"):
-        cand = d / f"{name}.yaml"
-        if cand.is_file():
-            return cand
-    raise FileNotFoundError(f"scenario {name!r} not found in config/scenarios/")
+    from aicon_ros.config import find_config
+
+    return find_config("scenarios", name).resolve()
 
 
 def model_for_scenario(scenario: str, actuation: str) -> str:
     """The model named like the scenario (e4_fov, e1_accel_no_vel, ...) if config/models has
     one, else the default model of the scenario's actuation."""
-    from aicon_ros.core.models import model_names
+    from aicon_ros.config import config_names
 
-    return scenario if scenario in model_names() else model_for_actuation(actuation)
+    return scenario if scenario in config_names("models") else model_for_actuation(actuation)
 
 
 def model_for_actuation(actuation: str) -> str:
     """Default model of a scenario's actuation: base, or the first E1/E2 model in config."""
     if actuation == "velocity":
         return "base"
-    from aicon_ros.core.models import model_names
+    from aicon_ros.config import config_names
 
     keys = {"acceleration": ("e1", "accel"), "diffdrive": ("e2", "diff")}[actuation]
-    for name in model_names():
+    for name in config_names("models"):
         if any(k in name for k in keys):
             return name
     raise FileNotFoundError(f"no model for {actuation} actuation in config/models; pass --model")
