@@ -1,14 +1,19 @@
 """Small shared helpers for our ROS nodes and tools.
 
 `run_node` is the main() of every node; `isolated_env` / `clean_stale_shm` keep runs that start
-ROS processes (tests, benchmarks, the graph runner) off the network and off each other.
+ROS processes (tests, benchmarks, the graph runner) off the network and off each other;
+`start_process` / `stop_process_group` start such a process in its own process group and stop
+the whole group (SIGINT for a clean ROS shutdown, then SIGTERM, then SIGKILL).
 Nodes never call `isolated_env` themselves: on a real robot users want network discovery.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
+import signal
+import subprocess
 import sys
 from typing import Callable
 
@@ -121,6 +126,34 @@ def isolated_env(base: dict[str, str] | None = None, domain_id: int | None = Non
     env["ROS_DOMAIN_ID"] = str(allocate_domain_id() if domain_id is None else domain_id)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     return env
+
+
+def start_process(cmd: list[str], env: dict[str, str], log_path, **popen_kwargs):
+    """Start ``cmd`` in a new session (its own process group), stdout and stderr to
+    ``log_path``, no stdin. Returns the Popen."""
+    with open(log_path, "w") as log:
+        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True,
+                                **popen_kwargs)
+
+
+def stop_process_group(proc: subprocess.Popen, grace: float = 5.0,
+                       term_grace: float = 3.0) -> int | None:
+    """Stop ``proc``'s process group: SIGINT (clean ROS shutdown: bags are closed, nodes
+    destroyed) and ``grace`` s to exit, then SIGTERM and ``term_grace`` s, then SIGKILL; the
+    group is SIGKILLed last in any case (grandchildren the leader left behind). Returns the
+    exit code (None if it could not be reaped)."""
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, term_grace),
+                      (signal.SIGKILL, term_grace)):
+        if proc.poll() is not None:
+            break
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=wait)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    return proc.returncode
 
 
 def _shm_in_use(shm_dir: str = "/dev/shm") -> set[str]:

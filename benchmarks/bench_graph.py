@@ -19,8 +19,6 @@ import argparse
 import contextlib
 import math
 import os
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,7 +29,12 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from aicon_ros.rosutil import clean_stale_shm, isolated_env  # noqa: E402
+from aicon_ros.rosutil import (  # noqa: E402
+    clean_stale_shm,
+    isolated_env,
+    start_process,
+    stop_process_group,
+)
 
 ENV = isolated_env()
 os.environ.update({k: ENV[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
@@ -42,19 +45,11 @@ T0 = time.time()
 
 @contextlib.contextmanager
 def child(cmd, log):
-    with open(log, "w") as f:
-        proc = subprocess.Popen(cmd, env=ENV, stdout=f, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+    proc = start_process(cmd, ENV, log)
     try:
         yield proc
     finally:
-        for sig, wait in ((signal.SIGINT, 5), (signal.SIGTERM, 2), (signal.SIGKILL, 2)):
-            if proc.poll() is not None:
-                break
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, sig)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                proc.wait(timeout=wait)
+        stop_process_group(proc, grace=5.0, term_grace=2.0)
 
 
 def spin_until(executor, pred, timeout, what):

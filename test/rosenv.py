@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 from typing import Callable
 
-from aicon_ros.rosutil import allocate_domain_id
+from aicon_ros.rosutil import allocate_domain_id, start_process, stop_process_group
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # The pytest process takes (and locks) a domain id; processes it starts that import rosenv
@@ -105,19 +104,6 @@ def script(name: str) -> str:
     return path if os.path.exists(path) else name
 
 
-def _stop_group(proc: subprocess.Popen, grace: float) -> None:
-    """SIGINT (clean ROS shutdown), then SIGTERM, then SIGKILL, to the whole process group."""
-    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
-        if proc.poll() is not None:
-            break
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, sig)
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=wait)
-    with contextlib.suppress(ProcessLookupError):  # grandchildren the leader left behind
-        os.killpg(proc.pid, signal.SIGKILL)
-
-
 @contextlib.contextmanager
 def spawn(cmd: list[str], env_extra: dict[str, str] | None = None, grace: float = 3.0,
           **popen_kwargs):
@@ -128,10 +114,7 @@ def spawn(cmd: list[str], env_extra: dict[str, str] | None = None, grace: float 
     """
     log_dir = tempfile.mkdtemp(prefix="aicon_spawn_")
     log_path = os.path.join(log_dir, "output.log")
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen(cmd, env=ros_env(env_extra), stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True, text=True,
-                                **popen_kwargs)
+    proc = start_process(cmd, ros_env(env_extra), log_path, text=True, **popen_kwargs)
     proc.log_path = log_path
 
     final_output = None
@@ -146,7 +129,7 @@ def spawn(cmd: list[str], env_extra: dict[str, str] | None = None, grace: float 
     try:
         yield proc
     finally:
-        _stop_group(proc, grace)
+        stop_process_group(proc, grace, term_grace=2.0)
         final_output = output()  # still readable after the context ends
         with contextlib.suppress(OSError):
             os.remove(log_path)

@@ -126,3 +126,45 @@ def test_cli(bags, tmp_path, capsys):
     assert cli.main([str(tmp_path / 'nothing'), '-o', str(out)]) == 1
     with pytest.raises(SystemExit):
         cli.main([])
+
+
+def test_episode_summary_trajectory_and_plot(bags, tmp_path):
+    from aicon_ros.analysis.plots import plot_run
+
+    path, truth = bags[2]
+    (run,) = load_runs(path)
+    s = run.episode_summary(last=10)
+    assert s['steps'] == 60 and s['d_star'] == 10.0 and s['last_steps'] == 10
+    assert s['mean_abs_error_last'] == pytest.approx(np.mean(np.abs(truth['d_true'][-10:] - 10)))
+    assert s['final_distance'] == pytest.approx(truth['d_true'][-1])
+    np.testing.assert_allclose(np.linalg.norm(run.target_xy - run.robot_xy, axis=1),
+                               truth['d_true'], rtol=1e-12)
+    png = plot_run(run, tmp_path / 'run.png', 'base / base (lockstep)')
+    assert png.read_bytes()[:4] == b'\x89PNG' and png.stat().st_size > 10_000
+
+
+def test_build_run_from_live_messages_equals_the_bag(bags):
+    """aicon-run without a bag builds its Run from received messages: same numbers."""
+    from aicon_ros.analysis.runs import build_run
+    from aicon_ros.bag.reader import iter_messages
+
+    path, _ = bags[0]
+    series = {}
+    for topic, _, stamp, msg in iter_messages(path, None):
+        series.setdefault(topic.lstrip('/'), []).append((stamp, msg))
+    live = build_run('live', 10.0, series)
+    (recorded,) = load_runs(path)
+    assert live.episode_summary() == recorded.episode_summary()
+    np.testing.assert_array_equal(live.sigma_d, recorded.sigma_d)
+
+
+def test_one_run_without_episode_split(tmp_path):
+    ts = build_typestore()
+    first, _ = synthetic_run(20, t0_ns=10**9)
+    end = ts.types['std_msgs/msg/UInt64'](data=0)
+    late, _ = synthetic_run(1, t0_ns=10**9 + 20 * STEP_NS)  # logged after episode_end
+    path = write_messages(tmp_path / 'one', first + [
+        ('/episode_end', 'std_msgs/msg/UInt64', 10**9 + 19 * STEP_NS, end)] + late)
+    assert len(load_runs(path)) == 2
+    (run,) = load_runs(path, split_episodes=False)
+    assert run.episode_summary()['steps'] == 21

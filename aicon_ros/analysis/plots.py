@@ -13,9 +13,14 @@ import numpy as np  # noqa: E402
 from .runs import Run  # noqa: E402
 
 
-def plot_run(run: Run, path: Path) -> Path:
-    """One run: distance, errors, σ_d, action, per-regularity gradient contributions."""
-    fig, axes = plt.subplots(5, 1, figsize=(8, 12), sharex=True)
+def plot_run(run: Run, path: Path, title: str | None = None) -> Path:
+    """One run: trajectory (world frame); over time distance true vs d̂ ± 2σ, errors, σ_d,
+    action, per-regularity gradient contributions."""
+    fig = plt.figure(figsize=(13, 12))
+    grid = fig.add_gridspec(5, 2, width_ratios=(1.6, 1.0))
+    axes = [fig.add_subplot(grid[0, 0])]
+    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, 5)]
+    _plot_trajectory(fig.add_subplot(grid[0:3, 1]), run)
     ax = axes[0]
     if run.t_gt.size:
         ax.plot(run.t_gt, run.d_true, 'k', label='d true')
@@ -26,7 +31,7 @@ def plot_run(run: Run, path: Path) -> Path:
     ax.axhline(run.d_star, color='C3', ls='--', label='d*')
     ax.set_ylabel('distance [m]')
     ax.legend(loc='upper right', fontsize=8)
-    ax.set_title(run.name)
+    ax.set_title(title or run.name)
 
     ax = axes[1]
     if run.t_gt.size:
@@ -66,6 +71,21 @@ def plot_run(run: Run, path: Path) -> Path:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def _plot_trajectory(ax, run: Run) -> None:
+    r, tg = run.robot_xy, run.target_xy
+    if len(r):
+        ax.plot(r[:, 0], r[:, 1], 'C0', label='robot')
+        ax.plot(tg[:, 0], tg[:, 1], 'C3', label='target')
+        ax.plot(r[0, 0], r[0, 1], 'ko', ms=4, label='start')
+        ax.plot(tg[-1, 0], tg[-1, 1], 'C3*', ms=10)
+        ax.add_patch(plt.Circle(tuple(tg[-1]), run.d_star, fill=False, ls=':', color='gray'))
+        ax.legend(loc='best', fontsize=8)
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_title('trajectory (world frame)')
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('y [m]')
 
 
 def plot_bands(grid: np.ndarray, bands: dict[str, tuple], n_runs: int, path: Path,

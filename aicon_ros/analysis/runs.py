@@ -1,4 +1,5 @@
-"""One run's time series from a bag, and its per-run metrics.
+"""One run's time series from a bag (or from live messages: :func:`build_run`), its per-run
+metrics and aicon-run's episode summary.
 
 Sources (topic names relative, optionally under a namespace; docs/design.md):
 - `ground_truth/robot`, `ground_truth/target` (nav_msgs/Odometry, frame world):
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from aicon_ros.bag.reader import iter_messages
-from aicon_ros.messages import belief_entry
+from aicon_ros.messages import belief_entry, odometry_xy
 
 GT_ROBOT = 'ground_truth/robot'
 GT_TARGET = 'ground_truth/target'
@@ -37,6 +38,8 @@ class Run:
     d_star: float
     t_gt: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s
     d_true: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # world, at t_gt
+    target_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     t_est: np.ndarray = field(default_factory=lambda: np.zeros(0))
     d_hat: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sigma_d: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -103,6 +106,17 @@ class Run:
         }
 
 
+    def episode_summary(self, last: int = 100) -> dict:
+        """aicon-run's summary: ground-truth steps, d*, mean |d_true − d*| over the last
+        ``last`` of them, and the final distance."""
+        out = {'steps': int(self.t_gt.size), 'd_star': self.d_star}
+        if self.t_gt.size:
+            out['mean_abs_error_last'] = float(np.mean(self.task_error[-last:]))
+            out['last_steps'] = int(min(last, self.t_gt.size))
+            out['final_distance'] = float(self.d_true[-1])
+        return out
+
+
 def _topic_key(topic: str, namespace: str) -> str | None:
     bare = topic.lstrip('/')
     ns = namespace.strip('/')
@@ -124,8 +138,10 @@ def bag_custom_data(path: str | os.PathLike[str]) -> dict:
 
 
 def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, namespace: str = '',
-              estimator: str = 'target', label: str = 'd') -> list[Run]:
-    """Runs of one bag (one per episode when it has `episode_end` messages)."""
+              estimator: str = 'target', label: str = 'd',
+              split_episodes: bool = True) -> list[Run]:
+    """Runs of one bag (one per episode when it has `episode_end` messages, unless not
+    ``split_episodes``)."""
     path = Path(path)
     if d_star is None:
         d_star = float(bag_custom_data(path).get('d_star', DEFAULT_D_STAR))
@@ -137,13 +153,13 @@ def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, name
         key = _topic_key(topic, namespace)
         if key in series:
             series[key].append((stamp, msg))
-    ends = [stamp for stamp, _ in series[EPISODE_END]]
+    ends = [stamp for stamp, _ in series[EPISODE_END]] if split_episodes else []
     bounds = _episode_bounds(series, ends)
     runs = []
     for k, (lo, hi) in enumerate(bounds):
         name = path.name if len(bounds) == 1 else f'{path.name}#{k}'
-        run = _build_run(name, d_star, {key: [(s, m) for s, m in v if lo <= s < hi]
-                                        for key, v in series.items()}, estimator, label)
+        run = build_run(name, d_star, {key: [(s, m) for s, m in v if lo <= s < hi]
+                                       for key, v in series.items()}, estimator, label)
         if run.t_gt.size or run.t_est.size:
             runs.append(run)
     return runs
@@ -156,7 +172,11 @@ def _episode_bounds(series, ends: list[int]) -> list[tuple[int, int]]:
     return list(zip(edges[:-1], edges[1:], strict=True))
 
 
-def _build_run(name, d_star, series, estimator, label) -> Run:
+def build_run(name: str, d_star: float, series: dict, estimator: str = 'target',
+              label: str = 'd') -> Run:
+    """A Run from {topic key: [(stamp ns, message)]} (keys as the module constants; messages
+    from a bag or live from rclpy alike)."""
+    series = {k: series.get(k, []) for k in (GT_ROBOT, GT_TARGET, BELIEFS, STATUS)}
     stamps = [s for v in series.values() for s, _ in v]
     t0 = min(stamps) if stamps else 0
     run = Run(name=name, d_star=d_star, t0_ns=t0)
@@ -164,20 +184,22 @@ def _build_run(name, d_star, series, estimator, label) -> Run:
     def sec(s):
         return (s - t0) / 1e9
 
-    robot = {s: m.pose.pose.position for s, m in series[GT_ROBOT]}
-    target = {s: m.pose.pose.position for s, m in series[GT_TARGET]}
+    robot = {s: odometry_xy(m) for s, m in series[GT_ROBOT]}
+    target = {s: odometry_xy(m) for s, m in series[GT_TARGET]}
     common = sorted(set(robot) & set(target))
     if common:
         run.t_gt = np.array([sec(s) for s in common])
-        run.d_true = np.array([math.hypot(target[s].x - robot[s].x, target[s].y - robot[s].y)
-                               for s in common])
+        run.robot_xy = np.array([robot[s] for s in common]).reshape(-1, 2)
+        run.target_xy = np.array([target[s] for s in common]).reshape(-1, 2)
     elif robot and target:  # different stamps: target interpolated onto robot times
         ts_r = np.array(sorted(robot))
         ts_t = np.array(sorted(target))
-        tx = np.interp(ts_r, ts_t, [target[s].x for s in ts_t])
-        ty = np.interp(ts_r, ts_t, [target[s].y for s in ts_t])
         run.t_gt = (ts_r - t0) / 1e9
-        run.d_true = np.hypot(tx - [robot[s].x for s in ts_r], ty - [robot[s].y for s in ts_r])
+        run.robot_xy = np.array([robot[s] for s in ts_r]).reshape(-1, 2)
+        run.target_xy = np.stack([np.interp(ts_r, ts_t, [target[s][i] for s in ts_t])
+                                  for i in (0, 1)], axis=1)
+    if run.t_gt.size:
+        run.d_true = np.linalg.norm(run.target_xy - run.robot_xy, axis=1)
 
     est = [(s, belief_entry(m, estimator, label)) for s, m in series[BELIEFS]]
     est = [(s, v) for s, v in est if v is not None]

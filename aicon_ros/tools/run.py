@@ -12,11 +12,12 @@ The processes it starts (``aicon-bag record``, aicon_node, sim_node, each in its
 group) get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID of their own unless
 the caller set those variables. Order: the recorder first, subscribed to the graph's full
 topic list before any publisher exists (its ready file), then aicon_node (it compiles before it
-creates its publishers, so a discovered ``cmd_vel`` publisher means ready), then sim_node. It
-waits for ``episode_end`` (progress bar on
-ground-truth steps), stops everything with SIGINT (then SIGTERM, SIGKILL), and writes into DIR
-(default ``results/<scenario>-<model>-<time>/``): ``bag/`` (rosbag2 MCAP), ``run.png``
-(trajectory, distance true vs estimated +- sigma, sigma_d, actions), ``summary.json`` and the
+creates its publishers, so a discovered command publisher means ready), then sim_node. It
+waits for ``episode_end`` (progress bar on ground-truth steps), stops everything with
+:func:`aicon_ros.rosutil.stop_process_group` (sim_node first, the recorder last so that it
+flushes everything), and writes into DIR (default ``results/<scenario>-<model>-<time>/``):
+``bag/`` (rosbag2 MCAP), ``run.png`` and ``summary.json`` (both from :mod:`aicon_ros.analysis`,
+read from the bag, or from what the runner itself received with ``--no-record``) and the
 processes' logs.
 """
 
@@ -24,20 +25,33 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import os
 import shutil
-import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
+from aicon_msgs.msg import AiconStatus, EstimatorBeliefArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import UInt64
 
+from aicon_ros.analysis.runs import BELIEFS, EPISODE_END, GT_ROBOT, GT_TARGET, STATUS
+from aicon_ros.config import config_names, find_config
+from aicon_ros.messages import COMMANDS, header_ns
+from aicon_ros.rosutil import (
+    allocate_domain_id,
+    clean_stale_shm,
+    start_process,
+    stop_process_group,
+)
 
-# ---- arguments and environment --------------------------------------------------------------
+# ---- what to run ----------------------------------------------------------------------------
+
 
 def split_ros_args(argv):
     if "--ros-args" in argv:
@@ -66,8 +80,6 @@ def build_parser():
 
 def run_env(base=None):
     """Environment for the children: localhost discovery and an own domain id unless set."""
-    from aicon_ros.rosutil import allocate_domain_id
-
     env = dict(os.environ if base is None else base)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if "ROS_DOMAIN_ID" not in env:
@@ -77,17 +89,9 @@ def run_env(base=None):
     return env
 
 
-def find_scenario(name):
-    from aicon_ros.config import find_config
-
-    return find_config("scenarios", name).resolve()
-
-
 def model_for_scenario(scenario: str, actuation: str) -> str:
     """The model named like the scenario (e4_fov, e1_accel_no_vel, ...) if config/models has
     one, else the default model of the scenario's actuation."""
-    from aicon_ros.config import config_names
-
     return scenario if scenario in config_names("models") else model_for_actuation(actuation)
 
 
@@ -95,8 +99,6 @@ def model_for_actuation(actuation: str) -> str:
     """Default model of a scenario's actuation: base, or the first E1/E2 model in config."""
     if actuation == "velocity":
         return "base"
-    from aicon_ros.config import config_names
-
     keys = {"acceleration": ("e1", "accel"), "diffdrive": ("e2", "diff")}[actuation]
     for name in config_names("models"):
         if any(k in name for k in keys):
@@ -108,24 +110,20 @@ def graph_topics(sc, namespace="", stamped=True):
     """(absolute topic, type) of everything the graph publishes for this scenario."""
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     prm = sc.params
-    actuation = prm.static.actuation
     twist = "geometry_msgs/msg/TwistStamped"
-    rel = [("ground_truth/robot", "nav_msgs/msg/Odometry"),
-           ("ground_truth/target", "nav_msgs/msg/Odometry"),
-           ("episode_end", "std_msgs/msg/UInt64"),
-           ("aicon/beliefs", "aicon_msgs/msg/EstimatorBeliefArray"),
-           ("aicon/status", "aicon_msgs/msg/AiconStatus")]
-    if bool(prm.vel_sensor.enabled):
-        rel.append(("velocity", twist))
-    if bool(prm.visual_sensor.enabled):
-        rel.append(("visual_measurements", "aicon_msgs/msg/VisualMeasurementArray"))
-    if bool(prm.camera_sensor.enabled):
-        rel.append(("camera_measurements", "aicon_msgs/msg/CameraMeasurementArray"))
-    if bool(prm.target_vel_sensor.enabled):
-        rel.append(("target/velocity", twist))
-    rel.append({"velocity": ("cmd_vel", twist if stamped else "geometry_msgs/msg/Twist"),
-                "diffdrive": ("wheel_cmd", "aicon_msgs/msg/WheelCommandStamped"),
-                "acceleration": ("cmd_accel", "geometry_msgs/msg/AccelStamped")}[actuation])
+    rel = [(GT_ROBOT, "nav_msgs/msg/Odometry"), (GT_TARGET, "nav_msgs/msg/Odometry"),
+           (EPISODE_END, "std_msgs/msg/UInt64"),
+           (BELIEFS, "aicon_msgs/msg/EstimatorBeliefArray"),
+           (STATUS, "aicon_msgs/msg/AiconStatus")]
+    sensors = (("velocity", prm.vel_sensor, twist),
+               ("visual_measurements", prm.visual_sensor,
+                "aicon_msgs/msg/VisualMeasurementArray"),
+               ("camera_measurements", prm.camera_sensor,
+                "aicon_msgs/msg/CameraMeasurementArray"),
+               ("target/velocity", prm.target_vel_sensor, twist))
+    rel += [(topic, typ) for topic, sensor, typ in sensors if bool(sensor.enabled)]
+    topic, typ = COMMANDS[prm.static.actuation]
+    rel.append((topic, typ if stamped or topic != "cmd_vel" else "geometry_msgs/msg/Twist"))
     topics = [(f"{ns}/{t}", typ) for t, typ in rel]
     topics += [("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
                ("/clock", "rosgraph_msgs/msg/Clock")]
@@ -143,374 +141,192 @@ def executable(name):
     return str(path) if path.exists() else shutil.which(name)
 
 
-# ---- processes ------------------------------------------------------------------------------
-
 @dataclass
-class Child:
-    name: str
-    proc: subprocess.Popen
-    log_path: Path
+class Plan:
+    """One run, resolved from the command line."""
 
-    def alive(self):
-        return self.proc.poll() is None
+    scenario: object  # sim_node.scenario.Scenario
+    scenario_path: Path
+    model: str
+    steps: int
+    mode: str
+    namespace: str  # "" or "/name"
+    out: Path
+    record: bool
+    timeout: float
+    commands: dict = field(default_factory=dict)  # process name -> command line, start order
 
-    def tail(self, n=15):
-        try:
-            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-n:])
-        except OSError:
-            return ""
+    @property
+    def d_star(self) -> float:
+        return float(self.scenario.desired_distance)
 
+    @property
+    def bag_dir(self) -> Path:
+        return self.out / "bag"
 
-def start(name, cmd, env, log_dir):
-    log_path = log_dir / f"{name}.log"
-    log = open(log_path, "w")
-    proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
-    log.close()
-    return Child(name, proc, log_path)
+    @property
+    def ready_file(self) -> Path:
+        return self.out / ".recorder_ready"
 
-
-def stop(child, grace=5.0):
-    """SIGINT (clean ROS shutdown), SIGTERM, SIGKILL to the child's process group."""
-    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-        if child.proc.poll() is not None:
-            break
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(child.proc.pid, sig)
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            child.proc.wait(timeout=wait)
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(child.proc.pid, signal.SIGKILL)
-    return child.proc.returncode
+    @property
+    def title(self) -> str:
+        return f"{self.scenario_path.stem} / {self.model} ({self.mode})"
 
 
-# ---- what the runner watches ------------------------------------------------------------------
-
-@dataclass
-class Collected:
-    """Time series the runner records itself (plot without a bag, progress)."""
-
-    gt_t: list = field(default_factory=list)
-    robot_xy: list = field(default_factory=list)
-    target_xy: list = field(default_factory=list)
-    target_t: list = field(default_factory=list)
-    est_t: list = field(default_factory=list)
-    d_hat: list = field(default_factory=list)
-    sigma_d: list = field(default_factory=list)
-    act_t: list = field(default_factory=list)
-    action: list = field(default_factory=list)
-    action_labels: list = field(default_factory=list)
-    episode_end: bool = False
-
-
-def stamp_s(stamp):
-    from aicon_ros.messages import stamp_ns
-
-    return stamp_ns(stamp) * 1e-9
-
-
-def _add_belief(data: Collected, msg):
-    from aicon_ros.messages import belief_entry
-
-    entry = belief_entry(msg, "target", "d")
-    if entry is not None:
-        data.est_t.append(stamp_s(msg.header.stamp))
-        data.d_hat.append(entry[0])
-        data.sigma_d.append(entry[1])
-
-
-def make_watcher(data: Collected, namespace: str, context=None):
-    """A small rclpy node subscribing to ground truth, beliefs, status and episode_end."""
-    from aicon_msgs.msg import AiconStatus, EstimatorBeliefArray
-    from nav_msgs.msg import Odometry
-    from rclpy.node import Node
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import UInt64
-
-    # Best effort matches any publisher; over loopback nothing of interest gets lost.
-    qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
-    ns = namespace.rstrip("/")
-    node = Node("aicon_run_watcher", namespace=ns or "/", context=context)
-
-    def on_robot(msg):
-        data.gt_t.append(stamp_s(msg.header.stamp))
-        p = msg.pose.pose.position
-        data.robot_xy.append((p.x, p.y))
-
-    def on_target(msg):
-        data.target_t.append(stamp_s(msg.header.stamp))
-        p = msg.pose.pose.position
-        data.target_xy.append((p.x, p.y))
-
-    def on_beliefs(msg):
-        _add_belief(data, msg)
-
-    def on_status(msg):
-        data.act_t.append(stamp_s(msg.header.stamp))
-        data.action.append(list(msg.action))
-        data.action_labels = list(msg.action_labels)
-
-    def on_end(_msg):
-        data.episode_end = True
-
-    node.create_subscription(Odometry, "ground_truth/robot", on_robot, qos)
-    node.create_subscription(Odometry, "ground_truth/target", on_target, qos)
-    node.create_subscription(EstimatorBeliefArray, "aicon/beliefs", on_beliefs, qos)
-    node.create_subscription(AiconStatus, "aicon/status", on_status, qos)
-    node.create_subscription(UInt64, "episode_end", on_end, qos)
-    return node
-
-
-# ---- plotting and summary -------------------------------------------------------------------
-
-def summarize(data: Collected, d_star: float, last: int = 100):
-    import numpy as np
-
-    out = {"steps": len(data.gt_t), "d_star": d_star}
-    n = min(len(data.robot_xy), len(data.target_xy))
-    if n:
-        r = np.asarray(data.robot_xy[:n])
-        t = np.asarray(data.target_xy[:n])
-        d = np.linalg.norm(t - r, axis=1)
-        out["mean_abs_error_last"] = float(np.mean(np.abs(d[-last:] - d_star)))
-        out["last_steps"] = int(min(last, n))
-        out["final_distance"] = float(d[-1])
-    return out
-
-
-def plot(data: Collected, d_star: float, path: Path, title: str):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, ax = plt.subplots(2, 2, figsize=(11, 8))
-    n = min(len(data.robot_xy), len(data.target_xy))
-    r = np.asarray(data.robot_xy[:n]).reshape(-1, 2)
-    tg = np.asarray(data.target_xy[:n]).reshape(-1, 2)
-    t0 = data.gt_t[0] if data.gt_t else 0.0
-    a = ax[0, 0]
-    if n:
-        a.plot(r[:, 0], r[:, 1], label="robot")
-        a.plot(tg[:, 0], tg[:, 1], "r", label="target")
-        a.plot(r[0, 0], r[0, 1], "ko", ms=4, label="start")
-        a.plot(tg[-1, 0], tg[-1, 1], "r*", ms=10)
-        a.add_patch(plt.Circle(tuple(tg[-1]), d_star, fill=False, ls=":", color="gray"))
-    a.set_aspect("equal", adjustable="datalim")
-    a.set_title("trajectory (world frame)")
-    a.set_xlabel("x [m]")
-    a.set_ylabel("y [m]")
-    a.legend(loc="best", fontsize=8)
-
-    a = ax[0, 1]
-    if n:
-        d = np.linalg.norm(tg - r, axis=1)
-        a.plot(np.asarray(data.gt_t[:n]) - t0, d, "k", label="true d")
-    if data.est_t:
-        te = np.asarray(data.est_t) - t0
-        dh = np.asarray(data.d_hat)
-        sd = np.asarray(data.sigma_d)
-        a.plot(te, dh, "C0", label="estimated d")
-        a.fill_between(te, dh - sd, dh + sd, color="C0", alpha=0.25, label="± σ_d")
-    a.axhline(d_star, color="gray", ls="--", label="d*")
-    a.set_title("distance to target")
-    a.set_xlabel("t [s]")
-    a.set_ylabel("d [m]")
-    a.legend(loc="best", fontsize=8)
-
-    a = ax[1, 0]
-    if data.est_t:
-        a.semilogy(np.asarray(data.est_t) - t0, np.maximum(np.asarray(data.sigma_d), 1e-12))
-    a.set_title("distance uncertainty σ_d")
-    a.set_xlabel("t [s]")
-    a.set_ylabel("σ_d [m]")
-
-    a = ax[1, 1]
-    if data.act_t:
-        acts = np.asarray(data.action)
-        for j in range(acts.shape[1]):
-            label = data.action_labels[j] if j < len(data.action_labels) else f"a{j}"
-            a.plot(np.asarray(data.act_t) - t0, acts[:, j], label=label)
-        a.legend(loc="best", fontsize=8)
-    a.set_title("actions (commands issued)")
-    a.set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def collected_from_bag(bag: Path, namespace: str = "") -> Collected:
-    """The runner's time series read back from the bag (complete; the live watcher is best
-    effort and can miss messages on a loaded machine)."""
-    from aicon_ros.bag.reader import read_topics
-
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    names = [f"{ns}/{t}" for t in ("ground_truth/robot", "ground_truth/target", "aicon/beliefs",
-                                   "aicon/status", "episode_end")]
-    got = read_topics(bag, names)
-    data = Collected()
-    for _, m in got[names[0]]:
-        data.gt_t.append(stamp_s(m.header.stamp))
-        data.robot_xy.append((m.pose.pose.position.x, m.pose.pose.position.y))
-    for _, m in got[names[1]]:
-        data.target_t.append(stamp_s(m.header.stamp))
-        data.target_xy.append((m.pose.pose.position.x, m.pose.pose.position.y))
-    for _, m in got[names[2]]:
-        _add_belief(data, m)
-    for _, m in got[names[3]]:
-        data.act_t.append(stamp_s(m.header.stamp))
-        data.action.append(list(m.action))
-        data.action_labels = list(m.action_labels)
-    data.episode_end = bool(got[names[4]])
-    return data
-
-
-def plot_from_bag(bag: Path, png: Path) -> bool:
-    """Use the bags helper's analysis when it offers a one-run plot; False if not available."""
-    try:
-        from aicon_ros.analysis import runs
-    except Exception:
-        return False
-    fn = getattr(runs, "plot_run", None)
-    if fn is None:
-        return False
-    try:
-        fn(bag, png)
-        return png.exists()
-    except Exception as exc:
-        print(f"aicon-run: bag analysis failed ({exc}); plotting collected data", file=sys.stderr)
-        return False
-
-
-# ---- main -----------------------------------------------------------------------------------
-
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    ours, ros_args = split_ros_args(argv)
-    args = build_parser().parse_args(ours)
-    try:
-        scenario_path = find_scenario(args.scenario)
-    except FileNotFoundError as exc:
-        print(f"aicon-run: {exc}", file=sys.stderr)
-        return 2
+def make_plan(args, ros_args) -> Plan:
+    """Resolve scenario, model and outputs; the command lines of the processes to start.
+    Raises FileNotFoundError / ValueError with a message for the user."""
     from sim_node.scenario import load_scenario
 
-    try:
-        sc = load_scenario(str(scenario_path))
-    except ValueError as exc:
-        print(f"aicon-run: {exc}", file=sys.stderr)
-        return 2
-    actuation = sc.params.static.actuation
-    try:
-        model = args.model or model_for_scenario(sc.name, actuation)
-    except FileNotFoundError as exc:
-        print(f"aicon-run: {exc}", file=sys.stderr)
-        return 2
+    scenario_path = find_config("scenarios", args.scenario).resolve()
+    sc = load_scenario(str(scenario_path))
+    model = args.model or model_for_scenario(sc.name, sc.params.static.actuation)
     steps = args.steps or sc.episode_steps
-    d_star = float(sc.desired_distance)
+    mode = "realtime" if args.realtime else "lockstep"
+    name = args.namespace.strip("/")
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = Path(args.out or f"results/{scenario_path.stem}-{Path(model).stem}-{stamp}").resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    env = run_env()
-    mode = "realtime" if args.realtime else "lockstep"
+    dt = float(sc.params.dt)
+    timeout = args.timeout or (120.0 + steps * (dt * 3 if args.realtime else 0.2))
+    plan = Plan(sc, scenario_path, model, steps, mode, f"/{name}" if name else "", out,
+                not args.no_record and executable("aicon-bag") is not None, timeout)
     # Under a namespace several graphs may share one domain, and /clock is global: the
     # controller then runs on the wall clock (it is triggered by measurements either way).
-    use_sim = "false" if args.namespace.strip("/") else "true"
+    use_sim = "false" if name else "true"
+    ns_args = ["-r", f"__ns:={plan.namespace}"] if name else []
+    d_star = plan.d_star
+    if plan.record:
+        # Typed topics: subscribed before any publisher exists, so nothing of the episode is
+        # missed. On sim time like the nodes: header-less messages get simulated log times.
+        stamped = not any(a.replace(" ", "") in ("stamped:=false", "stamped:=False")
+                          for a in ros_args)
+        topics = graph_topics(sc, plan.namespace, stamped=stamped)
+        custom = {"d_star": f"{d_star:g}", "scenario": scenario_path.stem, "model": model,
+                  "steps": steps, "mode": mode}
+        plan.commands["recorder"] = [
+            executable("aicon-bag"), "record", *(f"{t}:{typ}" for t, typ in topics),
+            "-o", str(plan.bag_dir), "--ready-file", str(plan.ready_file),
+            *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}")),
+            "--ros-args", "-p", f"use_sim_time:={use_sim}"]
+    plan.commands["aicon_node"] = [
+        executable("aicon-node"), "--ros-args", *ns_args, "-p", f"model:={model}",
+        "-p", f"use_sim_time:={use_sim}", "-p", f"model_params.d_desired:={d_star}",
+        *ros_args[1:]]
+    plan.commands["sim_node"] = [
+        executable("aicon-sim"), "--ros-args", *ns_args, "-p", f"scenario:={scenario_path}",
+        "-p", f"mode:={mode}", "-p", f"episode_steps:={steps}"]
+    return plan
 
-    ns_args = ["-r", f"__ns:=/{args.namespace.strip('/')}"] if args.namespace.strip("/") else []
-    node_cmd = [executable("aicon-node"), "--ros-args", *ns_args, "-p", f"model:={model}",
-                "-p", f"use_sim_time:={use_sim}",
-                "-p", f"model_params.d_desired:={d_star}"] + ros_args[1:]
-    sim_cmd = [executable("aicon-sim"), "--ros-args", *ns_args,
-               "-p", f"scenario:={scenario_path}", "-p", f"mode:={mode}",
-               "-p", f"episode_steps:={steps}"]
-    bag_exe = executable("aicon-bag")
-    record = not args.no_record and bag_exe is not None
-    bag_dir = out / "bag"
-    ready = out / ".recorder_ready"
-    if record and bag_dir.exists():
-        shutil.rmtree(bag_dir)
-    with contextlib.suppress(OSError):
-        ready.unlink()
-    # The recorder starts first and subscribes to the graph's full topic list (typed, so
-    # before any publisher exists): nothing of the episode can be published before it listens.
-    # On sim time like the nodes (its own timers use the steady clock), so header-less
-    # messages (episode_end) get simulated log times.
-    stamped = not any(a.replace(" ", "") in ("stamped:=false", "stamped:=False")
-                      for a in ros_args)
-    topics = graph_topics(sc, args.namespace, stamped=stamped)
-    bag_cmd = [bag_exe, "record", *(f"{t}:{typ}" for t, typ in topics), "-o", str(bag_dir),
-               "--ready-file", str(ready), "--custom", f"d_star={d_star:g}",
-               "--custom", f"scenario={scenario_path.stem}", "--custom", f"model={model}",
-               "--custom", f"steps={steps}", "--custom", f"mode={mode}",
-               "--ros-args", "-p", f"use_sim_time:={use_sim}"] if record else None
 
+# ---- running it -----------------------------------------------------------------------------
+
+
+class Supervisor:
+    """The run's child processes, each in its own process group, with its log in ``log_dir``."""
+
+    def __init__(self, env: dict, log_dir: Path):
+        self.env, self.log_dir = env, log_dir
+        self.procs: dict[str, object] = {}
+
+    def start(self, name: str, cmd: list[str]) -> None:
+        self.procs[name] = start_process(cmd, self.env, self.log_dir / f"{name}.log")
+
+    def check(self) -> None:
+        """RuntimeError (with the end of its log) if a child has exited."""
+        for name, proc in self.procs.items():
+            if proc.poll() is not None:
+                raise RuntimeError(f"{name} exited early (code {proc.returncode}):\n"
+                                   f"{self.tail(name)}")
+
+    def tail(self, name: str, n: int = 15) -> str:
+        try:
+            text = (self.log_dir / f"{name}.log").read_text(errors="replace")
+        except OSError:
+            return ""
+        return "\n".join(text.splitlines()[-n:])
+
+    def stop_all(self, order) -> None:
+        """Stop the children in ``order`` (names), then any others."""
+        names = [n for n in order if n in self.procs]
+        for name in names + [n for n in self.procs if n not in names]:
+            stop_process_group(self.procs[name])
+
+
+class EpisodeWatcher(Node):
+    """Counts ground-truth steps and sees ``episode_end``; with ``keep`` it also keeps the
+    messages :func:`aicon_ros.analysis.runs.build_run` needs (runs without a bag)."""
+
+    TYPES = {GT_ROBOT: Odometry, GT_TARGET: Odometry, BELIEFS: EstimatorBeliefArray,
+             STATUS: AiconStatus, EPISODE_END: UInt64}
+
+    def __init__(self, namespace: str, context, keep: bool):
+        super().__init__("aicon_run_watcher", namespace=namespace or "/", context=context)
+        self.steps, self.episode_end, self.keep = 0, False, keep
+        self.series = {key: [] for key in (GT_ROBOT, GT_TARGET, BELIEFS, STATUS)}
+        # Best effort matches any publisher; over loopback nothing of interest gets lost.
+        qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for key, typ in self.TYPES.items():
+            self.create_subscription(typ, key, functools.partial(self._on_message, key), qos)
+
+    def _on_message(self, key, msg):
+        if key == EPISODE_END:
+            self.episode_end = True
+            return
+        if key == GT_ROBOT:
+            self.steps += 1
+        if self.keep:
+            self.series[key].append((header_ns(msg), msg))
+
+
+def supervise(plan: Plan, env: dict, quiet: bool):
+    """Start the processes, wait for episode_end, stop them. Returns (exit code, wall time,
+    the watcher's series)."""
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
 
-    print(f"aicon-run: scenario {scenario_path.stem} ({actuation}), model {model}, {steps} steps,"
-          f" {mode}; ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; output {out}")
-    children: list[Child] = []
-    data = Collected()
-    timeout = args.timeout or (120.0 + steps * (sc_dt(sc) * 3 if args.realtime else 0.2))
-    t_begin = time.monotonic()
-    rc = 0
-    context = None
-    bar = None
     for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID"):
         os.environ[key] = env[key]  # the watcher joins the same graph
+    procs = Supervisor(env, plan.out)
+    t_begin = time.monotonic()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    watcher = EpisodeWatcher(plan.namespace, context, keep=not plan.record)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(watcher)
+    bar, rc = None, 0
+
+    def wait(pred, limit, what):
+        end = time.monotonic() + limit
+        while not pred():
+            procs.check()
+            if time.monotonic() > end:
+                raise TimeoutError(f"timed out after {limit:g} s waiting for {what}")
+            executor.spin_once(timeout_sec=0.05)
+
     try:
-        context = rclpy.Context()
-        rclpy.init(context=context)
-        from rclpy.executors import SingleThreadedExecutor
-
-        ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
-        watcher = make_watcher(data, ns, context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(watcher)
-
-        def spin_until(pred, limit, what):
-            end = time.monotonic() + limit
-            while not pred():
-                for c in children:
-                    if not c.alive():
-                        raise RuntimeError(f"{c.name} exited early (code {c.proc.returncode}):\n"
-                                           f"{c.tail()}")
-                if time.monotonic() > end:
-                    raise TimeoutError(f"timed out after {limit:g} s waiting for {what}")
-                executor.spin_once(timeout_sec=0.05)
-
-        if record:
-            children.append(start("recorder", bag_cmd, env, out))
-            spin_until(ready.exists, 60.0, "the recorder")
+        if plan.record:
+            procs.start("recorder", plan.commands["recorder"])
+            wait(plan.ready_file.exists, 60.0, "the recorder")
         # Controller before sim_node: sim_node publishes step 0 as soon as its publishers
         # exist, and a first command lost to discovery would stall lock-step for good (the
         # controller drops re-sent stamps). Long-lived subscribers are matched in time.
-        children.append(start("aicon_node", node_cmd, env, out))
-        spin_until(lambda: sum(watcher.count_publishers(f"{ns}/{t}") for t in (
-            "cmd_vel", "wheel_cmd", "cmd_accel")) > 0, 120.0,
-            "aicon_node to compile and come up")
-        children.append(start("sim_node", sim_cmd, env, out))
-        if not args.quiet:
+        procs.start("aicon_node", plan.commands["aicon_node"])
+        wait(lambda: sum(watcher.count_publishers(f"{plan.namespace}/{topic}")
+                         for topic, _ in COMMANDS.values()) > 0, 120.0,
+             "aicon_node to compile and come up")
+        procs.start("sim_node", plan.commands["sim_node"])
+        if not quiet:
             from tqdm import tqdm
 
-            bar = tqdm(total=steps, unit="step", desc="episode", dynamic_ncols=True)
-        shown = 0
+            bar = tqdm(total=plan.steps, unit="step", desc="episode", dynamic_ncols=True)
 
         def progress():
-            nonlocal shown
-            n = min(len(data.gt_t), steps)
-            if bar is not None and n > shown:
-                bar.update(n - shown)
-            shown = n
-            return data.episode_end
+            if bar is not None:
+                bar.update(min(watcher.steps, plan.steps) - bar.n)
+            return watcher.episode_end
 
-        spin_until(progress, timeout - (time.monotonic() - t_begin), "episode_end")
+        wait(progress, plan.timeout - (time.monotonic() - t_begin), "episode_end")
         executor.spin_once(timeout_sec=0.2)  # the last beliefs/status in flight
-        if bar is not None:
-            bar.close()
-            bar = None
     except (RuntimeError, TimeoutError) as exc:
         print(f"aicon-run: {exc}", file=sys.stderr)
         rc = 1
@@ -520,51 +336,73 @@ def main(argv=None) -> int:
     finally:
         if bar is not None:
             bar.close()
-        # sim first (no new data), controller, recorder last so it flushes everything
-        for c in sorted(children, key=lambda c: {"sim_node": 0, "aicon_node": 1}.get(c.name, 2)):
-            stop(c)
-        if context is not None:
-            with contextlib.suppress(Exception):
-                executor.shutdown()
-                watcher.destroy_node()
-            context.try_shutdown()
+        procs.stop_all(("sim_node", "aicon_node", "recorder"))  # recorder last: it flushes
+        with contextlib.suppress(Exception):
+            executor.shutdown()
+            watcher.destroy_node()
+        context.try_shutdown()
         with contextlib.suppress(OSError):
-            ready.unlink()
-        from aicon_ros.rosutil import clean_stale_shm
-
+            plan.ready_file.unlink()
         clean_stale_shm(time.time() - (time.monotonic() - t_begin) - 5.0)
+    return rc, time.monotonic() - t_begin, watcher.series
 
-    wall = time.monotonic() - t_begin
-    if record and bag_dir.exists():
+
+def episode_run(plan: Plan, series: dict):
+    """The episode as an analysis Run: from the bag, else from the watcher's messages."""
+    from aicon_ros.analysis.runs import build_run, load_runs
+
+    if plan.record and plan.bag_dir.exists():
         try:
-            data = collected_from_bag(bag_dir, args.namespace)
-        except Exception as exc:  # noqa: BLE001 - fall back to what the watcher saw
-            print(f"aicon-run: reading the bag failed ({exc}); using live data", file=sys.stderr)
-    summary = summarize(data, d_star)
-    summary.update({"scenario": str(scenario_path), "model": model, "mode": mode,
+            runs = load_runs(plan.bag_dir, d_star=plan.d_star, namespace=plan.namespace,
+                             split_episodes=False)
+            return runs[0] if runs else None
+        except Exception as exc:  # noqa: BLE001 - a damaged bag must not lose the logs
+            print(f"aicon-run: reading the bag failed ({exc}); try aicon-bag repair",
+                  file=sys.stderr)
+            return None
+    return build_run(plan.out.name, plan.d_star, series)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ours, ros_args = split_ros_args(argv)
+    args = build_parser().parse_args(ours)
+    try:
+        plan = make_plan(args, ros_args)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"aicon-run: {exc}", file=sys.stderr)
+        return 2
+    plan.out.mkdir(parents=True, exist_ok=True)
+    if plan.record and plan.bag_dir.exists():
+        shutil.rmtree(plan.bag_dir)
+    with contextlib.suppress(OSError):
+        plan.ready_file.unlink()
+    env = run_env()
+    print(f"aicon-run: scenario {plan.scenario_path.stem} ({plan.scenario.params.static.actuation}"
+          f"), model {plan.model}, {plan.steps} steps, {plan.mode}; "
+          f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; output {plan.out}")
+    rc, wall, series = supervise(plan, env, args.quiet)
+
+    run = episode_run(plan, series)
+    summary = run.episode_summary() if run is not None else {"steps": 0, "d_star": plan.d_star}
+    summary.update({"scenario": str(plan.scenario_path), "model": plan.model, "mode": plan.mode,
                     "wall_s": wall, "ok": rc == 0})
-    png = out / "run.png"
-    if not args.no_plot and data.gt_t:
-        if not (record and bag_dir.exists() and plot_from_bag(bag_dir, png)):
-            plot(data, d_star, png, f"{scenario_path.stem} / {model} ({mode})")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    png = plan.out / "run.png"
+    if not args.no_plot and run is not None and run.t_gt.size:
+        from aicon_ros.analysis.plots import plot_run
+
+        plot_run(run, png, plan.title)
+    (plan.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     err = summary.get("mean_abs_error_last")
     if err is not None:
         print(f"aicon-run: {summary['steps']} steps in {wall:.1f} s; mean |d - d*| over the last "
-              f"{summary['last_steps']} steps = {err:.3f} m (d* = {d_star:g} m)")
-    if record and bag_dir.exists():
-        print(f"aicon-run: bag  {bag_dir}")
+              f"{summary['last_steps']} steps = {err:.3f} m (d* = {plan.d_star:g} m)")
+    if plan.record and plan.bag_dir.exists():
+        print(f"aicon-run: bag  {plan.bag_dir}")
     if png.exists():
         print(f"aicon-run: plot {png}")
-    print(f"aicon-run: logs and summary in {out}")
+    print(f"aicon-run: logs and summary in {plan.out}")
     return rc
-
-
-def sc_dt(sc) -> float:
-    try:
-        return float(sc.params.dt)
-    except Exception:
-        return 0.05
 
 
 if __name__ == "__main__":
