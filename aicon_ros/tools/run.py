@@ -261,14 +261,16 @@ class EpisodeWatcher(Node):
 
     def __init__(self, namespace: str, context, keep: bool):
         super().__init__("aicon_run_watcher", namespace=namespace or "/", context=context)
-        self.steps, self.episode_end, self.keep = 0, False, keep
+        self.steps, self.received, self.episode_end, self.keep = 0, 0, False, keep
         self.series = {key: [] for key in (GT_ROBOT, GT_TARGET, BELIEFS, STATUS)}
-        # Best effort matches any publisher; over loopback nothing of interest gets lost.
-        qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT)
+        # Reliable, as the graph publishes these: without a bag the summary is computed from
+        # what arrives here, and best effort dropped messages on a loaded machine.
+        qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
         for key, typ in self.TYPES.items():
             self.create_subscription(typ, key, functools.partial(self._on_message, key), qos)
 
     def _on_message(self, key, msg):
+        self.received += 1
         if key == EPISODE_END:
             self.episode_end = True
             return
@@ -326,7 +328,14 @@ def supervise(plan: Plan, env: dict, quiet: bool):
             return watcher.episode_end
 
         wait(progress, plan.timeout - (time.monotonic() - t_begin), "episode_end")
-        executor.spin_once(timeout_sec=0.2)  # the last beliefs/status in flight
+        # episode_end may overtake the last steps' messages: take what is still in flight
+        # until 0.2 s pass without any (at most 5 s).
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end:
+            before = watcher.received
+            executor.spin_once(timeout_sec=0.2)
+            if watcher.received == before:
+                break
     except (RuntimeError, TimeoutError) as exc:
         print(f"aicon-run: {exc}", file=sys.stderr)
         rc = 1
