@@ -3,15 +3,12 @@ see part of it (no ROS, no JAX compile).
 
 A scenario's *features* come from its world parameters, a model's from its structure:
 
-| feature | scenario has it when | model has it when |
-|---|---|---|
-| actuation (velocity, acceleration, diffdrive) | `actuation:` | its action labels ([vx, vy, wz], [ax, ay, alpha], [v_left, v_right]) |
-| `velocity` sensor | sensors.velocity.enabled | it uses channel `vel` |
-| `visual` sensor | sensors.visual.enabled | it uses `target/theta` (or phi, rates) |
-| `camera` sensor (E5) | sensors.camera.enabled | it uses `target/edges` |
-| `target_velocity` sensor (E3) | sensors.target_velocity.enabled | it uses `target/vel` |
-| `fov` (E4) | sensors.fov_deg < 360 | an interconnection is weighted by a visibility estimate |
-| `obstacles` (E6) | the number of obstacles | the number of `obstacle{i}` estimators |
+- actuation (velocity, acceleration, diffdrive): the scenario's `actuation:`; the model's
+  action labels ([vx, vy, wz], [ax, ay, alpha], [v_left, v_right]);
+- `velocity`, `visual`, `camera` (E5), `target_velocity` (E3) sensors: enabled in the
+  scenario; the model reads `vel`, `target/theta` (phi, rates), `target/edges`, `target/vel`;
+- `fov` (E4): sensors.fov_deg < 360; an interconnection weighted by a visibility estimate;
+- `obstacles` (E6): the number of obstacles; the number of `obstacle{i}` estimators.
 
 A model covers a scenario when the actuation and the obstacle count are equal and every
 sensor and FOV feature agrees both ways: a sensor the model does not read would be ignored

@@ -495,7 +495,7 @@ class CompiledModel:
                 good = jnp.isfinite(var) & (var > 0.0) & (var < params["measurement_bound"])
                 reported[ch] = jnp.where(good, jnp.sqrt(jnp.where(good, var, 1.0)), jnp.nan)
         z_ic, std_ic = [], []
-        for k, ic in enumerate(self.spec.interconnections):
+        for ic in self.spec.interconnections:
             z_ic.append(jnp.concatenate([zs[ch] for ch in ic.channels]))
             rep = jnp.concatenate([reported[ch] for ch in ic.channels])
             configured = jnp.broadcast_to(jnp.asarray(params[ic.noise]), rep.shape)
