@@ -49,7 +49,7 @@ def test_linear_gaussian_model_equals_independent_kalman_filter():
             return jnp.asarray(a) @ x + jnp.asarray(b) @ jnp.asarray(u) + w
 
         mean, cov = ekf.predict(mean, cov, forward, jnp.asarray(q**2 * 0.1), 0.0)
-        mean, cov, ok, _, _ = ekf.update(mean, cov, _idx(n), constraint, PARAMS, jnp.asarray(z),
+        mean, cov, ok, _, _, _ = ekf.update(mean, cov, _idx(n), constraint, PARAMS, jnp.asarray(z),
                                          jnp.asarray(r), True, 0.0)
         assert bool(ok)
     np.testing.assert_allclose(mean, x_ref, rtol=1e-9, atol=1e-10)
@@ -70,7 +70,7 @@ def test_implicit_constraint_equals_explicit_ekf(sign):
     def constraint(states, zz, params):
         return sign * (_visual_angle(states[0])[None] - zz)
 
-    mean, cov, _, _, _ = ekf.update(x, p, _idx(2), constraint, PARAMS, jnp.array([z]),
+    mean, cov, _, _, _, _ = ekf.update(x, p, _idx(2), constraint, PARAMS, jnp.array([z]),
                                     jnp.array([r]), True, 0.0)
     h = np.asarray(jax.grad(_visual_angle)(x))[None, :]
     s = h @ np.asarray(p) @ h.T + r**2
@@ -95,7 +95,7 @@ def test_interconnection_of_two_estimators_is_the_joint_update_cross_covariance_
     def constraint(states, zz, params):
         return (states[0][0] * states[1][1] + states[1][0])[None] - zz
 
-    mean, cov, ok, _, _ = ekf.update(jnp.asarray(x), jnp.asarray(p), index, constraint, PARAMS,
+    mean, cov, ok, _, _, _ = ekf.update(jnp.asarray(x), jnp.asarray(p), index, constraint, PARAMS,
                                      z, r, True, 0.0)
     assert bool(ok)
     h = np.array([[x[3], 0.0, 1.0, x[0], 0.0]])
@@ -113,13 +113,13 @@ def test_masked_or_degenerate_update_is_skipped_without_nan():
     def constraint(states, z, params):
         return states[0][:1] - z
 
-    m2, c2, ok, _, _ = ekf.update(mean, cov, _idx(2), constraint, PARAMS, jnp.array([5.0]),
+    m2, c2, ok, _, _, _ = ekf.update(mean, cov, _idx(2), constraint, PARAMS, jnp.array([5.0]),
                                   jnp.array([0.1]), False, 0.0)
     assert not bool(ok)
     np.testing.assert_array_equal(m2, mean)
     np.testing.assert_array_equal(c2, cov)
     # Zero-variance prior and zero noise: S = 0, the update must be refused, not NaN.
-    m2, c2, ok, _, _ = ekf.update(mean, jnp.zeros((2, 2)), _idx(2), constraint, PARAMS,
+    m2, c2, ok, _, _, _ = ekf.update(mean, jnp.zeros((2, 2)), _idx(2), constraint, PARAMS,
                                   jnp.array([5.0]), jnp.array([0.0]), True, 0.0, iterations=3)
     assert not bool(ok)
     assert np.all(np.isfinite(m2)) and np.all(np.isfinite(c2))
@@ -168,9 +168,9 @@ def test_iterated_update_reaches_the_posterior_mode_of_a_nonlinear_constraint():
         c = 2.0 * np.arcsin(x[1] / x[0]) - z
         return 0.5 * dx @ np.linalg.solve(p0, dx) + 0.5 * c * c / r**2
 
-    one, _, _, _, _ = ekf.update(jnp.asarray(x0), jnp.asarray(p0), _idx(2), constraint, PARAMS,
+    one, _, _, _, _, _ = ekf.update(jnp.asarray(x0), jnp.asarray(p0), _idx(2), constraint, PARAMS,
                                  jnp.array([z]), jnp.array([r]), True, 0.0)
-    it, _, _, _, _ = ekf.update(jnp.asarray(x0), jnp.asarray(p0), _idx(2), constraint, PARAMS,
+    it, _, _, _, _, _ = ekf.update(jnp.asarray(x0), jnp.asarray(p0), _idx(2), constraint, PARAMS,
                                 jnp.array([z]), jnp.array([r]), True, 0.0, iterations=6)
     # Reference mode by Newton iterations on the numpy objective (finite-difference Hessian).
     x = np.asarray(it, dtype=float).copy()
@@ -202,7 +202,7 @@ def test_innovation_above_the_gate_adds_manoeuvre_noise_to_every_connected_state
         return ekf.update(mean, cov, _idx(3), bearing, PARAMS, jnp.array([z]), jnp.array([0.01]),
                           True, 0.0, gate=gate, manoeuvre=man, inflation_max=1e6)
 
-    _, c_far, _, nis, beta = run(0.4, 9.0)
+    _, c_far, _, nis, beta, _ = run(0.4, 9.0)
     s = 0.01**2 + 0.01**2
     assert float(nis) == pytest.approx(0.4**2 / s)
     assert float(beta) == pytest.approx((0.4**2 / s / 9.0 - 1.0) * s / 0.01**2)
@@ -211,8 +211,8 @@ def test_innovation_above_the_gate_adds_manoeuvre_noise_to_every_connected_state
     prior_d = float(cov[1, 1]) + float(beta) * 0.1**2
     np.testing.assert_allclose(c_far[1, 1], prior_d, rtol=1e-9)  # d not seen: inflated only
     assert float(c_far[2, 2]) > 100 * float(cov[2, 2])
-    m_near, c_near, _, _, beta_near = run(0.02, 9.0)
-    m_plain, c_plain, _, _, _ = run(0.02, None)
+    m_near, c_near, _, _, beta_near, _ = run(0.02, 9.0)
+    m_plain, c_plain, _, _, _, _ = run(0.02, None)
     assert float(beta_near) == 0.0
     np.testing.assert_allclose(m_near, m_plain)
     np.testing.assert_allclose(c_near, c_plain)

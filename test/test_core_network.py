@@ -179,7 +179,7 @@ def test_lookahead_equals_feeding_expected_measurements(base, moving_state):
     state, obs, applied, params = moving_state
     a = jnp.array([1.0, -2.0, 0.3])
     pm, pc = base._predict(state.mean, state.cov, a, params)
-    _, fast, _, _, _ = base._update(pm, pc, obs, applied, params, innovation=False)
+    _, fast, *_ = base._update(pm, pc, obs, applied, params, innovation=False)
     mean, cov = pm, pc
     for k, ic in enumerate(base.spec.interconnections):
         idx, sizes = base._ic_index[k]
@@ -188,7 +188,7 @@ def test_lookahead_equals_feeding_expected_measurements(base, moving_state):
             ic.constraint, tuple(mean[i] for i in parts), obs.z[k], params
         )
         z_exp = obs.z[k] - jnp.linalg.solve(g, res)
-        mean2, cov, ok, nis, _ = ekf.update(mean, cov, base._ic_index[k], ic.constraint, params,
+        mean2, cov, ok, nis, _, _ = ekf.update(mean, cov, base._ic_index[k], ic.constraint, params,
                                             z_exp, obs.std[k], True, params["cov_floor"])
         assert bool(ok) and float(nis) < 1e-12
         np.testing.assert_allclose(mean2, mean, atol=1e-12)
@@ -228,7 +228,7 @@ def test_goal_terms_sum_to_goal_and_exact_expectation(base, moving_state):
     p = base.default_params(w_distance_error=1.0, w_distance_variance=1.0, w_distance_std=0.0)
     goal, _ = base.lookahead_goal(state.action, state, zs, applied, p)
     pm, pc = base._predict(state.mean, state.cov, state.action, p)
-    mean, cov, _, _, _ = base._update(pm, pc, zs, applied, p, innovation=False)
+    mean, cov, *_ = base._update(pm, pc, zs, applied, p, innovation=False)
     post = base.marginals(mean, cov)
     mu, var = post["target"].mean[1], post["target"].cov[1, 1]
     np.testing.assert_allclose(goal, (mu - p["d_desired"]) ** 2 + var, rtol=1e-12)

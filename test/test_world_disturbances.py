@@ -137,15 +137,16 @@ def test_obstacles_start_frame_channels_and_collisions():
     p = sc({"start": {"bearing": np.pi / 2}, "obstacles": [
         {"position": [10.0, 0.0], "radius": 1.0, "frame": "start"},
         {"position": [50.0, 50.0], "radius": 2.0, "velocity": [1.0, 0.0], "frame": "world"}]})
-    assert W.channel_names(2)[-6:] == [f"obstacle1/{c}" for c in W.VISUAL_CHANNELS] + [
-        "obstacle1/edges", "obstacle1/edges_dot"]
+    assert W.channel_names(2)[-7:] == [f"obstacle1/{c}" for c in W.VISUAL_CHANNELS] + [
+        "obstacle1/edges", "obstacle1/edges_dot", "obstacle1/visible"]
     s0 = jax.device_get(init_world(jax.random.PRNGKey(0), p))
     np.testing.assert_allclose(s0.pose[:2], [0.0, 20.0], atol=1e-12)
     np.testing.assert_allclose(s0.obstacle_pos, [[0.0, 10.0], [50.0, 50.0]], atol=1e-12)
     # Drive straight at the target through obstacle 0 (robot faces the target).
     states, meas, mask = scan_run(p, [[4.0, 0.0, 0.0]] * 60)
     names = set(W.channel_names(2))
-    assert set(meas) == names | {n + W.VAR_SUFFIX for n in names}
+    reported = {n + W.VAR_SUFFIX for n in names if not n.endswith("/visible")}
+    assert set(meas) == names | reported
     y = states.pose[:, 1]
     hit = np.abs(y - 10.0) < 1.0 + 0.3
     np.testing.assert_array_equal(states.collided[:, 1], hit)

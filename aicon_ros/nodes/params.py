@@ -113,21 +113,26 @@ MODEL_PARAMS = (
     *(M(k, "action limit (norm of its components)", 0.0, runtime=True, lo_open=True)
       for k in ACTION_LIMITS),
     *(M(k, "goal weight", 0.0, runtime=True)
-      for k in ("w_distance_error", "w_distance_variance", "w_distance_std", "w_out_of_view",
-                "w_safety")),
+      for k in ("w_distance_error", "w_distance_variance", "w_distance_std", "w_safety")),
     *(M(k, "constant of the robot and its world, " + _FIXED)
       for k in ("dt", "d_safety", "half_fov", "wheel_separation")),
     *(M(k, "measurement noise std where a message reports none, " + _FIXED)
       for k in ("sigma_vel", "sigma_theta", "sigma_phi", "sigma_theta_dot", "sigma_phi_dot",
-                "sigma_target_vel", "sigma_edges", "sigma_edges_dot", "floor_theta_dot",
-                "floor_phi_dot")),
+                "sigma_target_vel", "sigma_edges", "sigma_edges_dot", "sigma_visible",
+                "floor_theta_dot", "floor_phi_dot", "floor_edges_dot")),
     *(M(k, "process noise or prior of an estimator, " + _FIXED)
-      for k in ("q_robot", "q_target", "q_obstacle", "manoeuvre_target", "prior_mean_robot",
+      for k in ("q_robot", "q_target", "q_obstacle", "q_visibility", "prior_mean_robot",
                 "prior_std_robot", "prior_mean_target", "prior_std_target",
-                "prior_mean_obstacle", "prior_std_obstacle")),
+                "prior_mean_obstacle", "prior_std_obstacle", "prior_mean_visibility",
+                "prior_std_visibility")),
+    *(M(k, "manoeuvre model of an estimator (jumps, sustained agility), " + _FIXED)
+      for k in ("manoeuvre_robot", "manoeuvre_target", "manoeuvre_obstacle", "agility_target",
+                "manoeuvre_adaptation", "manoeuvre_level_min", "manoeuvre_level_max")),
+    *(M(k, "E4 visibility estimate, " + _FIXED)
+      for k in ("fov_edge", "visibility_memory", "weight_floor")),
     *(M(k, "numerical safeguard of the filter, " + _FIXED)
-      for k in ("innovation_gate", "inflation_max", "noise_adaptation", "noise_scale_max",
-                "cov_floor", "measurement_bound", "state_bound")),
+      for k in ("innovation_gate", "jump_gate", "inflation_max", "cov_floor",
+                "measurement_bound", "state_bound")),
 )
 MODEL_PARAM_BY_NAME = {p.name: p for p in MODEL_PARAMS}
 
