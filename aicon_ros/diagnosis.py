@@ -77,7 +77,7 @@ def unseen_subspace(cov, information, labels, seen, min_weight=0.25) -> Directio
 class UnobservableMonitor:
     """Watches, period by period, for a direction no measurement sees whose variance grows."""
 
-    def __init__(self, labels, window: int = 2, growth: float = 0.1, seen: float = 1e-9):
+    def __init__(self, labels, window: int = 1, growth: float = 0.1, seen: float = 1e-9):
         self.labels = list(labels)
         self.window = int(window)
         self.growth = float(growth)

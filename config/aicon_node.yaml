@@ -48,12 +48,13 @@
     step_time_warn: 0.005
     # s: median core step time above which diagnostics ERROR. Range [1e-06, 10].
     step_time_error: 0.025
-    # diagnostics periods of uninterrupted variance growth before a state is reported unobservable.
-    # Range [2, 1000]. (read-only)
-    unobservable_window: 5
+    # diagnostics periods in which a combination of states no measurement informs must grow
+    # before it is reported unobservable. Range [1, 1000]. (read-only)
+    unobservable_window: 1
     # relative variance growth over the window that counts. Range [0, 1e+06]. (read-only)
-    unobservable_growth: 0.2
-    # variance of a growing state at which WARN becomes ERROR. Range [1e-12, 1e+300]. (read-only)
+    unobservable_growth: 0.1
+    # variance of an unobservable combination at which WARN becomes ERROR. Range [1e-12, 1e+300].
+    # (read-only)
     unobservable_error_variance: 10000.0
     # m/s: |velocity component| above this is rejected as a sensor fault. Range [0, 1e+06]. (read-
     # only)

@@ -65,7 +65,7 @@ KICK_ROBOT, KICK_TARGET = 0, 1
 VISUAL_CHANNELS = ("theta", "phi", "theta_dot", "phi_dot")
 EDGE_CHANNELS = ("edges", "edges_dot")
 VAR_SUFFIX = ":var"  # key suffix of a channel's reported noise variance (as the core reads it)
-PAD_ROWS = 4  # schedules are padded to at least this many rows so small edits do not retrace
+PAD_ROWS = 8  # schedules are padded to at least this many rows: scenarios share compiled loops
 _EPS = 1e-12
 
 

@@ -509,26 +509,29 @@ class CompiledModel:
 
     def _adapt_manoeuvre(self, level, nis, applied, params):
         """Manoeuvre level per estimator (log of a variance multiplier of its agility noise):
-        moves by `manoeuvre_adaptation` times the sum of (NIS/m - 1) of the interconnections
-        that touched it this tick (each NIS capped at the gate; each term has mean zero when the
-        filter is consistent, so one channel that keeps surprising is enough to raise it).
-        Innovations larger than predicted, tick after tick (a target that keeps turning),
-        raise the process noise until the filter's spread matches its errors; quiet ticks
-        lower it to `manoeuvre_level_min`; at most `manoeuvre_level_max`."""
+        moves by `manoeuvre_adaptation` times (mean NIS/m - 1) of the interconnections that
+        touched it this tick (each NIS capped at the gate). Innovations larger than predicted,
+        tick after tick (a target that keeps turning), raise the process noise until the
+        filter's spread matches its errors; quiet ticks lower it to `manoeuvre_level_min`; at
+        most `manoeuvre_level_max`."""
         out = []
         for k, e in enumerate(self.spec.estimators):
             if e.agility is None:
                 out.append(level[k])
                 continue
-            terms = []
+            terms, used = [], []
             for j, ic in enumerate(self.spec.interconnections):
                 if e.name in ic.estimators:
                     m = sum(self.channels[ch] for ch in ic.channels)
                     gate = _chi2_gate(params["innovation_gate"], m)
-                    terms.append(jnp.where(applied[j], jnp.minimum(nis[j], gate) / m - 1.0, 0.0))
-            new = level[k] + params["manoeuvre_adaptation"] * jnp.sum(jnp.stack(terms))
-            out.append(jnp.clip(new, jnp.log(params["manoeuvre_level_min"]),
-                                jnp.log(params["manoeuvre_level_max"])))
+                    terms.append(jnp.where(applied[j], jnp.minimum(nis[j], gate) / m, 0.0))
+                    used.append(applied[j])
+            n = jnp.sum(jnp.stack(used))
+            mean_nis = jnp.sum(jnp.stack(terms)) / jnp.maximum(n, 1)
+            new = level[k] + params["manoeuvre_adaptation"] * (mean_nis - 1.0)
+            new = jnp.clip(new, jnp.log(params["manoeuvre_level_min"]),
+                           jnp.log(params["manoeuvre_level_max"]))
+            out.append(jnp.where(n > 0, new, level[k]))
         return jnp.stack(out)
 
     def _goal_terms(self, beliefs, params):

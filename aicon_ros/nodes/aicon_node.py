@@ -279,7 +279,7 @@ class AiconNode(Node):
         if event == "non_finite":
             self.get_logger().error("core produced a non-finite command: published zero",
                                     throttle_duration_sec=1.0)
-        _, info, beliefs = self.runtime.tick.unpack(host)
+        _, info, beliefs, cov = self.runtime.tick.unpack(host)
         stamp_to_pub = None
         if answered is not None and not self._clock_is_sim():
             stamp_to_pub = (self._now_ns() - answered) * 1e-9
@@ -293,10 +293,11 @@ class AiconNode(Node):
                 self.diag.on_estimator_reset(name, "non-finite state")
                 self.get_logger().error(f"estimator {name!r} state non-finite: reset to prior",
                                         throttle_duration_sec=1.0)
-        if self.p["publish_beliefs"] or self.diag.monitors:
-            self.diag.on_beliefs({n: np.diag(cov) for n, (_, cov) in beliefs.items()})
-            if self.p["publish_beliefs"]:
-                self._publish_beliefs(beliefs, out_stamp)
+        robot = beliefs.get("robot")
+        speed = float(np.hypot(robot[0][0], robot[0][1])) if robot is not None else 0.0
+        self.diag.on_filter(cov, np.asarray(info["information"]), speed)
+        if self.p["publish_beliefs"]:
+            self._publish_beliefs(beliefs, out_stamp)
         if self.p["publish_status"]:
             self._publish_status(cmd, info, step_time, out_stamp)
 

@@ -1,7 +1,8 @@
 """Diagnostics of aicon_node: statistics and status levels, ROS-free except :func:`to_msg`.
 
-One :class:`NodeDiagnostics` collects, per control tick, the tick time, the core's step time and the
-beliefs' variances; :meth:`NodeDiagnostics.statuses` turns them into :class:`Status` entries
+One :class:`NodeDiagnostics` collects, per control tick, the tick time, the core's step time, the
+joint covariance, the measurements' information and the robot's speed;
+:meth:`NodeDiagnostics.statuses` turns them into :class:`Status` entries
 (``diagnostic_msgs/DiagnosticStatus`` semantics: OK / WARN / ERROR / STALE) for
 ``/diagnostics``:
 
@@ -11,11 +12,12 @@ beliefs' variances; :meth:`NodeDiagnostics.statuses` turns them into :class:`Sta
   command published, and (wall clock only) measurement stamp -> command published;
 * ``inputs``: age of the newest message per topic, accepted and rejected counts (reasons from
   :mod:`aicon_ros.nodes.inputs`), timeout state;
-* ``filter``: estimator resets after a non-finite state, and the unobservability check: a state
-  whose variance has grown at every one of the last ``window`` samples, by more than
-  ``growth`` overall, is reported as WARN ``unobservable: <estimator>.<label> variance growing``;
-  ERROR once that variance exceeds ``error_variance`` (growth without bound, e.g. acceleration
-  control without velocity measurements);
+* ``filter``: std of every state, estimator resets after a non-finite state, and the
+  unobservability check of :mod:`aicon_ros.diagnosis` (one sample per diagnostics period: a
+  combination of states that no measurement informs and whose variance keeps growing while the
+  robot moves) reported as WARN ``unobservable: <combination of estimator.state>``; ERROR once
+  its variance exceeds ``error_variance`` (e.g. acceleration control without velocity
+  measurements: the common velocity of robot and target);
 * ``command``: published / zero / clipped / non-finite-guard counts.
 """
 
@@ -25,6 +27,8 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from aicon_ros.diagnosis import MIN_SPEED, UnobservableMonitor
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
@@ -36,46 +40,6 @@ class Status:
     name: str
     message: str
     values: list[tuple[str, str]] = field(default_factory=list)
-
-
-class VarianceMonitor:
-    """Detects variances that keep growing (unobservable states).
-
-    ``sample`` is called at a low fixed rate (each diagnostics period) with the variance vector
-    of one estimator; monotone growth over the whole window and beyond ``growth`` (relative)
-    means the state is not being observed.
-    """
-
-    def __init__(self, labels: list[str], window: int = 5, growth: float = 0.2,
-                 error_variance: float = 1e4):
-        self.labels = list(labels)
-        self.window = window
-        self.growth = growth
-        self.error_variance = error_variance
-        self.history: deque[np.ndarray] = deque(maxlen=window + 1)
-
-    def sample(self, variances) -> None:
-        self.history.append(np.asarray(variances, dtype=np.float64).copy())
-
-    def reset(self) -> None:
-        self.history.clear()
-
-    def growing(self) -> list[tuple[str, float, bool]]:
-        """[(label, current variance, beyond error bound)] for every state growing unboundedly."""
-        if len(self.history) < self.window + 1:
-            return []
-        h = np.stack(self.history)  # (window+1, n)
-        out = []
-        for i, label in enumerate(self.labels):
-            col = h[:, i]
-            if not np.all(np.isfinite(col)):
-                out.append((label, float("inf"), True))
-                continue
-            monotone = bool(np.all(np.diff(col) > 0.0))
-            rel = (col[-1] - col[0]) / max(abs(col[0]), 1e-12)
-            if monotone and rel > self.growth:
-                out.append((label, float(col[-1]), bool(col[-1] > self.error_variance)))
-        return out
 
 
 class WindowStats:
@@ -112,8 +76,8 @@ class NodeDiagnostics:
 
     def __init__(self, prefix: str, estimator_labels: dict[str, list[str]], *,
                  expected_rate: float | None, step_warn_s: float, step_error_s: float,
-                 rate_tolerance: float = 0.2, unobservable_window: int = 5,
-                 unobservable_growth: float = 0.2, unobservable_error_variance: float = 1e4):
+                 rate_tolerance: float = 0.2, unobservable_window: int = 1,
+                 unobservable_growth: float = 0.1, unobservable_error_variance: float = 1e4):
         self.prefix = prefix
         self.expected_rate = expected_rate
         self.set_step_bands(step_warn_s, step_error_s)
@@ -122,17 +86,19 @@ class NodeDiagnostics:
         self.step_times = WindowStats()
         self.receive_to_publish = WindowStats()  # s, message-triggered ticks
         self.stamp_to_publish = WindowStats()  # s, wall clock only (stamps on the node's clock)
-        self.monitors = {
-            name: VarianceMonitor(labels, unobservable_window, unobservable_growth,
-                                  unobservable_error_variance)
-            for name, labels in estimator_labels.items()
-        }
+        self.state_labels = [f"{name}.{lab}" for name, labels in estimator_labels.items()
+                             for lab in labels]
+        self.unobservable = UnobservableMonitor(self.state_labels, unobservable_window,
+                                                unobservable_growth)
+        self.unobservable_error_variance = unobservable_error_variance
+        self._information = None  # summed over the current diagnostics period
+        self._speeds: list[float] = []
+        self._cov = None  # newest joint covariance
         self.estimator_resets: dict[str, int] = {name: 0 for name in estimator_labels}
         self.last_reset_reason = ""
         self._resets_reported: dict[str, int] = dict(self.estimator_resets)
         self.commands = {"published": 0, "zero": 0, "clipped": 0, "non_finite": 0,
                          "repeat": 0}
-        self._last_variances: dict[str, np.ndarray] = {}
         self._non_finite_reported = 0
 
     def set_step_bands(self, warn_s: float, error_s: float) -> None:
@@ -153,14 +119,18 @@ class NodeDiagnostics:
         if stamp_to_publish_s is not None:
             self.stamp_to_publish.add(stamp_to_publish_s)
 
-    def on_beliefs(self, variances: dict[str, np.ndarray]) -> None:
-        self._last_variances = variances
+    def on_filter(self, cov, information, robot_speed: float) -> None:
+        """One tick's joint covariance, the Fisher information of its measurement updates
+        (the core's info["information"]) and the robot's speed (its velocity belief)."""
+        self._cov = cov
+        self._information = (np.array(information, dtype=np.float64)
+                             if self._information is None else self._information + information)
+        self._speeds.append(float(robot_speed))
 
     def on_estimator_reset(self, name: str, reason: str) -> None:
         self.estimator_resets[name] = self.estimator_resets.get(name, 0) + 1
         self.last_reset_reason = f"{name}: {reason}"
-        if name in self.monitors:
-            self.monitors[name].reset()
+        self.unobservable.reset()
 
     def on_command(self, event: str) -> None:
         self.commands["published"] += 1
@@ -238,16 +208,18 @@ class NodeDiagnostics:
 
         # filter health
         lvl, problems, values = OK, [], []
-        for name, var in self._last_variances.items():
-            mon = self.monitors.get(name)
-            if mon is None:
-                continue
-            mon.sample(var)
-            for label, v in zip(mon.labels, np.asarray(var, dtype=np.float64)):
-                values.append((f"{name}.{label}.std", _fmt(float(np.sqrt(max(v, 0.0))))))
-            for label, v, beyond in mon.growing():
-                problems.append(f"unobservable: {name}.{label} variance growing ({_fmt(v)})")
+        if self._cov is not None:
+            var = np.diagonal(self._cov)
+            for label, v in zip(self.state_labels, var):
+                values.append((f"{label}.std", _fmt(float(np.sqrt(max(v, 0.0))))))
+            moving = bool(self._speeds) and float(np.mean(self._speeds)) > MIN_SPEED
+            found = self.unobservable.sample(self._cov, self._information, moving)
+            if found is not None:
+                beyond = found.variance > self.unobservable_error_variance
+                problems.append(f"unobservable: {found.describe()} (variance "
+                                f"{_fmt(found.variance)}, no measurement informs it)")
                 lvl = max(lvl, ERROR if beyond else WARN)
+        self._information, self._speeds = None, []
         for name, n in self.estimator_resets.items():
             values.append((f"{name}.resets", str(n)))
             new = n - self._resets_reported.get(name, 0)

@@ -60,12 +60,13 @@ NODE_PARAMS = (
       1e-6, 10.0),
     P("step_time_error", 0.025, "s: median core step time above which diagnostics ERROR",
       1e-6, 10.0),
-    P("unobservable_window", 5, "diagnostics periods of uninterrupted variance growth before a "
-      "state is reported unobservable", 2, 1000, read_only=True),
-    P("unobservable_growth", 0.2, "relative variance growth over the window that counts",
+    P("unobservable_window", 1, "diagnostics periods in which a combination of states no "
+      "measurement informs must grow before it is reported unobservable", 1, 1000,
+      read_only=True),
+    P("unobservable_growth", 0.1, "relative variance growth over the window that counts",
       0.0, 1e6, read_only=True),
-    P("unobservable_error_variance", 1e4, "variance of a growing state at which WARN becomes "
-      "ERROR", 1e-12, 1e300, read_only=True),
+    P("unobservable_error_variance", 1e4, "variance of an unobservable combination at which "
+      "WARN becomes ERROR", 1e-12, 1e300, read_only=True),
     P("max_input_speed", 100.0, "m/s: |velocity component| above this is rejected as a sensor "
       "fault", 0.0, 1e6, read_only=True),
     P("max_input_yaw_rate", 100.0, "rad/s: |yaw rate| above this is rejected", 0.0, 1e6,

@@ -91,7 +91,7 @@ class CompiledTick:
     ``z`` / ``var`` / ``valid`` are :meth:`MeasurementAssembler.take_flat`'s arrays (3 leaves
     instead of 3 per channel),
     ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
-    the step's info and the posterior beliefs. :meth:`unpack` reads a host copy of ``out``.
+    the step's info and the posterior joint belief. :meth:`unpack` reads a host copy of ``out``.
     Measured: per-leaf transfers and dispatch were a third of the node's tick.
     """
 
@@ -103,12 +103,6 @@ class CompiledTick:
         self.channels = [(ch, n) for ch, n in model.channels.items()]
         self.n_action = len(model.action_labels)
         self.info_layout = None  # set while tracing (the layout is static)
-        self._belief_slots = []
-        offset = 0
-        for e in model.spec.estimators:
-            n = len(e.labels)
-            self._belief_slots.append((e.name, n, offset))
-            offset += n + n * n
         self._fn = jit(self._tick)
 
     def _tick(self, state, z, var, valid, params):
@@ -125,28 +119,27 @@ class CompiledTick:
         new_state, action, info = self.model.step_fn(state, meas, mask, params,
                                                      contributions=self.contributions)
         self.info_layout = info.layout
-        parts = [jnp.ravel(action), info.flat]
-        for name, _, _ in self._belief_slots:
-            b = new_state.beliefs[name]
-            parts += [jnp.ravel(b.mean), jnp.ravel(b.cov)]
+        parts = [jnp.ravel(action), info.flat, new_state.mean, jnp.ravel(new_state.cov)]
         return new_state, jnp.concatenate(parts)
 
     def __call__(self, state, z, var, valid, params):
         return self._fn(state, z, var, valid, params)
 
     def unpack(self, host):
-        """(action, info as a numpy-backed Packed mapping, {estimator: (mean, cov)})."""
+        """(action, info as a numpy-backed Packed mapping, {estimator: (mean, cov)} marginal
+        beliefs, joint covariance)."""
         from aicon_ros.core.packed import Packed
 
         n_a = self.n_action
         n_info = self.info_layout.size
         info = Packed(host[n_a:n_a + n_info], self.info_layout)
         base = n_a + n_info
-        beliefs = {}
-        for name, n, off in self._belief_slots:
-            a = base + off
-            beliefs[name] = (host[a:a + n], host[a + n:a + n + n * n].reshape(n, n))
-        return host[:n_a], info, beliefs
+        n = self.model.n_state
+        mean = host[base:base + n]
+        cov = host[base + n:base + n + n * n].reshape(n, n)
+        beliefs = {name: (mean[s:s + k], cov[s:s + k, s:s + k])
+                   for name, (s, k) in self.model.slices.items()}
+        return host[:n_a], info, beliefs, cov
 
 
 class ControllerRuntime:

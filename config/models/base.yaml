@@ -75,7 +75,7 @@ params:
   floor_theta_dot: 0.002
   floor_phi_dot: 0.001
   q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
-  q_target: [0.0001, 0.0001, 0.005, 0.005, 0.0001, 0.00001]
+  q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.00001]
   manoeuvre_robot: [0.5, 0.5, 0.5]
   manoeuvre_target: [0.05, 0.5, 0.5, 0.5, 0.05, 0.1]
   agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
