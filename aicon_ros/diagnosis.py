@@ -16,8 +16,10 @@ period) from
 the eigenvalues mu of P^(1/2) W P^(1/2) are the shares of variance the period's measurements
 remove along its eigen-directions. The directions with mu < `seen` (numerically zero: no
 measurement depends on them at all) form the unseen subspace; it is unobservable when it is
-present in each of the last `window` periods and its variance grew at each by more than
-`growth` overall, while every estimator it involves received measurements (a target out of
+present in each of the last `window` periods and its variance grew at each, by more than
+`growth` (relative) overall (default 0: any growth; the unseen direction of E1 without
+velocity turns as the robot moves, so its variance grows slowly, while in every other scenario
+of the suite no unseen direction exists at all), while every estimator it involves received measurements (a target out of
 view is not observed, which is no fault of the regularities). Only periods in
 which the robot moved count (at rest the distance is not observable either, which is no
 failure of the model); a period at rest, or without any measurement, restarts the count. The
@@ -77,7 +79,7 @@ def unseen_subspace(cov, information, labels, seen, min_weight=0.25) -> Directio
 class UnobservableMonitor:
     """Watches, period by period, for a direction no measurement sees whose variance grows."""
 
-    def __init__(self, labels, window: int = 1, growth: float = 0.1, seen: float = 1e-9):
+    def __init__(self, labels, window: int = 1, growth: float = 0.0, seen: float = 1e-9):
         self.labels = list(labels)
         self.window = int(window)
         self.growth = float(growth)

@@ -52,7 +52,7 @@
     # before it is reported unobservable. Range [1, 1000]. (read-only)
     unobservable_window: 1
     # relative variance growth over the window that counts. Range [0, 1e+06]. (read-only)
-    unobservable_growth: 0.1
+    unobservable_growth: 0.0
     # variance of an unobservable combination at which WARN becomes ERROR. Range [1e-12, 1e+300].
     # (read-only)
     unobservable_error_variance: 10000.0

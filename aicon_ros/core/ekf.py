@@ -102,6 +102,37 @@ def linearize_constraint(constraint, means, z, params):
     return res, hs, g
 
 
+_STEPS = (1.0, 0.5, 0.25, 0.125)  # Gauss-Newton step lengths tried (line search)
+
+
+def _damped_step(mean, idx, sizes, constraint, params, z, k, r_lin, a, s, b, valid):
+    """mean + t * Delta with Delta = -K r_lin the Gauss-Newton step from the prior and t the
+    step length of _STEPS that minimises the posterior cost
+        J(t) = (t Delta)^T P^-1 (t Delta) + c(mean + t Delta)^T B^-1 c(mean + t Delta),
+    B = G R G^T, where the prior term needs no inverse: it is
+    t^2 r_lin^T S^-1 A S^-1 r_lin (A = H P H^T). From a broad prior a full step can leave the
+    constraint's domain (phi = 2 asin(r/d) with r > d) and make things worse; a shorter one is
+    then taken. The candidates are evaluated in one batch."""
+    delta = -mm(jax.lax.stop_gradient(k), r_lin)
+    w = solve_spd(s, r_lin)
+    prior_cost = jnp.sum(w * mm(a, w))
+    steps = jnp.asarray(_STEPS)
+
+    def cost(t):
+        x = mean + t * delta
+        parts, start = [], 0
+        for n in sizes:
+            parts.append(x[idx[start:start + n]])
+            start += n
+        c = jnp.atleast_1d(constraint(tuple(parts), z, params))
+        j = t * t * prior_cost + jnp.sum(c * solve_spd(b, c))
+        return jnp.where(jnp.isfinite(j), j, jnp.inf)
+
+    costs = jax.vmap(cost)(steps)
+    t = steps[jnp.argmin(costs)]
+    return jnp.where(valid, mean + jax.lax.stop_gradient(t) * delta, mean)
+
+
 def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
            innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1,
            persistent=None, jump_gate=None):
@@ -182,21 +213,29 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         u = mm(cov[:, idx], h.T)
         s = jnp.where(valid, s + beta * c, jnp.eye(m))
     k = solve_spd(s, u.T).T  # P H^T S^-1
-    new_mean = mean - mm(jax.lax.stop_gradient(k), res)
+    new_mean = _damped_step(mean, idx, sizes, constraint, params, z, k, res, a, s, b, valid)
     for _ in range(iterations - 1):
         # Constraint linearised at the current estimate x_i, evaluated at the prior mean:
         # c(x_i) + H_i (mean - x_i); Gauss-Newton step from the prior.
-        res_i, h, g_i = lin(new_mean)
-        res_i = jnp.where(valid, res_i, 0.0)
-        h = jnp.where(valid, h, 0.0)
-        r_lin = res_i + mm(h, (mean - new_mean)[idx])
-        u = mm(cov[:, idx], h.T)
-        b = mm(g_i * noise_std**2, g_i.T)
-        b = 0.5 * (b + b.T)
-        s_i = 0.5 * (mm(h, u[idx, :]) + mm(h, u[idx, :]).T) + b
-        s_i = jnp.where(valid & jnp.all(jnp.diagonal(s_i) > 1e-30), s_i, jnp.eye(m))
-        k = solve_spd(s_i, u.T).T
-        new_mean = mean - mm(jax.lax.stop_gradient(k), r_lin)
+        res_i, h_i, g_i = lin(new_mean)
+        r_lin = res_i + mm(h_i, (mean - new_mean)[idx])
+        u_i = mm(cov[:, idx], h_i.T)
+        a_i = mm(h_i, u_i[idx, :])
+        a_i = 0.5 * (a_i + a_i.T)
+        b_i = mm(g_i * noise_std**2, g_i.T)
+        b_i = 0.5 * (b_i + b_i.T)
+        s_i = a_i + b_i
+        good = (valid & jnp.all(jnp.isfinite(r_lin)) & jnp.all(jnp.isfinite(s_i))
+                & jnp.all(jnp.diagonal(s_i) > 1e-30))
+        s_i = jnp.where(good, s_i, jnp.eye(m))
+        k_i = solve_spd(s_i, jnp.where(good, u_i, 0.0).T).T
+        cand = _damped_step(mean, idx, sizes, constraint, params, z, k_i,
+                            jnp.where(good, r_lin, 0.0), a_i, s_i, b_i, good)
+        good = good & jnp.all(jnp.isfinite(cand))
+        new_mean = jnp.where(good, cand, new_mean)
+        h = jnp.where(good, h_i, h)
+        k = jnp.where(good, k_i, k)
+        b = jnp.where(good, b_i, b)
     h_full = jnp.zeros((m, n), h.dtype).at[:, idx].set(h)
     i_kh = jnp.eye(n) - mm(k, h_full)
     p = condition(sandwich(i_kh, cov) + sandwich(k, b), floor)

@@ -129,7 +129,8 @@ class AiconNode(Node):
             step_warn_s=self.p["step_time_warn"], step_error_s=self.p["step_time_error"],
             unobservable_window=self.p["unobservable_window"],
             unobservable_growth=self.p["unobservable_growth"],
-            unobservable_error_variance=self.p["unobservable_error_variance"])
+            unobservable_error_variance=self.p["unobservable_error_variance"],
+            unobservable_sample_period=self.p["diagnostics_period"])
         self._staged = ({}, {})  # validated by the on-set callback, applied by the post-set one
         self.ticks = 0
         self.reanswered = 0  # commands repeated for re-sent measurements (lost command)
@@ -295,7 +296,7 @@ class AiconNode(Node):
                                         throttle_duration_sec=1.0)
         robot = beliefs.get("robot")
         speed = float(np.hypot(robot[0][0], robot[0][1])) if robot is not None else 0.0
-        self.diag.on_filter(cov, np.asarray(info["information"]), speed)
+        self.diag.on_filter(cov, np.asarray(info["information"]), speed, out_stamp * 1e-9)
         if self.p["publish_beliefs"]:
             self._publish_beliefs(beliefs, out_stamp)
         if self.p["publish_status"]:

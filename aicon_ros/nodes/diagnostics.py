@@ -77,7 +77,8 @@ class NodeDiagnostics:
     def __init__(self, prefix: str, estimator_labels: dict[str, list[str]], *,
                  expected_rate: float | None, step_warn_s: float, step_error_s: float,
                  rate_tolerance: float = 0.2, unobservable_window: int = 1,
-                 unobservable_growth: float = 0.1, unobservable_error_variance: float = 1e4):
+                 unobservable_growth: float = 0.0, unobservable_error_variance: float = 1e4,
+                 unobservable_sample_period: float | None = None):
         self.prefix = prefix
         self.expected_rate = expected_rate
         self.set_step_bands(step_warn_s, step_error_s)
@@ -94,6 +95,9 @@ class NodeDiagnostics:
         self._information = None  # summed over the current diagnostics period
         self._speeds: list[float] = []
         self._cov = None  # newest joint covariance
+        self.sample_period = unobservable_sample_period  # s of measurement time, or None
+        self._last_sample_s = None
+        self._finding = None  # newest unobservability finding (stamp-driven sampling)
         self.estimator_resets: dict[str, int] = {name: 0 for name in estimator_labels}
         self.last_reset_reason = ""
         self._resets_reported: dict[str, int] = dict(self.estimator_resets)
@@ -119,13 +123,35 @@ class NodeDiagnostics:
         if stamp_to_publish_s is not None:
             self.stamp_to_publish.add(stamp_to_publish_s)
 
-    def on_filter(self, cov, information, robot_speed: float) -> None:
+    def on_filter(self, cov, information, robot_speed: float,
+                  stamp_s: float | None = None) -> None:
         """One tick's joint covariance, the Fisher information of its measurement updates
-        (the core's info["information"]) and the robot's speed (its velocity belief)."""
+        (the core's info["information"]) and the robot's speed (its velocity belief).
+
+        With ``stamp_s`` (the measurement time of the tick) the unobservability check samples
+        once per ``sample_period`` of measurement time, so what it finds depends on the data
+        only, not on when the diagnostics timer happens to fire under load; the next report
+        carries the newest finding. Without stamps it samples at each report."""
         self._cov = cov
         self._information = (np.array(information, dtype=np.float64)
                              if self._information is None else self._information + information)
         self._speeds.append(float(robot_speed))
+        if stamp_s is None or self.sample_period is None:
+            return
+        if self._last_sample_s is None or stamp_s < self._last_sample_s:
+            self._last_sample_s = stamp_s  # first tick, or time went backwards (bag loop)
+            self._information, self._speeds = None, []
+            return
+        if stamp_s - self._last_sample_s >= self.sample_period - 1e-9:
+            self._finding = self._sample()
+            self._last_sample_s = stamp_s
+
+    def _sample(self):
+        moving = bool(self._speeds) and float(np.mean(self._speeds)) > MIN_SPEED
+        found = (self.unobservable.sample(self._cov, self._information, moving)
+                 if self._information is not None else None)
+        self._information, self._speeds = None, []
+        return found
 
     def on_estimator_reset(self, name: str, reason: str) -> None:
         self.estimator_resets[name] = self.estimator_resets.get(name, 0) + 1
@@ -212,14 +238,12 @@ class NodeDiagnostics:
             var = np.diagonal(self._cov)
             for label, v in zip(self.state_labels, var):
                 values.append((f"{label}.std", _fmt(float(np.sqrt(max(v, 0.0))))))
-            moving = bool(self._speeds) and float(np.mean(self._speeds)) > MIN_SPEED
-            found = self.unobservable.sample(self._cov, self._information, moving)
+            found = self._finding if self.sample_period is not None else self._sample()
             if found is not None:
                 beyond = found.variance > self.unobservable_error_variance
                 problems.append(f"unobservable: {found.describe()} (variance "
                                 f"{_fmt(found.variance)}, no measurement informs it)")
                 lvl = max(lvl, ERROR if beyond else WARN)
-        self._information, self._speeds = None, []
         for name, n in self.estimator_resets.items():
             values.append((f"{name}.resets", str(n)))
             new = n - self._resets_reported.get(name, 0)

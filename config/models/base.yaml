@@ -5,7 +5,7 @@ name: base
 description: holonomic velocity-controlled robot keeping distance d_desired to a target
 
 filter:
-  iterations: 3             # iterated EKF updates (Gauss-Newton); docs/design.md "Core"
+  iterations: 2             # iterated EKF updates (Gauss-Newton); docs/design.md "Core"
 
 action:
   labels: [vx, vy, wz]
@@ -29,7 +29,6 @@ estimators:
     forward: r1_robot_velocity.velocity_control
     inputs: [action]
     process_noise: q_robot
-    manoeuvre: manoeuvre_robot
     prior: {mean: prior_mean_robot, std: prior_std_robot}
   - name: target
     labels: [theta, d, vx, vy, r, r_dot]
@@ -75,14 +74,13 @@ params:
   floor_theta_dot: 0.002
   floor_phi_dot: 0.001
   q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
-  q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.00001]
-  manoeuvre_robot: [0.5, 0.5, 0.5]
+  q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.000001]
   manoeuvre_target: [0.05, 0.5, 0.5, 0.5, 0.05, 0.1]
   agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
   prior_mean_robot: [0.0, 0.0, 0.0]
   prior_std_robot: [0.5, 0.5, 0.5]
   prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0, 0.0]
-  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 1.0, 0.001]
+  prior_std_target: [3.14159, 10.0, 2.0, 2.0, 1.0, 0.0001]
   innovation_gate: 9.0           # NIS beyond which an innovation is an outlier (3 sigma in 1-D)
   jump_gate: 100.0               # beyond which it is a jump at once (10 sigma)
   inflation_max: 1.0e4           # largest manoeuvre-noise multiple beta of one update
