@@ -21,9 +21,9 @@ present in each of the last `window` periods and its variance grew at each, by m
 velocity turns as the robot moves, so its variance grows slowly, while in every other scenario
 of the suite no unseen direction exists at all), while every estimator it involves received
 measurements (a target out of view is not observed, which is no fault of the regularities).
-Only periods in which the robot moved count (at rest the distance is not observable either, which is no
-failure of the model); a period at rest, or without any measurement, restarts the count. The
-report names the direction by its dominant states.
+Only periods in which the robot moved count (at rest the distance is not observable either,
+which is no failure of the model); a period at rest, or without any measurement, restarts the
+count. The report names the direction by its dominant states.
 """
 
 from __future__ import annotations
