@@ -41,7 +41,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
 
 from aicon_ros.analysis.runs import BELIEFS, EPISODE_END, GT_ROBOT, GT_TARGET, STATUS
-from aicon_ros.config import config_names, find_config
+from aicon_ros.config import find_config
 from aicon_ros.messages import COMMANDS, header_ns
 from aicon_ros.rosutil import (
     allocate_domain_id,
@@ -65,7 +65,10 @@ def build_parser():
     p.add_argument("scenario", nargs="?", default="base",
                    help="scenario name (config/scenarios/NAME.yaml) or YAML path")
     p.add_argument("--model", default=None,
-                   help="aicon_node model (default: from the scenario's actuation: base)")
+                   help="aicon_node model (default: the one covering the scenario's features: "
+                        "actuation, field of view, camera, target-velocity sensor, obstacles)")
+    p.add_argument("--allow-mismatch", action="store_true",
+                   help="run --model even if it does not cover the scenario")
     p.add_argument("--steps", type=int, default=None, help="episode length (default: scenario)")
     p.add_argument("--realtime", action="store_true", help="wall-clock rate instead of lock-step")
     p.add_argument("--out", default=None, help="output directory")
@@ -89,21 +92,23 @@ def run_env(base=None):
     return env
 
 
-def model_for_scenario(scenario: str, actuation: str) -> str:
-    """The model named like the scenario (e4_fov, e1_accel_no_vel, ...) if config/models has
-    one, else the default model of the scenario's actuation."""
-    return scenario if scenario in config_names("models") else model_for_actuation(actuation)
+def resolve_model(sc, model=None, allow_mismatch=False):
+    """(model name or path, extra aicon_node params) for scenario `sc`: `model`, which must
+    cover the scenario unless `allow_mismatch` (aicon_ros.coverage.ModelMismatch, a
+    ValueError naming what is missing), or else the model that covers it. A model with a
+    visibility estimate gets the scenario's field of view (half_fov has this one source)."""
+    from aicon_ros import coverage
+    from aicon_ros.core import load_model, model_names
 
-
-def model_for_actuation(actuation: str) -> str:
-    """Default model of a scenario's actuation: base, or the first E1/E2 model in config."""
-    if actuation == "velocity":
-        return "base"
-    keys = {"acceleration": ("e1", "accel"), "diffdrive": ("e2", "diff")}[actuation]
-    for name in config_names("models"):
-        if any(k in name for k in keys):
-            return name
-    raise FileNotFoundError(f"no model for {actuation} actuation in config/models; pass --model")
+    if model is None:
+        model = coverage.model_for(sc, load_model, model_names())
+    m = load_model(model)
+    if not allow_mismatch:
+        coverage.check_covers(m, sc)
+    extra = []
+    if "half_fov" in m.spec.params:
+        extra = ["-p", f"model_params.half_fov:={0.5 * float(sc.params.fov)!r}"]
+    return model, extra
 
 
 def graph_topics(sc, namespace="", stamped=True):
@@ -180,7 +185,7 @@ def make_plan(args, ros_args) -> Plan:
 
     scenario_path = find_config("scenarios", args.scenario).resolve()
     sc = load_scenario(str(scenario_path))
-    model = args.model or model_for_scenario(sc.name, sc.params.static.actuation)
+    model, model_args = resolve_model(sc, args.model, args.allow_mismatch)
     steps = args.steps or sc.episode_steps
     mode = "realtime" if args.realtime else "lockstep"
     name = args.namespace.strip("/")
@@ -211,7 +216,7 @@ def make_plan(args, ros_args) -> Plan:
     plan.commands["aicon_node"] = [
         executable("aicon-node"), "--ros-args", *ns_args, "-p", f"model:={model}",
         "-p", f"use_sim_time:={use_sim}", "-p", f"model_params.d_desired:={d_star}",
-        *ros_args[1:]]
+        *model_args, *ros_args[1:]]
     plan.commands["sim_node"] = [
         executable("aicon-sim"), "--ros-args", *ns_args, "-p", f"scenario:={scenario_path}",
         "-p", f"mode:={mode}", "-p", f"episode_steps:={steps}"]
