@@ -51,7 +51,8 @@ setup(
     data_files=data_files,
     # the learned baselines' shipped weights (and their training logs), inside the package so
     # that a non-editable install evaluates without training
-    package_data={"aicon_ros.baselines": ["weights/*.zip", "weights/*.json", "weights/*.png"]},
+    package_data={"aicon_ros.baselines": ["weights/*.zip", "weights/*.npz", "weights/*.json",
+                                          "weights/*.png"]},
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="aicon_ros maintainers",

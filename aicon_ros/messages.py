@@ -16,6 +16,8 @@ work alike, and this module imports no ROS package (callers pass the message cla
   has one variance field: the writer puts the larger of the two, the reader applies it to both.
   An invisible object carries NaN values and zero variances. The target is kind
   :data:`KIND_TARGET` with id 0, obstacle i is kind :data:`KIND_OBSTACLE` with id i.
+* **Velocity** comes as TwistStamped or as nav_msgs/Odometry (twist in the child frame, its
+  covariance diagonal as the reported variance of ``vel``: :func:`odometry_velocity`).
 * **Commands**: :data:`COMMANDS` maps an actuation (a scenario's ``actuation``) to its topic and
   type; :func:`actuation_for` finds it from a model's action labels.
 * **Beliefs**: :func:`belief_entry` reads one state's mean and std from an EstimatorBeliefArray.
@@ -78,6 +80,25 @@ def set_twist(msg, vx: float, vy: float, wz: float = 0.0) -> None:
 def set_yaw(q, yaw: float) -> None:
     """A geometry_msgs/Quaternion for a rotation by ``yaw`` about z."""
     q.x, q.y, q.z, q.w = 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+
+
+def twist_covariance_variances(cov) -> tuple[float, float, float]:
+    """Variances of (vx, vy, wz) on the diagonal of a 6x6 row-major twist covariance (x, y, z,
+    rot x, rot y, rot z); an entry that is not positive and finite (0: unknown, as ROS drivers
+    leave it; -1: not provided) is NaN, i.e. not reported."""
+    out = []
+    for i in (0, 7, 35):
+        v = float(cov[i]) if len(cov) == 36 else math.nan
+        out.append(v if math.isfinite(v) and v > 0.0 else math.nan)
+    return tuple(out)
+
+
+def odometry_velocity(msg) -> tuple[float, float, float, tuple[float, float, float]]:
+    """(vx, vy, wz, their variances) of a nav_msgs/Odometry: its twist, which is expressed in
+    the child frame (the robot body), and the twist covariance's diagonal
+    (:func:`twist_covariance_variances`)."""
+    vx, vy, wz = twist_values(msg.twist)
+    return vx, vy, wz, twist_covariance_variances(msg.twist.covariance)
 
 
 def odometry_xy(msg) -> tuple[float, float]:
@@ -194,10 +215,11 @@ def fill_objects(arr, item_cls, topic: str, prefixes, values: dict, mask: dict) 
 # ---- measurement topics ------------------------------------------------------------------
 
 def measurement_values(topic: str, msg):
-    """Plain values of one message on a measurement topic: (vx, vy, wz) for ``velocity``,
-    (vx, vy) for ``target/velocity``, a list of plain objects for visual and camera arrays."""
+    """Plain values of one message on a measurement topic: (vx, vy, wz) for ``velocity``
+    (TwistStamped) or (vx, vy, wz, variances) when it carries a nav_msgs/Odometry, (vx, vy) for
+    ``target/velocity``, a list of plain objects for visual and camera arrays."""
     if topic == VELOCITY:
-        return twist_values(msg)
+        return odometry_velocity(msg) if hasattr(msg, "child_frame_id") else twist_values(msg)
     if topic == TARGET_VELOCITY:
         return twist_values(msg)[:2]
     return objects_from_msg(topic, msg)
@@ -288,18 +310,24 @@ def fill_beliefs(arr, item_cls, ns: int, frame_id: str, labels: dict, beliefs: d
         arr.beliefs.append(eb)
 
 
-def fill_status(msg, ns: int, model, action, info, step_time: float) -> None:
-    """AiconStatus of one tick: goal and its terms, action, its gradient, contributions."""
+def fill_status(msg, ns: int, model, action, info, step_time: float,
+                name: str | None = None) -> None:
+    """AiconStatus of one tick: goal and its terms, action, its gradient, contributions.
+    ``info`` without a goal (a baseline controller, ``name``): goal NaN, no terms, no
+    gradient."""
     set_stamp(msg.header.stamp, ns)
-    msg.model = model.name
+    msg.model = name or model.name
+    msg.action_labels = list(model.action_labels)
+    msg.action = np.asarray(action).tolist()
+    msg.step_time = float(step_time)
+    if "goal" not in info:
+        msg.goal = math.nan
+        return
     msg.goal = float(info["goal"])
     msg.goal_term_names = list(model.goal_names)
     terms = info["goal_terms"]
     msg.goal_terms = [float(terms[g]) for g in model.goal_names]
-    msg.action_labels = list(model.action_labels)
-    msg.action = np.asarray(action).tolist()
     msg.action_gradient = np.ravel(info["action_gradient"]).tolist()
     if "contributions" in info:
         msg.contribution_names = list(model.interconnection_names)
         msg.contributions = np.asarray(info["contributions"]).ravel().tolist()
-    msg.step_time = float(step_time)

@@ -4,12 +4,14 @@ Both nodes (aicon_node: :mod:`aicon_ros.nodes.params`; sim_node: ``sim_node.node
 keep a tuple of specs as the single source of their parameters; this module declares them
 (:func:`declare_params`), validates values (:func:`validate`, :func:`check_specs`: a reason
 string on rejection, handed back to the caller unchanged) and builds their ROS descriptors
-(:func:`descriptor`, imports rcl_interfaces lazily).
+(:func:`descriptor`, imports rcl_interfaces lazily). :func:`help_requested` and
+:func:`format_help` give the nodes' ``--help`` from the same tables, without starting ROS.
 """
 
 from __future__ import annotations
 
 import math
+import textwrap
 from dataclasses import dataclass
 
 
@@ -104,3 +106,60 @@ def descriptor(spec: ParamSpec):
         desc.integer_range = [IntegerRange(
             from_value=int(spec.min), to_value=int(spec.max), step=1)]
     return desc
+
+
+# ---- --help -----------------------------------------------------------------------------------
+
+def help_requested(argv) -> bool:
+    """``-h`` / ``--help`` among the arguments before ``--ros-args`` (``argv[0]``: program)."""
+    args = list(argv[1:])
+    if "--ros-args" in args:
+        args = args[:args.index("--ros-args")]
+    return "-h" in args or "--help" in args
+
+
+def ros_type(spec: ParamSpec) -> str:
+    d = spec.default
+    if isinstance(d, bool):
+        return "bool"
+    if isinstance(d, int):
+        return "int"
+    if isinstance(d, float):
+        return "double"
+    if isinstance(d, str):
+        return "string"
+    if isinstance(d, list):
+        return "string[]"
+    return "double or double[]"
+
+
+def _range_text(spec: ParamSpec) -> str:
+    if spec.choices:
+        return "one of " + ", ".join(map(str, spec.choices))
+    if spec.min is not None and spec.max is not None:
+        return f"[{spec.min:g}, {spec.max:g}]"
+    if spec.min is not None:
+        return f"{'>' if spec.min_exclusive else '>='} {spec.min:g}"
+    return "any"
+
+
+def format_params(specs, prefix: str = "", defaults: dict | None = None) -> str:
+    """One entry per spec: name, ROS type, default, range, read-only flag, description.
+    ``defaults`` overrides the shown default (model params: the model file's values)."""
+    lines = []
+    for spec in specs:
+        default = (defaults or {}).get(spec.name, spec.default)
+        default = "from the model file" if default is None else repr(default)
+        flag = ", read-only" if spec.read_only else ", runtime"
+        lines.append(f"  {prefix}{spec.name} ({ros_type(spec)}, default {default}, "
+                     f"range {_range_text(spec)}{flag})")
+        lines += textwrap.wrap(spec.description, 92, initial_indent="      ",
+                               subsequent_indent="      ")
+    return "\n".join(lines)
+
+
+def format_help(prog: str, summary: str, sections) -> str:
+    """``--help`` text of a node: usage, ``summary`` and ``sections`` [(title, body)]."""
+    head = (f"usage: {prog} [-h] [--ros-args [-p NAME:=VALUE ...] [-r FROM:=TO ...] "
+            f"[--params-file FILE]]\n\n{summary.strip()}\n")
+    return head + "".join(f"\n{title}:\n{body}\n" for title, body in sections)

@@ -121,4 +121,6 @@ class HandBaseline:
         # A broken belief never produces a non-finite command: stop instead.
         action = jnp.where(jnp.all(jnp.isfinite(action)), action, 0.0)
         post = post._replace(action=action)
-        return post, action, belief_record(post, self.model.labels["target"], info["reset"])
+        rec = belief_record(post, self.model.labels["target"], info["reset"])
+        rec["filter_info"] = info  # per-estimator resets, information (aicon_node diagnostics)
+        return post, action, rec

@@ -10,7 +10,10 @@ the saved torch weights (tested to match torch's `predict(deterministic=True)`):
 
 The action is the Gaussian's mean, clipped to [-1, 1] (what SB3's `predict` does), then
 `features.command`. Params of a controller: `LearnedParams(weights, d_star, v_max,
-omega_max)`. Loading needs torch and SB3 (a `.zip` holds a torch state dict); stepping only JAX.
+omega_max)`. Loading the `.zip` needs torch and SB3 (it holds a torch state dict); the actor's
+weights are also shipped as `<algo>_actor.npz` (`save_actor`, written by `aicon-train` next to
+the zip), which `LearnedBaseline(algo, actor=True)` loads with numpy alone (aicon_node does, to
+start without torch); stepping needs only JAX.
 """
 
 from __future__ import annotations
@@ -41,6 +44,22 @@ def weights_path(algo: str) -> str:
     if algo not in ALGOS:
         raise ValueError(f"unknown learned baseline {algo!r}; one of {ALGOS}")
     return os.path.join(WEIGHTS_DIR, f"{algo}.zip")
+
+
+def actor_path(algo: str) -> str:
+    """The shipped actor weights of `algo` as .npz (exported from its .zip)."""
+    return weights_path(algo)[: -len(".zip")] + "_actor.npz"
+
+
+def save_actor(weights: dict, path: str) -> None:
+    """Write `actor_weights` as an uncompressed .npz (float64, exact)."""
+    np.savez(path, **weights)
+
+
+def load_actor(algo: str, path: str | None = None) -> dict:
+    """The actor's weights from an .npz written by `save_actor` (default: the shipped one)."""
+    with np.load(path or actor_path(algo)) as f:
+        return {k: np.asarray(f[k], dtype=np.float64) for k in f.files}
 
 
 def load_sb3(algo: str, path: str | None = None):
@@ -103,12 +122,18 @@ class LearnedBaseline:
     """A learned baseline as an experiment.Controller (`controller`); `default_params` carries
     the weights, so one compiled loop serves other weights of the same shapes."""
 
-    def __init__(self, algo: str, path: str | None = None, sb3_model=None):
+    def __init__(self, algo: str, path: str | None = None, sb3_model=None, actor: bool = False):
+        """Weights from `sb3_model`, else with `actor` from the .npz at `path` (default: the
+        shipped one; no torch), else from the SB3 .zip at `path` (default: the shipped one)."""
         if algo not in ALGOS:
             raise ValueError(f"unknown learned baseline {algo!r}; one of {ALGOS}")
         self.name = algo
-        self.sb3 = sb3_model if sb3_model is not None else load_sb3(algo, path)
-        self.weights = actor_weights(self.sb3.policy)
+        if actor and sb3_model is None:
+            self.sb3 = None
+            self.weights = load_actor(algo, path)
+        else:
+            self.sb3 = sb3_model if sb3_model is not None else load_sb3(algo, path)
+            self.weights = actor_weights(self.sb3.policy)
         self.recurrent = "lstm_wi" in self.weights
         if self.recurrent != (algo == "recurrent_ppo"):
             raise ValueError(f"weights do not fit {algo!r}")

@@ -2,7 +2,8 @@
 
     aicon-train ppo [--seed 0] [--timesteps 2000000] [--out DIR] [--n-envs 32] [--threads 1]
 
-Writes DIR/<algo>.zip (SB3 model, the file `learned.load` reads), DIR/<algo>_curve.png (episode
+Writes DIR/<algo>.zip (SB3 model, the file `learned.load` reads), DIR/<algo>_actor.npz (its
+actor's weights for loading without torch: `learned.load_actor`), DIR/<algo>_curve.png (episode
 return and task error over training) and DIR/<algo>_train.json (wall time, steps/s, final
 figures, hyper-parameters, parameter count); prints the wall time. The shipped weights in
 aicon_ros/baselines/weights/ were made by `aicon-train ALGO --out aicon_ros/baselines/weights`
@@ -129,7 +130,7 @@ def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base",
     from stable_baselines3.common.vec_env import VecMonitor
 
     from aicon_ros.baselines.env import JaxVecEnv
-    from aicon_ros.baselines.learned import trainable_parameters
+    from aicon_ros.baselines.learned import actor_weights, save_actor, trainable_parameters
 
     torch.set_num_threads(threads)
     os.makedirs(out, exist_ok=True)
@@ -142,6 +143,7 @@ def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base",
     wall = time.perf_counter() - t0
     path = os.path.join(out, f"{algo}.zip")
     model.save(path)
+    save_actor(actor_weights(model.policy), os.path.join(out, f"{algo}_actor.npz"))
     rows = cb.rows
     plot_curve(rows, os.path.join(out, f"{algo}_curve.png"),
                f"{algo} on {scenario} (seed {seed})")

@@ -1,10 +1,14 @@
 """aicon_node: the AICON core as a ROS 2 controller node (console script ``aicon-node``).
 
-Topics (relative names, docs/design.md): subscribes ``velocity``, ``visual_measurements`` and,
-when the model uses them, ``camera_measurements`` (E5) and ``target/velocity`` (E3), with sensor
-QoS by default; publishes the command on ``cmd_vel`` (TwistStamped, or Twist with
-``stamped:=false``), ``wheel_cmd`` (differential-drive models) or ``cmd_accel`` (acceleration
-models), plus ``aicon/beliefs``, ``aicon/status`` and ``/diagnostics``.
+Topics (relative names, docs/design.md): subscribes ``velocity`` (TwistStamped, or
+nav_msgs/Odometry with ``velocity_input:=odometry``), ``visual_measurements`` and, when the model
+uses them, ``camera_measurements`` (E5) and ``target/velocity`` (E3), with sensor QoS by
+default; publishes the command on ``cmd_vel`` (TwistStamped, or Twist with ``stamped:=false``),
+``wheel_cmd`` (differential-drive models) or ``cmd_accel`` (acceleration models), plus
+``aicon/beliefs``, ``aicon/status``, ``aicon/markers`` and ``/diagnostics``.
+
+``controller:=NAME`` runs one of the paper's baselines instead of the AICON model
+(:mod:`aicon_ros.nodes.controllers`) behind the same inputs, watchdog and guard.
 
 A control tick runs when the measurement set of one stamp is complete (``trigger:=measurements``,
 the default; this is what lock-step simulation needs and gives the lowest latency; a set missing a
@@ -40,22 +44,29 @@ from aicon_msgs.msg import (
     WheelCommandStamped,
 )
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
+from geometry_msgs.msg import AccelStamped, Point, Twist, TwistStamped
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import Marker, MarkerArray
 
+from aicon_ros import markers
 from aicon_ros import messages as msgs
 from aicon_ros.core import load_model
 from aicon_ros.nodes import inputs as inp
+from aicon_ros.nodes.controllers import BaselineRuntime, controller_model
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
 from aicon_ros.nodes.params import (
     MODEL_PREFIX,
     NODE_PARAMS,
+    POLICY_PREFIX,
     check_changes,
     model_descriptor,
     model_param_default,
+    node_help,
+    policy_specs,
     safe_model_keys,
     validate_model_param,
     validate_node_set,
@@ -92,7 +103,10 @@ class AiconNode(Node):
         # ---- model, its params and the compiled tick (before any subscription or timer) -
         configure_jax()
         self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
-        self.model = m = load_model(self.p["model"])
+        self.controller = self.p["controller"]
+        baseline = self.controller != "aicon"
+        self.model = m = controller_model(self.controller) if baseline else load_model(
+            self.p["model"])
         self.kind = msgs.actuation_for(m.action_labels)
         self.n_action = len(m.action_labels)
         # One way: the model file's host values, each declared and validated once, packed
@@ -105,7 +119,12 @@ class AiconNode(Node):
             values[key], reason = validate_model_param(m, values, key, value)
             if reason:
                 raise ValueError(reason)
-        self.runtime = ControllerRuntime(m, values, self.p["contributions"])
+        if baseline:
+            declared = declare_params(self, policy_specs(self.controller))
+            policy = {k.removeprefix(POLICY_PREFIX): v for k, v in declared.items()}
+            self.runtime = BaselineRuntime(self.controller, m, values, policy)
+        else:
+            self.runtime = ControllerRuntime(m, values, self.p["contributions"])
         self.runtime.warm_up()
         self.warmup_s = time.perf_counter() - t_start
 
@@ -148,6 +167,7 @@ class AiconNode(Node):
         self._cb_t0 = time.perf_counter()
         self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
         self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
+        self.markers_pub = self.create_publisher(MarkerArray, "aicon/markers", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
 
         # ---- subscriptions -----------------------------------------------------------------
@@ -156,7 +176,10 @@ class AiconNode(Node):
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.p["qos_depth"],
                          reliability=rel)
         wanted = {msgs.VELOCITY, *self.required, *inp.required_topics_for(m.channels)}
-        self.subs = [self.create_subscription(INPUT_TYPES[t], t,
+        types = dict(INPUT_TYPES)
+        if self.p["velocity_input"] == "odometry":
+            types[msgs.VELOCITY] = Odometry
+        self.subs = [self.create_subscription(types[t], t,
                                               functools.partial(self._on_input, t), qos)
                      for t in msgs.TOPICS if t in wanted]
 
@@ -179,8 +202,9 @@ class AiconNode(Node):
         cache = f", compilation cache {self.cache_dir}" if self.cache_dir else ""
         age = process_age_s()
         ready = f"; ready {age:.2f} s after process start" if age is not None else ""
+        what = f"controller {self.controller!r} on " if baseline else ""
         self.get_logger().info(
-            f"model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
+            f"{what}model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
             f"inputs {list(self.required)}; compiled and warmed up in "
             f"{self.warmup_s:.2f} s{cache}{ready}")
 
@@ -295,11 +319,14 @@ class AiconNode(Node):
                                         throttle_duration_sec=1.0)
         robot = beliefs.get("robot")
         speed = float(np.hypot(robot[0][0], robot[0][1])) if robot is not None else 0.0
-        self.diag.on_filter(cov, np.asarray(info["information"]), speed)
-        if self.p["publish_beliefs"]:
+        if cov is not None:
+            self.diag.on_filter(cov, np.asarray(info["information"]), speed)
+        if self.p["publish_beliefs"] and beliefs:
             self._publish_beliefs(beliefs, out_stamp)
         if self.p["publish_status"]:
             self._publish_status(cmd, info, step_time, out_stamp)
+        if self.p["publish_markers"]:
+            self._publish_markers(beliefs, cmd, out_stamp)
 
     def _clock_is_sim(self) -> bool:
         return self.get_clock().ros_time_is_active
@@ -318,8 +345,21 @@ class AiconNode(Node):
 
     def _publish_status(self, cmd, info, step_time, ns):
         msg = AiconStatus()
-        msgs.fill_status(msg, ns, self.model, cmd, info, step_time)
+        if self.controller == "aicon":
+            msgs.fill_status(msg, ns, self.model, cmd, info, step_time)
+        else:  # a baseline has no goal: its name, the action and the step time
+            msgs.fill_status(msg, ns, self.model, cmd, {}, step_time, name=self.controller)
         self.status_pub.publish(msg)
+
+    def _publish_markers(self, beliefs, cmd, ns):
+        target = beliefs.get("target")
+        if target is not None:
+            target = (*target, list(self.model.labels["target"]))
+        arr = MarkerArray()
+        markers.belief_markers(arr, Marker, Point, ns, self.p["frame_id"], target,
+                               float(self.runtime.values.get("d_desired", np.nan)),
+                               cmd if self.kind == "velocity" else None)
+        self.markers_pub.publish(arr)
 
     def _on_diag(self):
         now = self._now_ns()
@@ -358,9 +398,14 @@ class AiconNode(Node):
             f"{prm.name}={prm.value}" for prm in params))
 
 def main(args: list[str] | None = None) -> int:
+    from aicon_ros.params import help_requested
     from aicon_ros.rosutil import run_node
 
-    return run_node(AiconNode, sys.argv if args is None else args)
+    argv = sys.argv if args is None else args
+    if help_requested(argv):
+        print(node_help("aicon-node", "\n\n".join(__doc__.split("\n\n")[:3])))
+        return 0
+    return run_node(AiconNode, argv)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ Rules (documented in docs/design.md, section "aicon_node"):
   After ``reset_after`` consecutive older stamps the source is taken to have restarted its clock
   (episode reset, bag loop): the stamp is accepted, ``time_reset`` is counted and the node resets
   the filter.
+* **Sighting** (E4): an object's ``visible`` flag is its channel ``<object>/visible`` (1 seen,
+  0 not), valid whenever the message lists the object.
 * **Values** (per channel): non-finite -> channel invalid this step (``non_finite``); outside its
   physical range (speed, rates, bearing beyond 2*pi, visual angle outside (0, pi]) -> invalid
   (``out_of_range``); a message with more objects than ``max_objects`` is dropped whole
@@ -249,8 +251,11 @@ class MeasurementAssembler:
         entry.values[name] = arr
         entry.valid[name] = True
 
-    def add_velocity(self, stamp_ns: int, receive_ns: int, vx: float, vy: float, wz: float):
-        """Robot body velocity (topic ``velocity``); returns the stamp used or None."""
+    def add_velocity(self, stamp_ns: int, receive_ns: int, vx: float, vy: float, wz: float,
+                     var=None):
+        """Robot body velocity (topic ``velocity``) and, when the message reports them (Odometry
+        covariance), the variances of its components (NaN: not reported); returns the stamp
+        used or None."""
         stamp = self._accept(VELOCITY, stamp_ns, receive_ns)
         if stamp is None:
             return None
@@ -262,6 +267,8 @@ class MeasurementAssembler:
                 a[2]) <= lim.max_yaw_rate
 
         self._put(VELOCITY, entry, "vel", [vx, vy, wz], ok)
+        if var is not None:
+            entry.var["vel"] = np.asarray(var, dtype=np.float64)
         if entry.valid.get("vel"):
             self.last_velocity = entry.values["vel"]
             self.last_velocity_receive_ns = int(receive_ns)
@@ -296,6 +303,10 @@ class MeasurementAssembler:
             if prefix is None or prefix in seen:
                 continue
             seen.add(prefix)
+            sighting = f"{prefix}/visible"  # E4: the visible flag is a channel of its own
+            if sighting in self.shapes:
+                entry.values[sighting] = np.array(1.0 if ob.visible else 0.0)
+                entry.valid[sighting] = True
             for ch in OBJECT_CHANNELS[topic]:
                 name = f"{prefix}/{ch.name}"
                 if not ob.visible:

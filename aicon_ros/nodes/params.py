@@ -25,9 +25,18 @@ from aicon_ros.params import ParamSpec, check_specs
 
 
 P = ParamSpec
+CONTROLLERS = ("aicon", "parallax_only", "fixed_strategy", "ppo", "recurrent_ppo")
 NODE_PARAMS = (
+    P("controller", "aicon", "what computes the command behind the same inputs, watchdog and "
+      "guard: 'aicon' (the model) or a baseline of the paper (parallax_only, fixed_strategy: "
+      "their filter model + hand-made policy; ppo, recurrent_ppo: the shipped learned "
+      "policies); baselines fix the model themselves", choices=CONTROLLERS, read_only=True),
     P("model", "base", "AICON model: a name from config/models/ (base, no_r3, no_r4, "
       "extensions) or a path to a model YAML", read_only=True),
+    P("velocity_input", "twist_stamped", "message type on 'velocity': 'twist_stamped' "
+      "(geometry_msgs/TwistStamped, body frame) or 'odometry' (nav_msgs/Odometry: the twist, "
+      "in the child frame; its covariance diagonal, where > 0, as the measurement noise)",
+      choices=("twist_stamped", "odometry"), read_only=True),
     P("trigger", "measurements", "what starts a control tick: 'measurements' (a complete "
       "measurement set with one stamp; lock-step and lowest latency) or 'timer' (fixed rate on "
       "the node clock)", choices=("measurements", "timer"), read_only=True),
@@ -50,6 +59,8 @@ NODE_PARAMS = (
     P("qos_depth", 5, "measurement subscription queue depth", 1, 1000, read_only=True),
     P("publish_beliefs", True, "publish aicon/beliefs every tick"),
     P("publish_status", True, "publish aicon/status every tick"),
+    P("publish_markers", True, "publish aicon/markers (visualization_msgs/MarkerArray in "
+      "frame_id: target estimate, its 2-sigma ellipse, the d* circle, the command) every tick"),
     P("contributions", False, "compute per-regularity gradient contributions (slower step) for "
       "aicon/status", read_only=True),
     P("jax_cache_dir", "~/.cache/aicon_ros/jax", "JAX persistent compilation cache directory; "
@@ -81,10 +92,24 @@ NODE_PARAMS = (
 NODE_PARAM_BY_NAME = {p.name: p for p in NODE_PARAMS}
 
 MODEL_PREFIX = "model_params."
+POLICY_PREFIX = "policy_params."
+
+# Hand baselines' policy (aicon_ros/baselines/hand.py); declared only for those controllers,
+# with the baseline's default from hand.DEFAULT_POLICY.
+POLICY_PARAMS = (
+    P("k_lat", None, "1/s: lateral (exploring) speed per metre of sigma_d", 0.0, read_only=True),
+    P("sigma_explore", None, "m: explore while sigma_d is above this", 0.0, read_only=True),
+    P("k_lon", None, "m/s: longitudinal speed per unit of (d - d*) / (sigma_d + sigma_soft)",
+      0.0, read_only=True),
+    P("sigma_soft", None, "m: softening of 1/sigma_d", 0.0, read_only=True, min_exclusive=True),
+    P("k_yaw", None, "1/s: yaw rate per rad of bearing", 0.0, read_only=True),
+)
 
 
 def validate_node_set(values: dict) -> str | None:
     """Cross-parameter rules for a set of (new) node values merged with the current ones."""
+    if values.get("controller", "aicon") != "aicon" and values.get("model", "base") != "base":
+        return "model is fixed by the baseline controller: leave it at its default"
     if values["step_time_warn"] > values["step_time_error"]:
         return "step_time_warn must not exceed step_time_error"
     return None
@@ -237,3 +262,35 @@ def model_descriptor(key: str, safe: bool):
     return ParameterDescriptor(
         description=f"core model parameter {key!r}: {model_param_spec(key).description} "
                     f"({what}); default from the model YAML", read_only=not safe)
+
+
+def policy_specs(controller: str) -> tuple[ParamSpec, ...]:
+    """The policy params a hand baseline declares (``policy_params.<name>``, its defaults);
+    none for other controllers."""
+    from dataclasses import replace
+
+    from aicon_ros.baselines.hand import DEFAULT_POLICY
+
+    defaults = DEFAULT_POLICY.get(controller)
+    if defaults is None:
+        return ()
+    return tuple(replace(p, name=POLICY_PREFIX + p.name, default=float(defaults[p.name]))
+                 for p in POLICY_PARAMS)
+
+
+def node_help(prog: str, summary: str) -> str:
+    """``--help`` of aicon_node: every parameter of the tables, the model params with the base
+    model's values (another model declares its own keys with its file's values)."""
+    from aicon_ros.core import load_model
+    from aicon_ros.params import format_help, format_params
+
+    base = load_model("base").spec.params
+    shown = {k: model_param_default(v) for k, v in base.items()}
+    return format_help(prog, summary, [
+        ("node parameters", format_params(NODE_PARAMS)),
+        ("model parameters (model_params.<name>; default: the base model's value; the selected "
+         "model declares only its own keys, with its file's values)", format_params(MODEL_PARAMS, MODEL_PREFIX,
+                                  {k: shown.get(k) for k in MODEL_PARAM_BY_NAME})),
+        ("policy parameters of controller parallax_only / fixed_strategy (policy_params.<name>"
+         "; defaults of parallax_only)", format_params(policy_specs("parallax_only"))),
+    ])
