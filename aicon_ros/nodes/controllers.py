@@ -29,20 +29,27 @@ import numpy as np
 
 from aicon_ros.nodes.inputs import safe_command
 
-HAND = {"parallax_only": "no_r4", "fixed_strategy": "base"}
-LEARNED = ("ppo", "recurrent_ppo")
+HAND = ("parallax_only", "fixed_strategy")  # aicon_ros.baselines.hand.MODELS
+LEARNED = ("ppo", "recurrent_ppo")  # aicon_ros.baselines.learned.ALGOS
 LEARNED_MODEL = "base"  # channels and limits of the testbed the learned policies act in
+
+
+def controller_model_name(name: str) -> str:
+    """The config/models/ name of the model that baseline ``name`` runs on."""
+    if name in HAND:
+        from aicon_ros.baselines.hand import MODELS
+
+        return MODELS[name]
+    if name in LEARNED:
+        return LEARNED_MODEL
+    raise ValueError(f"unknown baseline {name!r}; one of {list(HAND) + list(LEARNED)}")
 
 
 def controller_model(name: str):
     """The model whose channels, params and limits the node uses for baseline ``name``."""
     from aicon_ros.core import load_model
 
-    if name in HAND:
-        return load_model(HAND[name])
-    if name in LEARNED:
-        return load_model(LEARNED_MODEL)
-    raise ValueError(f"unknown baseline {name!r}; one of {sorted(HAND) + list(LEARNED)}")
+    return load_model(controller_model_name(name))
 
 
 class BaselineTick:
@@ -123,28 +130,31 @@ class BaselineRuntime:
 
             self._impl = LearnedBaseline(name, actor=True)
             self.policy = {}
+            self._weights = self._impl.default_params().weights  # on the device once
         self.tick = BaselineTick(name, model, self._impl.controller)
         self._limit_params = [(tuple(lim.indices), lim.param) for lim in model.spec.limits]
         self._to_device()
         self.state = self.prior
         self.traces_after_warmup = None
-        self._traces = 0
 
     def _to_device(self) -> None:
         """Pack the host values once; derive the limit groups and the prior from them."""
         v = self.values
         if self.name in HAND:
             from aicon_ros.baselines.hand import HandParams
+            from aicon_ros.nodes.runtime import prior_state
 
             self.params = HandParams(self.model.pack_params(v), self._policy_params)
-            first = self._impl.init_state(self.params)
+            # = HandBaseline.init_state, built with numpy (no eager JAX compiles at start-up)
+            first = prior_state(self.model, v)
         else:
             from aicon_ros.baselines.learned import LearnedParams
 
             f = np.float64
-            self.params = LearnedParams(self._impl.default_params().weights,
-                                        f(v["d_desired"]), f(v["v_max"]), f(v["omega_max"]))
-            first = self._impl.init_state(self.params)
+            self.params = LearnedParams(self._weights, f(v["d_desired"]), f(v["v_max"]),
+                                        f(v["omega_max"]))
+            n = self._impl.lstm_size  # = LearnedBaseline.init_state: zero LSTM state
+            first = (np.zeros(n), np.zeros(n)) if self._impl.recurrent else np.zeros(0)
         self.limit_groups = [(idx, float(v[key])) for idx, key in self._limit_params]
         size = sum(self.model.channels.values())
         self.prior = (first, np.zeros(size))

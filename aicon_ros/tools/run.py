@@ -1,12 +1,15 @@
 """`aicon-run`: run one episode of the graph sim_node <-> aicon_node (+ recorder), then plot it.
 
-    aicon-run [SCENARIO] [--model M] [--steps N] [--realtime] [--out DIR] [--no-record]
-              [--timeout S] [--ros-args ...]
+    aicon-run [SCENARIO] [--controller NAME] [--model M] [--steps N] [--realtime] [--out DIR]
+              [--no-record] [--timeout S] [--ros-args ...]
 
 SCENARIO is a name from config/scenarios/ or a YAML path (default ``base``). Lock-step by
 default (the simulator advances when the command for the current step arrives: deterministic,
 as fast as the graph allows); ``--realtime`` runs at the scenario's rate. Arguments after
-``--ros-args`` go to aicon_node (e.g. ``-p model_params.d_desired:=8.0``).
+``--ros-args`` go to aicon_node (e.g. ``-p model_params.d_desired:=8.0``). ``--controller``
+swaps what computes the command (aicon_node's ``controller`` parameter: ``aicon``, or a baseline
+``parallax_only``, ``fixed_strategy``, ``ppo``, ``recurrent_ppo``, which fixes its own model and
+needs a velocity-actuated scenario); everything else, the recording included, is the same.
 
 The processes it starts (``aicon-bag record``, aicon_node, sim_node, each in its own process
 group) get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID of their own unless
@@ -15,10 +18,10 @@ topic list before any publisher exists (its ready file), then aicon_node (it com
 creates its publishers, so a discovered command publisher means ready), then sim_node. It
 waits for ``episode_end`` (progress bar on ground-truth steps), stops everything with
 :func:`aicon_ros.rosutil.stop_process_group` (sim_node first, the recorder last so that it
-flushes everything), and writes into DIR (default ``results/<scenario>-<model>-<time>/``):
-``bag/`` (rosbag2 MCAP), ``run.png`` and ``summary.json`` (both from :mod:`aicon_ros.analysis`,
-read from the bag, or from what the runner itself received with ``--no-record``) and the
-processes' logs.
+flushes everything), and writes into DIR (default
+``results/<scenario>-<model or controller>-<time>/``): ``bag/`` (rosbag2 MCAP), ``run.png`` and
+``summary.json`` (both from :mod:`aicon_ros.analysis`, read from the bag, or from what the
+runner itself received with ``--no-record``) and the processes' logs.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from std_msgs.msg import UInt64
 from aicon_ros.analysis.runs import BELIEFS, EPISODE_END, GT_ROBOT, GT_TARGET, STATUS
 from aicon_ros.config import config_names, find_config
 from aicon_ros.messages import COMMANDS, header_ns
+from aicon_ros.nodes.params import CONTROLLERS
 from aicon_ros.rosutil import (
     allocate_domain_id,
     clean_stale_shm,
@@ -64,8 +68,12 @@ def build_parser():
     p = argparse.ArgumentParser(prog="aicon-run", description=__doc__.splitlines()[0])
     p.add_argument("scenario", nargs="?", default="base",
                    help="scenario name (config/scenarios/NAME.yaml) or YAML path")
+    p.add_argument("--controller", default="aicon", choices=CONTROLLERS,
+                   help="what computes the command in aicon_node: the AICON model (default) or "
+                        "one of the paper's baselines")
     p.add_argument("--model", default=None,
-                   help="aicon_node model (default: from the scenario's actuation: base)")
+                   help="aicon_node model (default: from the scenario's actuation: base); "
+                        "baselines fix their own")
     p.add_argument("--steps", type=int, default=None, help="episode length (default: scenario)")
     p.add_argument("--realtime", action="store_true", help="wall-clock rate instead of lock-step")
     p.add_argument("--out", default=None, help="output directory")
@@ -147,7 +155,8 @@ class Plan:
 
     scenario: object  # sim_node.scenario.Scenario
     scenario_path: Path
-    model: str
+    model: str  # the AICON model, or the baseline's own (controller != "aicon")
+    controller: str
     steps: int
     mode: str
     namespace: str  # "" or "/name"
@@ -170,7 +179,8 @@ class Plan:
 
     @property
     def title(self) -> str:
-        return f"{self.scenario_path.stem} / {self.model} ({self.mode})"
+        what = self.model if self.controller == "aicon" else self.controller
+        return f"{self.scenario_path.stem} / {what} ({self.mode})"
 
 
 def make_plan(args, ros_args) -> Plan:
@@ -180,15 +190,28 @@ def make_plan(args, ros_args) -> Plan:
 
     scenario_path = find_config("scenarios", args.scenario).resolve()
     sc = load_scenario(str(scenario_path))
-    model = args.model or model_for_scenario(sc.name, sc.params.static.actuation)
+    controller = args.controller
+    actuation = sc.params.static.actuation
+    if controller == "aicon":
+        model = args.model or model_for_scenario(sc.name, actuation)
+    else:
+        from aicon_ros.nodes.controllers import controller_model_name
+
+        if args.model:
+            raise ValueError(f"--model: the {controller} baseline fixes its own model")
+        if actuation != "velocity":
+            raise ValueError(f"the {controller} baseline commands velocities; scenario "
+                             f"{sc.name!r} has {actuation} actuation")
+        model = controller_model_name(controller)
     steps = args.steps or sc.episode_steps
     mode = "realtime" if args.realtime else "lockstep"
     name = args.namespace.strip("/")
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = Path(args.out or f"results/{scenario_path.stem}-{Path(model).stem}-{stamp}").resolve()
+    tag = Path(model).stem if controller == "aicon" else controller
+    out = Path(args.out or f"results/{scenario_path.stem}-{tag}-{stamp}").resolve()
     dt = float(sc.params.dt)
     timeout = args.timeout or (120.0 + steps * (dt * 3 if args.realtime else 0.2))
-    plan = Plan(sc, scenario_path, model, steps, mode, f"/{name}" if name else "", out,
+    plan = Plan(sc, scenario_path, model, controller, steps, mode, f"/{name}" if name else "", out,
                 not args.no_record and executable("aicon-bag") is not None, timeout)
     # Under a namespace several graphs may share one domain, and /clock is global: the
     # controller then runs on the wall clock (it is triggered by measurements either way).
@@ -202,14 +225,17 @@ def make_plan(args, ros_args) -> Plan:
                           for a in ros_args)
         topics = graph_topics(sc, plan.namespace, stamped=stamped)
         custom = {"d_star": f"{d_star:g}", "scenario": scenario_path.stem, "model": model,
-                  "steps": steps, "mode": mode}
+                  "controller": controller, "steps": steps, "mode": mode}
         plan.commands["recorder"] = [
             executable("aicon-bag"), "record", *(f"{t}:{typ}" for t, typ in topics),
             "-o", str(plan.bag_dir), "--ready-file", str(plan.ready_file),
             *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}")),
             "--ros-args", "-p", f"use_sim_time:={use_sim}"]
+    # A baseline declares no other model (the node rejects one): name only the controller.
+    choice = ["-p", f"model:={model}"] if controller == "aicon" else [
+        "-p", f"controller:={controller}"]
     plan.commands["aicon_node"] = [
-        executable("aicon-node"), "--ros-args", *ns_args, "-p", f"model:={model}",
+        executable("aicon-node"), "--ros-args", *ns_args, *choice,
         "-p", f"use_sim_time:={use_sim}", "-p", f"model_params.d_desired:={d_star}",
         *ros_args[1:]]
     plan.commands["sim_node"] = [
@@ -387,14 +413,17 @@ def main(argv=None) -> int:
     with contextlib.suppress(OSError):
         plan.ready_file.unlink()
     env = run_env()
+    what = (f"model {plan.model}" if plan.controller == "aicon"
+            else f"controller {plan.controller} (model {plan.model})")
     print(f"aicon-run: scenario {plan.scenario_path.stem} ({plan.scenario.params.static.actuation}"
-          f"), model {plan.model}, {plan.steps} steps, {plan.mode}; "
+          f"), {what}, {plan.steps} steps, {plan.mode}; "
           f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}; output {plan.out}")
     rc, wall, series = supervise(plan, env, args.quiet)
 
     run = episode_run(plan, series)
     summary = run.episode_summary() if run is not None else {"steps": 0, "d_star": plan.d_star}
-    summary.update({"scenario": str(plan.scenario_path), "model": plan.model, "mode": plan.mode,
+    summary.update({"scenario": str(plan.scenario_path), "model": plan.model,
+                    "controller": plan.controller, "mode": plan.mode,
                     "wall_s": wall, "ok": rc == 0})
     png = plan.out / "run.png"
     if not args.no_plot and run is not None and run.t_gt.size:
