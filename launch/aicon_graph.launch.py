@@ -3,6 +3,7 @@
 For a real ROS 2 Jazzy install (launch / launch_ros are not on PyPI):
 
     ros2 launch aicon_ros aicon_graph.launch.py scenario:=base model:=base mode:=lockstep
+    ros2 launch aicon_ros aicon_graph.launch.py controller:=fixed_strategy   # a baseline
 
 Unlike aicon-run this does not stop at episode_end, plot, or isolate discovery: set
 ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_DOMAIN_ID yourself if you need that.
@@ -25,6 +26,9 @@ def generate_launch_description():
         DeclareLaunchArgument("scenario", default_value="base",
                               description="scenario name or path (aicon_ros.config.find_config)"),
         DeclareLaunchArgument("model", default_value="base", description="aicon_node model"),
+        DeclareLaunchArgument("controller", default_value="aicon",
+                              description="aicon or a baseline: parallax_only, fixed_strategy, "
+                              "ppo, recurrent_ppo (these fix their model: leave model at base)"),
         DeclareLaunchArgument("mode", default_value="lockstep", description="lockstep|realtime"),
         DeclareLaunchArgument("namespace", default_value="", description="graph namespace"),
         DeclareLaunchArgument("record", default_value="true", description="record a bag"),
@@ -33,7 +37,8 @@ def generate_launch_description():
     aicon = Node(
         package="aicon_ros", executable="aicon-node", name="aicon_node", namespace=ns,
         parameters=[node_params,
-                    {"model": LaunchConfiguration("model"), "use_sim_time": True}],
+                    {"model": LaunchConfiguration("model"),
+                     "controller": LaunchConfiguration("controller"), "use_sim_time": True}],
         output="screen")
     sim = Node(
         package="aicon_ros", executable="aicon-sim", name="sim_node", namespace=ns,

@@ -166,12 +166,21 @@ def test_node_treats_bad_input_to_a_baseline_like_aicon(rclpy_context, name):
 
     from aicon_ros.nodes.aicon_node import AiconNode
 
+    def make(**params):
+        return AiconNode(context=rclpy_context, node_name=f"baseline_{name}",
+                         parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+    with pytest.raises(ValueError, match="fixed by the baseline"):
+        make(controller=name, model="no_r3")
     params = {"controller": name, "input_timeout": 0.3, "stop_ticks": 3, "stop_speed": 0.0,
               "jax_cache_dir": CACHE}
-    node = AiconNode(context=rclpy_context, node_name=f"baseline_{name}",
-                     parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    if name in HAND:
+        params["policy_params.k_yaw"] = 1.5
+    node = make(**params)
     try:
         assert node.controller == name and isinstance(node.runtime, BaselineRuntime)
+        if name in HAND:
+            assert node.runtime.policy["k_yaw"] == 1.5
         clock = [10_000_000_000]
         node._now_ns = lambda: clock[0]  # receive times and the watchdog on our clock
         pub = node.cmd_pub = FakePublisher()
@@ -231,6 +240,31 @@ def test_node_treats_bad_input_to_a_baseline_like_aicon(rclpy_context, name):
         assert not node.runtime.recompiled
     finally:
         node.destroy_node()
+
+
+# ---- aicon-run --controller: the plan -----------------------------------------------------------
+
+def test_aicon_run_swaps_only_the_controller(tmp_path, capsys):
+    from aicon_ros.tools import run
+
+    def plan(*argv):
+        return run.make_plan(run.build_parser().parse_args([*argv, "--out", str(tmp_path)]),
+                             [])
+
+    aicon, hand = plan("base"), plan("base", "--controller", "parallax_only")
+    assert (aicon.controller, hand.controller, hand.model) == ("aicon", "parallax_only", "no_r4")
+    node = hand.commands["aicon_node"]
+    assert "controller:=parallax_only" in node and not any(a.startswith("model:=") for a in node)
+    # everything but the controller choice is the same graph, recorded the same way
+    assert [a for a in node if a != "controller:=parallax_only"] == [
+        a for a in aicon.commands["aicon_node"] if a != "model:=base"]
+    assert hand.commands["sim_node"] == aicon.commands["sim_node"]
+    assert "controller=parallax_only" in hand.commands["recorder"]
+    assert plan("base", "--controller", "ppo").title == "base / ppo (lockstep)"
+    for argv, why in ((["base", "--controller", "ppo", "--model", "no_r4"], "fixes its own"),
+                      (["e2_diffdrive", "--controller", "ppo"], "diffdrive actuation")):
+        assert run.main([*argv, "--out", str(tmp_path / "x")]) == 2
+        assert why in capsys.readouterr().err
 
 
 # ---- one recorded lock-step graph episode per baseline -----------------------------------------

@@ -1,6 +1,6 @@
 """Parameters of aicon_node: the tables, validation, and the runtime path to the core's params.
 
-Two tables, the single source of every parameter the node declares:
+Three tables, the single source of every parameter the node declares:
 
 * node parameters (:data:`NODE_PARAMS`): typed, described, range-checked; ``read_only`` ones are
   fixed at start-up (they change the node's structure: model, topics, QoS, publisher types);
@@ -11,6 +11,9 @@ Two tables, the single source of every parameter the node declares:
   leak, limits) and the range the node enforces on top of the core's own rules
   (``model.check_params``); the rest (dt, noise, priors) are read-only so that filter and world
   cannot drift apart. A key the table does not list (a user's own model) is read-only.
+* policy parameters ``policy_params.<name>`` (:data:`POLICY_PARAMS`): the hand baselines' gains
+  and thresholds, declared only with ``controller`` parallax_only / fixed_strategy, with that
+  baseline's defaults (``baselines.hand.DEFAULT_POLICY``); read-only.
 
 Validation is plain Python and returns a reason string on rejection; the node hands it back to
 the caller unchanged. A runtime change is validated once (:func:`check_changes`, in the node's
