@@ -135,6 +135,18 @@ def test_broken_policy_params_give_a_zero_command(runtimes, name):
         rt.params = saved
 
 
+@pytest.mark.parametrize("algo", LEARNED)
+def test_shipped_actor_npz_is_the_zip_policy(algo):
+    """The node loads the learned actors without torch from <algo>_actor.npz: exactly the
+    weights of the shipped SB3 model."""
+    from aicon_ros.baselines.learned import actor_weights, load_actor, load_sb3
+
+    npz, zipped = load_actor(algo), actor_weights(load_sb3(algo).policy)
+    assert sorted(npz) == sorted(zipped)
+    for k in npz:
+        assert np.array_equal(npz[k], zipped[k]), k
+
+
 # ---- the node, in this process, on a fake clock ---------------------------------------------
 
 class FakePublisher:

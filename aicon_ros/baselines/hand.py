@@ -113,14 +113,18 @@ class HandBaseline:
         return explore_exploit(b.mean[self._i_theta], b.mean[self._i_d], sigma_d,
                                mp["d_desired"], params.policy, mp["v_max"], mp["omega_max"])
 
-    def step_fn(self, state, meas, mask, params: HandParams):
-        """Filter this tick's measurements (the previous command in `state.action`), then act.
-        Returns (state with the new action, action, record) like the AICON step."""
+    def filter_and_act(self, state, meas, mask, params: HandParams):
+        """Filter this tick's measurements (the previous command in `state.action`), then act:
+        (state with the new action, action, the filter's info: per-estimator `reset`,
+        measurement `information`; aicon_node's diagnostics read them)."""
         post, _pred, _obs, info = self.model.filter_fn(state, meas, mask, params.model)
         action = self.act(post, params)
         # A broken belief never produces a non-finite command: stop instead.
         action = jnp.where(jnp.all(jnp.isfinite(action)), action, 0.0)
-        post = post._replace(action=action)
-        rec = belief_record(post, self.model.labels["target"], info["reset"])
-        rec["filter_info"] = info  # per-estimator resets, information (aicon_node diagnostics)
-        return post, action, rec
+        return post._replace(action=action), action, info
+
+    def step_fn(self, state, meas, mask, params: HandParams):
+        """`filter_and_act` with the experiment's record: (state, action, record) like the
+        AICON step."""
+        post, action, info = self.filter_and_act(state, meas, mask, params)
+        return post, action, belief_record(post, self.model.labels["target"], info["reset"])

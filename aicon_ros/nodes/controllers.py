@@ -56,10 +56,12 @@ class BaselineTick:
     """The baseline's compiled step on flat inputs: ``(state, z, var, valid, params) ->
     (state, out)``, ``out`` = action, then (hand) resets, information, mean, covariance."""
 
-    def __init__(self, name: str, model, controller):
+    def __init__(self, name: str, model, impl):
+        """``impl``: the :class:`~aicon_ros.baselines.hand.HandBaseline` or
+        :class:`~aicon_ros.baselines.learned.LearnedBaseline`."""
         from aicon_ros.core.network import jit
 
-        self.name, self.model, self.controller = name, model, controller
+        self.name, self.model, self.impl = name, model, impl
         self.hand = name in HAND
         self.channels = list(model.channels.items())
         self.n_action = len(model.action_labels)
@@ -83,10 +85,12 @@ class BaselineTick:
             meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
             mask[ch] = valid[i]
             offset += n
-        ctrl_state, action, rec = self.controller.step_fn(ctrl_state, meas, mask, params)
+        if self.hand:
+            ctrl_state, action, info = self.impl.filter_and_act(ctrl_state, meas, mask, params)
+        else:
+            ctrl_state, action, _ = self.impl.step_fn(ctrl_state, meas, mask, params)
         parts = [jnp.ravel(action)]
         if self.hand:
-            info = rec["filter_info"]
             parts += [info["reset"].astype(jnp.float64), jnp.ravel(info["information"]),
                       ctrl_state.mean, jnp.ravel(ctrl_state.cov)]
         return (ctrl_state, held), jnp.concatenate(parts)
@@ -131,7 +135,7 @@ class BaselineRuntime:
             self._impl = LearnedBaseline(name, actor=True)
             self.policy = {}
             self._weights = self._impl.default_params().weights  # on the device once
-        self.tick = BaselineTick(name, model, self._impl.controller)
+        self.tick = BaselineTick(name, model, self._impl)
         self._limit_params = [(tuple(lim.indices), lim.param) for lim in model.spec.limits]
         self._to_device()
         self.state = self.prior
