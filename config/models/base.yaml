@@ -75,7 +75,7 @@ params:
   floor_phi_dot: 0.001
   q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
   q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.000001]
-  manoeuvre_target: [0.05, 0.5, 0.5, 0.5, 0.05, 0.1]
+  manoeuvre_target: [0.05, 1.0, 0.6, 0.6, 0.1, 0.12]  # one jump: bearing, distance, velocity, size
   agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
   prior_mean_robot: [0.0, 0.0, 0.0]
   prior_std_robot: [0.5, 0.5, 0.5]
