@@ -63,11 +63,25 @@ $(STAMPS)/msgs: $(MSG_SOURCES) $(STAMPS)/requirements
 	cmake --install $(MSG_BUILD) > $(MSG_BUILD).install.log
 	touch $@
 
+# The venv is the ROS prefix, for hand use too: `source .venv/bin/activate` alone must do (like
+# `source install/setup.bash`). The activate script prepends the venv to AMENT_PREFIX_PATH (for
+# CMake and other non-Python tools); a .pth does the same in every venv Python process, so the
+# console scripts also work when called by path without activating.
+$(STAMPS)/rosprefix: $(STAMPS)/venv Makefile
+	grep -q '# aicon_ros: the venv is the ROS prefix' $(VENV)/bin/activate || { \
+	    echo '# aicon_ros: the venv is the ROS prefix'; \
+	    echo 'case ":$${AMENT_PREFIX_PATH:-}:" in *":$$VIRTUAL_ENV:"*) ;; *)'; \
+	    echo '    export AMENT_PREFIX_PATH="$$VIRTUAL_ENV$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}" ;; esac'; \
+	} >> $(VENV)/bin/activate
+	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_path("purelib"))'); \
+	echo 'import os, sys; _p = os.environ.get("AMENT_PREFIX_PATH", ""); sys.prefix in _p.split(os.pathsep) or os.environ.__setitem__("AMENT_PREFIX_PATH", os.pathsep.join(filter(None, (sys.prefix, _p))))' > $$site/aicon_ros_prefix.pth
+	touch $@
+
 # Non-editable install: editable installs skip data_files, and the ament index needs them.
 # Stale build/lib would resurrect deleted modules, hence its removal first.
 # ROS-style executables: pip puts console scripts into .venv/bin; lib/aicon_ros/ gets links to
 # them, the place where `ros2 run` / launch_ros look on a real install.
-$(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs
+$(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs $(STAMPS)/rosprefix
 	rm -rf build/lib build/bdist.* aicon_ros.egg-info
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
 	    --force-reinstall .

@@ -133,13 +133,19 @@ def ros_type(spec: ParamSpec) -> str:
     return "double or double[]"
 
 
+def _num(v) -> str:
+    return str(v) if isinstance(v, int) else f"{v:g}"
+
+
 def _range_text(spec: ParamSpec) -> str:
     if spec.choices:
         return "one of " + ", ".join(map(str, spec.choices))
     if spec.min is not None and spec.max is not None:
-        return f"[{spec.min:g}, {spec.max:g}]"
+        return f"[{_num(spec.min)}, {_num(spec.max)}]"
     if spec.min is not None:
-        return f"{'>' if spec.min_exclusive else '>='} {spec.min:g}"
+        return f"{'>' if spec.min_exclusive else '>='} {_num(spec.min)}"
+    if spec.max is not None:
+        return f"<= {_num(spec.max)}"
     return "any"
 
 

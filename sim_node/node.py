@@ -357,10 +357,27 @@ def main(args: list[str] | None = None) -> int:
     here (docs/design.md, Bags)."""
     from rclpy.executors import SingleThreadedExecutor
 
+    from aicon_ros.params import help_requested
     from aicon_ros.rosutil import run_node
 
-    return run_node(SimNode, sys.argv if args is None else args,
-                    executor_factory=SingleThreadedExecutor)
+    argv = sys.argv if args is None else args
+    if help_requested(argv):
+        print(sim_help())
+        return 0
+    return run_node(SimNode, argv, executor_factory=SingleThreadedExecutor)
+
+
+def sim_help() -> str:
+    """``aicon-sim --help``: the module docstring's first paragraphs, every parameter of
+    :data:`SIM_PARAMS` and the scenarios that resolve."""
+    from aicon_ros.config import config_names
+    from aicon_ros.params import format_help, format_params
+
+    summary = "\n\n".join(__doc__.split("\n\n")[:3])
+    return format_help("aicon-sim", summary, [
+        ("parameters", format_params(SIM_PARAMS)),
+        ("scenarios (parameter scenario)", "  " + ", ".join(config_names("scenarios"))),
+    ])
 
 
 if __name__ == "__main__":

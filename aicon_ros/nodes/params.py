@@ -290,8 +290,8 @@ def node_help(prog: str, summary: str) -> str:
     return format_help(prog, summary, [
         ("node parameters", format_params(NODE_PARAMS)),
         ("model parameters (model_params.<name>; default: the base model's value; the selected "
-         "model declares only its own keys, with its file's values)", format_params(MODEL_PARAMS, MODEL_PREFIX,
-                                  {k: shown.get(k) for k in MODEL_PARAM_BY_NAME})),
+         "model declares only its own keys, with its file's values)",
+         format_params(MODEL_PARAMS, MODEL_PREFIX, {k: shown.get(k) for k in MODEL_PARAM_BY_NAME})),
         ("policy parameters of controller parallax_only / fixed_strategy (policy_params.<name>"
          "; defaults of parallax_only)", format_params(policy_specs("parallax_only"))),
     ])

@@ -1,0 +1,86 @@
+"""Hand use of the venv: a shell that has only sourced `.venv/bin/activate` (no other variable
+set, started from outside the source tree) runs every console script and imports rclpy and
+aicon_msgs; the nodes' --help lists every parameter of their tables without starting ROS."""
+
+import importlib.metadata as md
+import os
+import subprocess
+import sys
+import tempfile
+
+import pytest
+from rosenv import wait_for
+
+from aicon_ros.rosutil import start_process, stop_process_group
+
+VENV = sys.prefix
+SCRIPTS = sorted(e.name for e in md.distribution("aicon_ros").entry_points
+                 if e.group == "console_scripts")
+
+
+def _clean_env(**extra) -> dict:
+    """What a fresh login shell has: no AMENT_PREFIX_PATH, no ROS variable, no venv."""
+    env = {"HOME": os.environ.get("HOME", "/root"), "PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}
+    env.update(extra)
+    return env
+
+
+def _activated(command: str, timeout: float = 60.0, **extra) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", "-c", f"source {VENV}/bin/activate && {command}"],
+                          env=_clean_env(**extra), cwd=tempfile.gettempdir(),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_activate_alone_makes_the_venv_the_ros_prefix():
+    out = _activated('echo "$AMENT_PREFIX_PATH"; python -c "import rclpy, aicon_msgs.msg; '
+                     'from aicon_ros.config import find_config; '
+                     'print(find_config(\'scenarios\', \'base\'))"')
+    assert out.returncode == 0, out.stderr
+    prefix, scenario = out.stdout.split()
+    assert prefix == VENV
+    assert scenario.startswith(VENV)  # the installed share dir, not the source tree
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_console_script_help_exits_zero(name):
+    out = _activated(f"{name} --help")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.startswith("usage:")
+    assert "Traceback" not in out.stderr
+
+
+def _listed(text: str, names) -> list[str]:
+    return [n for n in names if f"\n  {n} (" not in text]
+
+
+def test_node_help_lists_every_parameter_with_type_default_range():
+    from aicon_ros.nodes.params import MODEL_PARAMS, NODE_PARAMS
+    from sim_node.node import SIM_PARAMS
+
+    node = _activated("aicon-node --help").stdout
+    assert not _listed(node, [p.name for p in NODE_PARAMS])
+    assert not _listed(node, ["model_params." + p.name for p in MODEL_PARAMS])
+    assert "  input_timeout (double, default 0.5, range [0.01, 3600], runtime)" in node
+    sim = _activated("aicon-sim --help").stdout
+    assert not _listed(sim, [p.name for p in SIM_PARAMS])
+    assert "  seed (int, default -1, range [-1, 2147483647], read-only)" in sim
+    assert "e4_fov" in sim  # the scenarios that resolve from the installed package
+
+
+def test_nodes_run_a_lockstep_episode_from_the_activated_shell(tmp_path):
+    """aicon-node and aicon-sim started by hand (only the run isolation added to the env) finish
+    a 20-step lock-step episode: /episode_end arrives."""
+    script = (f"source {VENV}/bin/activate; cd {tmp_path}\n"
+              "aicon-node &\naicon-sim --ros-args -p episode_steps:=20 &\n"
+              "aicon-topic echo /episode_end --once --timeout 120")
+    env = _clean_env(ROS_DOMAIN_ID=os.environ["ROS_DOMAIN_ID"],
+                     ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    log = tmp_path / "shell.log"
+    proc = start_process(["bash", "-c", script], env, log, text=True)
+    try:
+        wait_for(lambda: proc.poll() is not None, timeout=150, what="episode_end")
+    finally:
+        stop_process_group(proc, grace=3.0, term_grace=2.0)
+    out = log.read_text()
+    assert proc.returncode == 0, out
+    assert "data: 0" in out, out
