@@ -5,12 +5,20 @@
 # SetParameters service); invalid values are rejected with a reason and the old value stays.
 /**:
   ros__parameters:
+    # what computes the command behind the same inputs, watchdog and guard: 'aicon' (the model) or
+    # a baseline of the paper (parallax_only, fixed_strategy, ppo, recurrent_ppo); baselines fix
+    # the model themselves. (read-only)
+    controller: aicon
     # AICON model: a name from config/models/ (base, no_r3, no_r4, extensions) or a path to a model
     # YAML. (read-only)
     model: base
     # what starts a control tick: 'measurements' (a complete measurement set with one stamp; lock-
     # step and lowest latency) or 'timer' (fixed rate on the node clock). (read-only)
     trigger: measurements
+    # message type on 'velocity': 'twist_stamped' (geometry_msgs/TwistStamped, body frame) or
+    # 'odometry' (nav_msgs/Odometry: the twist, in the child frame, which must be the robot body
+    # frame; its covariance diagonal, where > 0, as the measurement noise). (read-only)
+    velocity_input: twist_stamped
     # Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise. Range [0.1, 1000].
     # (read-only)
     rate: 20.0
@@ -38,6 +46,9 @@
     publish_beliefs: true
     # publish aicon/status every tick.
     publish_status: true
+    # publish aicon/markers (visualization_msgs/MarkerArray in frame_id: target estimate, its
+    # 2-sigma ellipse, the d* circle, the command) every tick.
+    publish_markers: true
     # compute per-regularity gradient contributions (slower step) for aicon/status. (read-only)
     contributions: false
     # JAX persistent compilation cache directory; '' disables it. (read-only)

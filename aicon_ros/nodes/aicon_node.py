@@ -178,10 +178,12 @@ class AiconNode(Node):
                          reliability=rel)
         wanted = {msgs.VELOCITY, *self.required, *inp.required_topics_for(m.channels)}
         types = dict(INPUT_TYPES)
+        callbacks = {t: functools.partial(self._on_input, t) for t in msgs.TOPICS}
         if self.p["velocity_input"] == "odometry":
             types[msgs.VELOCITY] = Odometry
-        self.subs = [self.create_subscription(types[t], t,
-                                              functools.partial(self._on_input, t), qos)
+            callbacks[msgs.VELOCITY] = self._on_odometry
+        self._odom_frame_checked = False
+        self.subs = [self.create_subscription(types[t], t, callbacks[t], qos)
                      for t in msgs.TOPICS if t in wanted]
 
         # ---- timers ----------------------------------------------------------------------
@@ -220,6 +222,18 @@ class AiconNode(Node):
         self._reanswer(stamp)
         self.assembler.add(topic, stamp, self._now_ns(), msgs.measurement_values(topic, msg))
         self._after_input()
+
+    def _on_odometry(self, msg):
+        # The twist of an Odometry is in its child frame; the core wants the body frame. Say so
+        # once when the two names differ (a driver may name its body frame otherwise).
+        if not self._odom_frame_checked:
+            self._odom_frame_checked = True
+            child = msg.child_frame_id
+            if child and child != self.p["frame_id"]:
+                self.get_logger().warning(
+                    f"velocity: Odometry child_frame_id {child!r} is not frame_id "
+                    f"{self.p['frame_id']!r}; its twist is used as the robot body velocity")
+        self._on_input(msgs.VELOCITY, msg)
 
     def _reanswer(self, stamp):
         """A re-sent measurement of the step we already answered means our command was lost
