@@ -52,6 +52,9 @@
     base_frame: base_link
     # publish /tf world -> base_link every step (only when tf2_msgs is installed). (read-only)
     publish_tf: true
+    # publish ground_truth/markers (visualization_msgs/MarkerArray in world_frame: robot, target,
+    # obstacles with their radii) every step. (read-only)
+    publish_markers: true
     # queue depth of the publishers (reliable) and of the command subscription.
     # Range [1, 10000]. (read-only)
     qos_depth: 10

@@ -6,7 +6,9 @@ Publishes (relative names, docs/design.md), every step, all stamped with the sim
 ``world_frame``; twist in the child frame: robot body, target axes parallel to the world);
 ``velocity`` (TwistStamped, ``base_frame``), ``visual_measurements``, ``camera_measurements``
 (E5) and ``target/velocity`` (E3), each only when its sensor is enabled in the scenario;
-``/tf`` world → base_link when tf2_msgs is installed; ``episode_end`` (std_msgs/UInt64, the
+``ground_truth/markers`` (visualization_msgs/MarkerArray in ``world_frame``: robot, target,
+obstacles with their radii; :mod:`aicon_ros.markers`); ``/tf`` world → base_link when
+tf2_msgs is installed; ``episode_end`` (std_msgs/UInt64, the
 episode index, reliable + transient local) after ``episode_steps`` steps.
 A measurement that is not delivered this step (drop-out, FOV, update rate) is sent as
 ``visible: false`` (visual, camera) or as NaN (velocity, target velocity, which the receiver
@@ -55,7 +57,7 @@ from aicon_msgs.msg import (
     VisualMeasurementArray,
     WheelCommandStamped,
 )
-from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
+from geometry_msgs.msg import AccelStamped, Point, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -64,7 +66,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt64
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
 
+from aicon_ros import markers
 from aicon_ros import messages as msgs
 from aicon_ros.params import ParamSpec, check_specs, declare_params
 from sim_node.runtime import SimCore
@@ -107,6 +111,8 @@ SIM_PARAMS = (
     P("base_frame", "base_link", "robot body frame (measurements, TF child)", read_only=True),
     P("publish_tf", True, "publish /tf world -> base_link (when tf2_msgs is installed)",
       read_only=True),
+    P("publish_markers", True, "publish ground_truth/markers (visualization_msgs/MarkerArray in "
+      "world_frame: robot, target, obstacles with their radii) every step", read_only=True),
     P("qos_depth", 10, "queue depth of publishers and the command subscription", 1, 10000,
       read_only=True),
 )
@@ -178,6 +184,9 @@ class SimNode(Node):
                            if bool(getattr(prm, sensor).enabled)}
         self._subs_seen = 0
         self.end_pub = self.create_publisher(UInt64, "episode_end", latched)
+        self.markers_pub = (self.create_publisher(MarkerArray, "ground_truth/markers", qos)
+                            if self.p["publish_markers"] else None)
+        self._robot_radius = float(prm.robot.radius)
         self.tf_pub = None
         if self.p["publish_tf"]:
             if TFMessage is None:
@@ -326,6 +335,14 @@ class SimNode(Node):
         msgs.fill_odometry(tgt, ns, wf, "target", (*tr["target_pos"], 0.0),
                            (*tr["target_vel"], 0.0))
         self.gt_target_pub.publish(tgt)
+        if self.markers_pub is not None:
+            arr = MarkerArray()
+            obstacles = [(float(px), float(py), float(r)) for (px, py), r in
+                         zip(np.asarray(tr["obstacle_pos"]), np.asarray(tr["obstacle_radius"]))]
+            markers.truth_markers(arr, Marker, Point, ns, wf, (x, y, yaw), self._robot_radius,
+                                  tuple(float(v) for v in tr["target_pos"]),
+                                  float(tr["target_radius"]), obstacles)
+            self.markers_pub.publish(arr)
         if self.tf_pub is not None:
             tf = TransformStamped()
             msgs.set_header(tf.header, ns, wf)

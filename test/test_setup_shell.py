@@ -9,9 +9,6 @@ import sys
 import tempfile
 
 import pytest
-from rosenv import wait_for
-
-from aicon_ros.rosutil import start_process, stop_process_group
 
 VENV = sys.prefix
 SCRIPTS = sorted(e.name for e in md.distribution("aicon_ros").entry_points
@@ -67,20 +64,11 @@ def test_node_help_lists_every_parameter_with_type_default_range():
     assert "e4_fov" in sim  # the scenarios that resolve from the installed package
 
 
-def test_nodes_run_a_lockstep_episode_from_the_activated_shell(tmp_path):
-    """aicon-node and aicon-sim started by hand (only the run isolation added to the env) finish
-    a 20-step lock-step episode: /episode_end arrives."""
-    script = (f"source {VENV}/bin/activate; cd {tmp_path}\n"
-              "aicon-node &\naicon-sim --ros-args -p episode_steps:=20 &\n"
-              "aicon-topic echo /episode_end --once --timeout 120")
-    env = _clean_env(ROS_DOMAIN_ID=os.environ["ROS_DOMAIN_ID"],
-                     ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    log = tmp_path / "shell.log"
-    proc = start_process(["bash", "-c", script], env, log, text=True)
-    try:
-        wait_for(lambda: proc.poll() is not None, timeout=150, what="episode_end")
-    finally:
-        stop_process_group(proc, grace=3.0, term_grace=2.0)
-    out = log.read_text()
-    assert proc.returncode == 0, out
-    assert "data: 0" in out, out
+def test_nodes_run_a_lockstep_episode_from_the_activated_shell(activated_run):
+    """aicon-run (aicon-node, aicon-sim, the recorder) from the activated shell: the 60-step
+    lock-step episode completes and is recorded."""
+    import json
+
+    summary = json.loads((activated_run / "summary.json").read_text())
+    assert summary["steps"] >= 60 and summary["ok"], summary
+    assert (activated_run / "bag" / "metadata.yaml").is_file()

@@ -114,7 +114,10 @@ def graph_topics(sc, namespace="", stamped=True):
     rel = [(GT_ROBOT, "nav_msgs/msg/Odometry"), (GT_TARGET, "nav_msgs/msg/Odometry"),
            (EPISODE_END, "std_msgs/msg/UInt64"),
            (BELIEFS, "aicon_msgs/msg/EstimatorBeliefArray"),
-           (STATUS, "aicon_msgs/msg/AiconStatus")]
+           (STATUS, "aicon_msgs/msg/AiconStatus"),
+           # live markers (RViz / Foxglove): aicon_node's estimate, sim_node's ground truth
+           ("aicon/markers", "visualization_msgs/msg/MarkerArray"),
+           ("ground_truth/markers", "visualization_msgs/msg/MarkerArray")]
     sensors = (("velocity", prm.vel_sensor, twist),
                ("visual_measurements", prm.visual_sensor,
                 "aicon_msgs/msg/VisualMeasurementArray"),
