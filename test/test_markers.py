@@ -66,7 +66,7 @@ def test_belief_markers_place_target_ellipse_circle_and_arrow():
 
 
 def _read(bag_dir):
-    """Every message per topic, decoded by rosbags with its own Jazzy store and the bag's schemas."""
+    """Every message per topic, decoded by rosbags (its Jazzy store, the bag's schemas)."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
