@@ -19,6 +19,7 @@ CONSOLE_SCRIPTS = [
     "aicon-sim = sim_node.node:main",
     "aicon-experiment = aicon_ros.experiments.cli:main",
     "aicon-train = aicon_ros.baselines.train:main",
+    "aicon-vision = aicon_ros.nodes.vision_node:main",
 ]
 
 

@@ -55,6 +55,21 @@
     # publish ground_truth/markers (visualization_msgs/MarkerArray in world_frame: robot, target,
     # obstacles with their radii) every step. (read-only)
     publish_markers: true
+    # virtual pinhole camera on the robot (optical axis = body x, level, at the origin):
+    # camera/camera_info (sensor_msgs/CameraInfo) and camera/detection (sensor_msgs/RegionOfInterest:
+    # the target's box from the true bearing and visual angle, edges with camera_pixel_noise, empty
+    # when not wholly in the image) every step. (read-only)
+    camera: false
+    # px, virtual camera image width. Range [2, 100000]. (read-only)
+    camera_width: 1280
+    # px, virtual camera image height. Range [1, 100000]. (read-only)
+    camera_height: 720
+    # deg, virtual camera horizontal opening. Range [1, 179]. (read-only)
+    camera_hfov_deg: 120.0
+    # px, std of each box edge of the virtual detector. Range [0, 100]. (read-only)
+    camera_pixel_noise: 0.5
+    # frame_id of the virtual camera's messages. (read-only)
+    camera_frame: camera_optical
     # queue depth of the publishers (reliable) and of the command subscription.
     # Range [1, 10000]. (read-only)
     qos_depth: 10

@@ -8,7 +8,8 @@ Publishes (relative names, docs/design.md), every step, all stamped with the sim
 (E5) and ``target/velocity`` (E3), each only when its sensor is enabled in the scenario;
 ``ground_truth/markers`` (visualization_msgs/MarkerArray in ``world_frame``: robot, target,
 obstacles with their radii; :mod:`aicon_ros.markers`); ``/tf`` world → base_link when
-tf2_msgs is installed; ``episode_end`` (std_msgs/UInt64, the
+tf2_msgs is installed; with ``camera:=true`` a virtual pinhole camera's ``camera/camera_info``
+and ``camera/detection`` (the input of ``aicon-vision``); ``episode_end`` (std_msgs/UInt64, the
 episode index, reliable + transient local) after ``episode_steps`` steps.
 A measurement that is not delivered this step (drop-out, FOV, update rate) is sent as
 ``visible: false`` (visual, camera) or as NaN (velocity, target velocity, which the receiver
@@ -65,12 +66,14 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import UInt64
+from sensor_msgs.msg import CameraInfo, RegionOfInterest
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from aicon_ros import markers
 from aicon_ros import messages as msgs
 from aicon_ros.params import ParamSpec, check_specs, declare_params
+from aicon_ros.vision import Pinhole
 from sim_node.runtime import SimCore
 from sim_node.scenario import load_scenario, resolve_scenario_path
 
@@ -113,6 +116,19 @@ SIM_PARAMS = (
       read_only=True),
     P("publish_markers", True, "publish ground_truth/markers (visualization_msgs/MarkerArray in "
       "world_frame: robot, target, obstacles with their radii) every step", read_only=True),
+    P("camera", False, "virtual pinhole camera on the robot (optical axis = body x, level, at "
+      "the origin): camera/camera_info (sensor_msgs/CameraInfo) and camera/detection "
+      "(sensor_msgs/RegionOfInterest: the target's box from the true bearing and visual angle, "
+      "edges with camera_pixel_noise, empty when not wholly in the image) every step",
+      read_only=True),
+    P("camera_width", 1280, "px, virtual camera image width", 2, 100000, read_only=True),
+    P("camera_height", 720, "px, virtual camera image height", 1, 100000, read_only=True),
+    P("camera_hfov_deg", 120.0, "deg, virtual camera horizontal opening", 1.0, 179.0,
+      read_only=True),
+    P("camera_pixel_noise", 0.5, "px, std of each box edge of the virtual detector", 0.0, 100.0,
+      read_only=True),
+    P("camera_frame", "camera_optical", "frame_id of the virtual camera's messages",
+      read_only=True),
     P("qos_depth", 10, "queue depth of publishers and the command subscription", 1, 10000,
       read_only=True),
 )
@@ -184,6 +200,16 @@ class SimNode(Node):
                            if bool(getattr(prm, sensor).enabled)}
         self._subs_seen = 0
         self.end_pub = self.create_publisher(UInt64, "episode_end", latched)
+        self.camera = None
+        if self.p["camera"]:
+            self.camera = Pinhole.from_fov(self.p["camera_width"], self.p["camera_height"],
+                                           math.radians(self.p["camera_hfov_deg"]))
+            self.cam_info_pub = self.create_publisher(CameraInfo, "camera/camera_info", qos)
+            self.detection_pub = self.create_publisher(RegionOfInterest, "camera/detection", qos)
+            # its own generator: the world's random stream stays what it is without a camera
+            self._camera_rng = np.random.default_rng(
+                self.core.seed if self.p["seed"] < 0 else self.p["seed"])
+            self._box = (None, None)  # (stamp, box) of the current step: re-sends repeat it
         self.markers_pub = (self.create_publisher(MarkerArray, "ground_truth/markers", qos)
                             if self.p["publish_markers"] else None)
         self._robot_radius = float(prm.robot.radius)
@@ -365,7 +391,24 @@ class SimNode(Node):
                 msgs.set_twist(msg, *(meas[ch] if mask[ch] else np.full(np.size(meas[ch]),
                                                                          math.nan)))
             pub.publish(msg)
+        if self.camera is not None:
+            self._publish_camera(ns)
         self._sent_at = time.monotonic()
+
+    def _publish_camera(self, ns):
+        """CameraInfo, then the detection of the same frame (the box drawn once per step)."""
+        if self._box[0] != ns:
+            _, _, tr = self.core.last
+            noise = self._camera_rng.normal(0.0, self.p["camera_pixel_noise"], 2)
+            self._box = (ns, self.camera.box(float(tr["target_theta"]), float(tr["target_phi"]),
+                                             noise))
+        info = CameraInfo()
+        self.camera.fill_camera_info(info, ns, self.p["camera_frame"])
+        self.cam_info_pub.publish(info)
+        roi = RegionOfInterest()  # all zero: no detection
+        if self._box[1] is not None:
+            roi.x_offset, roi.y_offset, roi.width, roi.height = self._box[1]
+        self.detection_pub.publish(roi)
 
 
 def main(args: list[str] | None = None) -> int:

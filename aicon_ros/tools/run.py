@@ -27,6 +27,7 @@ import argparse
 import contextlib
 import functools
 import json
+import math
 import os
 import shutil
 import sys
@@ -75,6 +76,13 @@ def build_parser():
                    help="give up after this many seconds of wall time (default: generous)")
     p.add_argument("--namespace", default="", help="run the graph under this namespace")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--vision", action="store_true",
+                   help="visual measurements through a camera: sim_node's virtual pinhole "
+                        "camera -> aicon-vision -> aicon_node (model default: e4_fov, its "
+                        "half_fov set to the camera's)")
+    p.add_argument("--camera-fov", type=float, default=120.0,
+                   help="deg, horizontal opening of the virtual camera with --vision "
+                        "(default 120)")
     return p
 
 
@@ -183,7 +191,9 @@ def make_plan(args, ros_args) -> Plan:
 
     scenario_path = find_config("scenarios", args.scenario).resolve()
     sc = load_scenario(str(scenario_path))
-    model = args.model or model_for_scenario(sc.name, sc.params.static.actuation)
+    vision = bool(getattr(args, "vision", False))
+    model = args.model or ("e4_fov" if vision else model_for_scenario(
+        sc.name, sc.params.static.actuation))
     steps = args.steps or sc.episode_steps
     mode = "realtime" if args.realtime else "lockstep"
     name = args.namespace.strip("/")
@@ -204,6 +214,8 @@ def make_plan(args, ros_args) -> Plan:
         stamped = not any(a.replace(" ", "") in ("stamped:=false", "stamped:=False")
                           for a in ros_args)
         topics = graph_topics(sc, plan.namespace, stamped=stamped)
+        if vision:
+            topics += [(f"{plan.namespace}/{t}", typ) for t, typ in VISION_TOPICS]
         custom = {"d_star": f"{d_star:g}", "scenario": scenario_path.stem, "model": model,
                   "steps": steps, "mode": mode}
         plan.commands["recorder"] = [
@@ -218,7 +230,32 @@ def make_plan(args, ros_args) -> Plan:
     plan.commands["sim_node"] = [
         executable("aicon-sim"), "--ros-args", *ns_args, "-p", f"scenario:={scenario_path}",
         "-p", f"mode:={mode}", "-p", f"episode_steps:={steps}"]
+    if vision:
+        # sim_node's own visual measurements move aside (recorded for comparison); the
+        # controller's come from the camera through aicon-vision
+        plan.commands["sim_node"] += [
+            "-p", "camera:=true", "-p", f"camera_hfov_deg:={float(args.camera_fov)!r}",
+            "-r", f"visual_measurements:={SIM_VISUAL}"]
+        plan.commands["vision"] = [
+            executable("aicon-vision"), "--ros-args", *ns_args, "-p", "qos_reliability:=reliable",
+            "-p", f"use_sim_time:={use_sim}"]
+        if "half_fov" in load_model_params(model):
+            i = plan.commands["aicon_node"].index("--ros-args") + 1
+            plan.commands["aicon_node"][i:i] = [
+                "-p", f"model_params.half_fov:={math.radians(0.5 * args.camera_fov)!r}"]
     return plan
+
+
+SIM_VISUAL = "sim/visual_measurements"
+VISION_TOPICS = (("camera/camera_info", "sensor_msgs/msg/CameraInfo"),
+                 ("camera/detection", "sensor_msgs/msg/RegionOfInterest"),
+                 (SIM_VISUAL, "aicon_msgs/msg/VisualMeasurementArray"))
+
+
+def load_model_params(model: str) -> dict:
+    from aicon_ros.core import load_model
+
+    return dict(load_model(model).spec.params)
 
 
 # ---- running it -----------------------------------------------------------------------------
@@ -319,6 +356,10 @@ def supervise(plan: Plan, env: dict, quiet: bool):
         wait(lambda: sum(watcher.count_publishers(f"{plan.namespace}/{topic}")
                          for topic, _ in COMMANDS.values()) > 0, 120.0,
              "aicon_node to compile and come up")
+        if "vision" in plan.commands:
+            procs.start("vision", plan.commands["vision"])
+            wait(lambda: watcher.count_publishers(f"{plan.namespace}/visual_measurements") > 0,
+                 60.0, "aicon-vision to come up")
         procs.start("sim_node", plan.commands["sim_node"])
         if not quiet:
             from tqdm import tqdm
@@ -348,7 +389,8 @@ def supervise(plan: Plan, env: dict, quiet: bool):
     finally:
         if bar is not None:
             bar.close()
-        procs.stop_all(("sim_node", "aicon_node", "recorder"))  # recorder last: it flushes
+        # recorder last: it flushes
+        procs.stop_all(("sim_node", "vision", "aicon_node", "recorder"))
         with contextlib.suppress(Exception):
             executor.shutdown()
             watcher.destroy_node()
