@@ -39,7 +39,7 @@ objects read by field name (rclpy's or rosbags').
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -68,6 +68,8 @@ VISION_PARAMS = (
       "'reliable'", choices=("best_effort", "reliable"), read_only=True),
     P("qos_depth", 5, "input subscription queue depth", 1, 1000, read_only=True),
 )
+# aicon-vision reads them at start-up only: all read-only, so a runtime set is refused, not ignored
+VISION_PARAMS = tuple(replace(p, read_only=True) for p in VISION_PARAMS)
 QUANTISATION_VAR = 1.0 / 12.0  # px², rounding of a box edge to whole pixels
 SUPPORTED_DISTORTION = ("plumb_bob", "rational_polynomial")
 

@@ -19,16 +19,18 @@ def ros_probe():
 
 @pytest.fixture(scope="session")
 def activated_run(tmp_path_factory):
-    """One recorded 60-step `aicon-run base` (aicon_node + aicon-sim + recorder) started from a
-    shell that has only sourced the venv's activate script, outside the source tree (plus the
-    run isolation: ROS_DOMAIN_ID, localhost discovery). Returns its output directory."""
+    """One recorded `aicon-run base --vision` (recorder, aicon_node on e4_fov, aicon-vision,
+    aicon-sim with its 120 degree virtual camera; one 300-step lock-step episode) started from
+    a shell that has only sourced the venv's activate script, outside the source tree (plus the
+    run isolation: ROS_DOMAIN_ID, localhost discovery). Returns its output directory. Shared by
+    the set-up, marker and vision tests: one graph start-up instead of three."""
     rosenv.require_rclpy()
     out = tmp_path_factory.mktemp("activated_run")
     env = {"HOME": os.environ.get("HOME", "/root"), "PATH": "/usr/bin:/bin", "LANG": "C.UTF-8",
            "ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"],
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     cmd = (f"source {sys.prefix}/bin/activate && "
-           f"aicon-run base --steps 60 --no-plot --quiet --out {out}/run")
+           f"aicon-run base --vision --no-plot --quiet --out {out}/run")
     proc = subprocess.run(["bash", "-c", cmd], env=env, cwd=tempfile.gettempdir(),
                           capture_output=True, text=True, timeout=240, start_new_session=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -88,7 +88,7 @@ def test_recorded_markers_decode_and_lie_where_the_ground_truth_says(activated_r
     target = {_ns(m.header.stamp): m for m in topics["/ground_truth/target"]}
     beliefs = {_ns(m.header.stamp): m for m in topics["/aicon/beliefs"]}
     truth_markers = topics["/ground_truth/markers"]
-    assert len(truth_markers) >= 60
+    assert len(truth_markers) >= 300
     for arr in truth_markers:
         by_id = {m.id: m for m in arr.markers}
         stamp = _ns(arr.markers[0].header.stamp)
@@ -99,7 +99,7 @@ def test_recorded_markers_decode_and_lie_where_the_ground_truth_says(activated_r
         assert by_id[2].scale.x == pytest.approx(2.0)  # base scenario: target radius 1 m
 
     estimates = topics["/aicon/markers"]
-    assert len(estimates) >= 60
+    assert len(estimates) >= 300
     errors = []
     for arr in estimates:
         est = {m.id: m for m in arr.markers}

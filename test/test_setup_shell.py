@@ -65,10 +65,10 @@ def test_node_help_lists_every_parameter_with_type_default_range():
 
 
 def test_nodes_run_a_lockstep_episode_from_the_activated_shell(activated_run):
-    """aicon-run (aicon-node, aicon-sim, the recorder) from the activated shell: the 60-step
-    lock-step episode completes and is recorded."""
+    """aicon-run (aicon-node, aicon-sim, aicon-vision, the recorder) from the activated shell:
+    the lock-step episode completes and is recorded."""
     import json
 
     summary = json.loads((activated_run / "summary.json").read_text())
-    assert summary["steps"] >= 60 and summary["ok"], summary
+    assert summary["steps"] >= 300 and summary["ok"], summary
     assert (activated_run / "bag" / "metadata.yaml").is_file()

@@ -236,9 +236,13 @@ def make_plan(args, ros_args) -> Plan:
         plan.commands["sim_node"] += [
             "-p", "camera:=true", "-p", f"camera_hfov_deg:={float(args.camera_fov)!r}",
             "-r", f"visual_measurements:={SIM_VISUAL}"]
+        # aicon-vision keeps its default pixel_noise (1 px, twice the virtual camera's 0.5 px:
+        # with the true 0.5 px the filter is overconfident, |d - d*| 0.9 m instead of 0.14 m).
+        # In lock-step nothing hurries: a late box is waited for, not counted as lost.
         plan.commands["vision"] = [
             executable("aicon-vision"), "--ros-args", *ns_args, "-p", "qos_reliability:=reliable",
-            "-p", f"use_sim_time:={use_sim}"]
+            "-p", f"use_sim_time:={use_sim}",
+            *(["-p", "detection_timeout:=5.0"] if mode == "lockstep" else [])]
         if "half_fov" in load_model_params(model):
             i = plan.commands["aicon_node"].index("--ros-args") + 1
             plan.commands["aicon_node"][i:i] = [
