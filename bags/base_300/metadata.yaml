@@ -12,11 +12,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 15000000000
-    message_count: 2428
+    message_count: 3031
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 1000000000
-  message_count: 2428
+  message_count: 3031
   relative_file_paths:
   - bag.mcap
   ros_distro: jazzy
@@ -24,6 +24,29 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1000000000
   storage_identifier: mcap
   topics_with_message_count:
+  - message_count: 302
+    topic_metadata:
+      name: /clock
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: rosgraph_msgs/msg/Clock
+      type_description_hash: 
+        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
   - message_count: 301
     topic_metadata:
       name: /ground_truth/robot
@@ -70,6 +93,29 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
+  - message_count: 301
+    topic_metadata:
+      name: /ground_truth/markers
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: visualization_msgs/msg/MarkerArray
+      type_description_hash: 
+        RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
   - message_count: 302
     topic_metadata:
       name: /velocity
@@ -118,7 +164,7 @@ rosbag2_bagfile_information:
         RIHS01_892f0fc0bb407e4f887c09e0929d41f99de3274a857ba72c0860000e3e3ad705
   - message_count: 302
     topic_metadata:
-      name: /clock
+      name: /cmd_vel
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -136,9 +182,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: rosgraph_msgs/msg/Clock
+      type: geometry_msgs/msg/TwistStamped
       type_description_hash: 
-        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
   - message_count: 301
     topic_metadata:
       name: /aicon/beliefs
@@ -187,7 +233,7 @@ rosbag2_bagfile_information:
         RIHS01_9d1daa765e9e4c84fcbcdfc74991f5940e2333efc21d0f31dd194c8fefd7912f
   - message_count: 301
     topic_metadata:
-      name: /cmd_vel
+      name: /aicon/markers
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -205,9 +251,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: geometry_msgs/msg/TwistStamped
+      type: visualization_msgs/msg/MarkerArray
       type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+        RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
   - message_count: 16
     topic_metadata:
       name: /diagnostics
@@ -234,7 +280,22 @@ rosbag2_bagfile_information:
   - message_count: 1
     topic_metadata:
       name: /episode_end
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: std_msgs/msg/UInt64
       type_description_hash: 

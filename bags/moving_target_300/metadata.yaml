@@ -12,11 +12,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 15000000000
-    message_count: 2428
+    message_count: 3031
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 1000000000
-  message_count: 2428
+  message_count: 3031
   relative_file_paths:
   - bag.mcap
   ros_distro: jazzy
@@ -24,6 +24,29 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1000000000
   storage_identifier: mcap
   topics_with_message_count:
+  - message_count: 16
+    topic_metadata:
+      name: /diagnostics
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: diagnostic_msgs/msg/DiagnosticArray
+      type_description_hash: 
+        RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
   - message_count: 302
     topic_metadata:
       name: /clock
@@ -95,6 +118,75 @@ rosbag2_bagfile_information:
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
   - message_count: 301
     topic_metadata:
+      name: /ground_truth/markers
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: visualization_msgs/msg/MarkerArray
+      type_description_hash: 
+        RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
+  - message_count: 302
+    topic_metadata:
+      name: /velocity
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistStamped
+      type_description_hash: 
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+  - message_count: 302
+    topic_metadata:
+      name: /cmd_vel
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistStamped
+      type_description_hash: 
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+  - message_count: 301
+    topic_metadata:
       name: /aicon/beliefs
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
@@ -139,9 +231,9 @@ rosbag2_bagfile_information:
       type: aicon_msgs/msg/AiconStatus
       type_description_hash: 
         RIHS01_9d1daa765e9e4c84fcbcdfc74991f5940e2333efc21d0f31dd194c8fefd7912f
-  - message_count: 302
+  - message_count: 301
     topic_metadata:
-      name: /velocity
+      name: /aicon/markers
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
@@ -159,9 +251,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: geometry_msgs/msg/TwistStamped
+      type: visualization_msgs/msg/MarkerArray
       type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+        RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
   - message_count: 302
     topic_metadata:
       name: /visual_measurements
@@ -185,56 +277,25 @@ rosbag2_bagfile_information:
       type: aicon_msgs/msg/VisualMeasurementArray
       type_description_hash: 
         RIHS01_892f0fc0bb407e4f887c09e0929d41f99de3274a857ba72c0860000e3e3ad705
-  - message_count: 301
-    topic_metadata:
-      name: /cmd_vel
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: geometry_msgs/msg/TwistStamped
-      type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 16
-    topic_metadata:
-      name: /diagnostics
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: diagnostic_msgs/msg/DiagnosticArray
-      type_description_hash: 
-        RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
   - message_count: 1
     topic_metadata:
       name: /episode_end
-      offered_qos_profiles: []
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: std_msgs/msg/UInt64
       type_description_hash: 
