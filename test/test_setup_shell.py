@@ -62,6 +62,10 @@ def test_node_help_lists_every_parameter_with_type_default_range():
     assert not _listed(sim, [p.name for p in SIM_PARAMS])
     assert "  seed (int, default -1, range [-1, 2147483647], read-only)" in sim
     assert "e4_fov" in sim  # the scenarios that resolve from the installed package
+    from aicon_ros.vision import VISION_PARAMS
+
+    vision = _activated("aicon-vision --help").stdout
+    assert not _listed(vision, [p.name for p in VISION_PARAMS])
 
 
 def test_nodes_run_a_lockstep_episode_from_the_activated_shell(activated_run):
