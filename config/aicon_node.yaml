@@ -22,6 +22,10 @@
     # what starts a control tick: 'measurements' (a complete measurement set with one stamp; lock-
     # step and lowest latency) or 'timer' (fixed rate on the node clock). (read-only)
     trigger: measurements
+    # message type on 'velocity': 'twist_stamped' (geometry_msgs/TwistStamped, body frame) or
+    # 'odometry' (nav_msgs/Odometry: the twist, in the child frame, which must be the robot body
+    # frame; its covariance diagonal, where > 0, as the measurement noise). (read-only)
+    velocity_input: twist_stamped
     # Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise. Range [0.1, 1000].
     # (read-only)
     rate: 20.0
