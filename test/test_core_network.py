@@ -272,3 +272,35 @@ def test_invalid_configuration_and_params_raise_clear_errors(base):
     with pytest.raises(ValueError, match="size"):
         base.step(base.init_state(params), dict(meas, vel=jnp.zeros(2)), ALL_VALID, params)
     assert load_spec("no_r4").params == load_spec("base").params
+
+
+def _bearing_noise_levels(base, theta_of_tick, ticks=150):
+    """Noise level of the bearing interconnection after `ticks` filter steps at rest in front
+    of a static target, the bearing channel fed theta_of_tick(k) and reported with std 0.02."""
+    params = base.default_params()
+    state = base.init_state(params)
+    k_theta = base.interconnection_names.index("theta")
+    levels = []
+    for k in range(ticks):
+        meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
+        meas["target/theta"] = jnp.asarray(theta_of_tick(k), dtype=np.float64)
+        meas["target/theta:var"] = jnp.asarray(0.02**2, dtype=np.float64)
+        mask = dict(ALL_VALID, **{"target/theta:var": jnp.asarray(True)})
+        state, _, _, info = base.filter(state, meas, mask, params)
+        levels.append(float(info["noise_level"][k_theta]))
+    return np.asarray(levels)
+
+
+def test_noise_larger_than_reported_raises_the_noise_level_a_jump_does_not(base):
+    """Departure from the paper (design.md "Core", noise adaptation): a sensor five times
+    noisier than it reports makes its variance multiple grow towards 25; a bearing that jumps
+    once and stays (same-sign innovations: a broken assumption, not noise) leaves it near 1."""
+    rng = np.random.default_rng(0)
+    noise = 5 * 0.02 * rng.standard_normal(400)
+    noisy = _bearing_noise_levels(base, lambda k: noise[k])
+    assert np.exp(noisy[-50:].mean()) > 8.0, np.exp(noisy[-50:])
+    assert np.exp(noisy[-50:].mean()) < 100.0 + 1e-9
+    jump = _bearing_noise_levels(base, lambda k: 0.0 if k < 20 else 0.3)
+    assert np.exp(jump[-50:].max()) < 2.0, np.exp(jump[-50:])
+    quiet = _bearing_noise_levels(base, lambda k: 0.02 * noise[k] / 0.1, ticks=60)
+    assert np.all(quiet == 0.0) or np.exp(quiet.max()) < 1.5

@@ -135,7 +135,7 @@ def _damped_step(mean, idx, sizes, constraint, params, z, k, r_lin, a, s, b, val
 
 def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
            innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1,
-           persistent=None, jump_gate=None):
+           persistent=None, jump_gate=None, signed=False):
     """One interconnection on the joint state.
 
     `index`: (joint indices of the connected estimators' states in the constraint's order,
@@ -158,6 +158,10 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     constraint at each new estimate; the covariance uses the last linearisation). A broad prior
     (the first seconds of an episode: distance known to +-10 m) linearised at its mean gives a
     wrong and over-confident posterior; relinearising removes most of that error.
+
+    signed=True appends the signed normalised innovation sum_i c_i / sqrt(S_ii) / sqrt(m) (0 when
+    not measured), whose correlation from tick to tick tells a sustained error (manoeuvre,
+    bias: same sign) from sensor noise (no correlation); see network.py, noise adaptation.
 
     The gain is stop-gradient'ed in the mean correction: differentiating K through c would let
     gradient descent pick actions that merely make the filter *believe* it is closer to the goal
@@ -189,13 +193,15 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         valid = valid & s_ok
         s = jnp.where(valid, s, jnp.eye(m))
         p = cov - mm(u, solve_spd(s, u.T))
-        return (mean, jnp.where(valid, condition(p, floor), cov), valid, zero, zero,
-                jnp.zeros((n, n)))
+        out = (mean, jnp.where(valid, condition(p, floor), cov), valid, zero, zero,
+               jnp.zeros((n, n)))
+        return out + (zero,) if signed else out
     valid = valid & s_ok & jnp.all(jnp.isfinite(res))
     # Where the update is skipped, compute on a harmless S so no NaN leaks into gradients.
     s = jnp.where(valid, s, jnp.eye(m))
     res = jnp.where(valid, res, 0.0)
     nis = jnp.sum(res * solve_spd(s, res))
+    sign_stat = jnp.where(valid, jnp.sum(res / jnp.sqrt(jnp.diagonal(s))) / jnp.sqrt(m), 0.0)
     beta = zero
     measured = valid  # the NIS is reported even for a rejected measurement
     if gate is not None and persistent is not None:
@@ -242,5 +248,6 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     ok = valid & jnp.all(jnp.isfinite(new_mean))
     b_safe = jnp.where(ok, b, jnp.eye(m))
     information = jnp.where(ok, mm(h_full.T, solve_spd(b_safe, h_full)), 0.0)
-    return (jnp.where(ok, new_mean, mean), jnp.where(ok, p, cov), ok,
-            jnp.where(measured, nis, 0.0), beta, information)
+    out = (jnp.where(ok, new_mean, mean), jnp.where(ok, p, cov), ok,
+           jnp.where(measured, nis, 0.0), beta, information)
+    return out + (sign_stat,) if signed else out

@@ -326,6 +326,7 @@ class CompiledModel:
                 raise ValueError(f"parameter {k!r} is not finite: {v}")
         positive = ["dt", "cov_floor", "measurement_bound", "state_bound", "innovation_gate"]
         positive += ["manoeuvre_level_min", "manoeuvre_level_max", "jump_gate"]
+        positive += ["noise_level_max"]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
@@ -333,7 +334,7 @@ class CompiledModel:
             if np.any(np.asarray(params[k]) <= 0):
                 raise ValueError(f"parameter {k!r} must be > 0, got {params[k]}")
         nonneg = [e.process_noise for e in self.spec.estimators]
-        nonneg += ["inflation_max", "manoeuvre_adaptation"]
+        nonneg += ["inflation_max", "manoeuvre_adaptation", "noise_adaptation"]
         nonneg += [p for e in self.spec.estimators for p in (e.manoeuvre, e.agility)
                    if p is not None]
         nonneg += [i.floor for i in self.spec.interconnections if i.floor is not None]
@@ -366,21 +367,25 @@ class CompiledModel:
         """A NetworkState from per-estimator beliefs (model order, no cross-covariance) with
         the lowest manoeuvre levels (of `params`, default the model's)."""
         floor = float(np.log((params or self.spec.params)["manoeuvre_level_min"]))
+        n_ic = len(self.interconnection_names)
         adapt = np.concatenate([np.full(len(self.estimator_names), floor),
-                                np.zeros(len(self.interconnection_names))])
+                                np.zeros(4 * n_ic), np.ones(n_ic)])
         return NetworkState({n: beliefs[n] for n in self.estimator_names}, action, adapt=adapt)
 
     def _lowest_levels(self, params):
         return jnp.full(len(self.estimator_names), jnp.log(params["manoeuvre_level_min"]))
 
     def _initial_adapt(self, params):
-        return jnp.concatenate([self._lowest_levels(params),
-                                jnp.zeros(len(self.interconnection_names))])
+        n_ic = len(self.interconnection_names)
+        return jnp.concatenate([self._lowest_levels(params), jnp.zeros(4 * n_ic),
+                                jnp.ones(n_ic)])
 
     def _split_adapt(self, adapt):
-        """(log manoeuvre levels per estimator, outlier flags per interconnection)."""
-        n = len(self.estimator_names)
-        return adapt[:n], adapt[n:] > 0.5
+        """(log manoeuvre levels per estimator; per interconnection: outlier flags, log noise
+        levels, previous signed normalised innovation, its lag-1 product and square averages)."""
+        n, k = len(self.estimator_names), len(self.interconnection_names)
+        parts = [adapt[n + i * k:n + (i + 1) * k] for i in range(5)]
+        return (adapt[:n], parts[0] > 0.5, *parts[1:])
 
     def empty_measurements(self):
         """Zero measurements and an all-False mask with the model's channel keys and shapes."""
@@ -433,13 +438,14 @@ class CompiledModel:
     def _update(self, mean, cov, obs, enabled, params, innovation, outlier=None):
         """Interconnections in configuration order (step 2, or the look-ahead's). `outlier`:
         per interconnection, whether its previous innovation exceeded the gate (ekf.update).
-        Returns (mean, cov, applied flags, nis, inflation, information, exceeded)."""
-        applied, nis, beta, exceeded = [], [], [], []
+        Returns (mean, cov, applied flags, nis, inflation, information, exceeded, signed
+        normalised innovations)."""
+        applied, nis, beta, exceeded, signs = [], [], [], [], []
         information = jnp.zeros((self.n_state, self.n_state))
         for k, ic in enumerate(self.spec.interconnections):
             zk = obs.z[k]
             gate = _chi2_gate(params["innovation_gate"], zk.shape[0]) if innovation else None
-            mean, cov, ok, nis_k, beta_k, info_k = ekf.update(
+            mean, cov, ok, nis_k, beta_k, info_k, sign_k = ekf.update(
                 mean, cov, self._ic_index[k], ic.constraint, params, zk,
                 self._weighted(k, obs.std[k], mean, params), enabled[k], params["cov_floor"],
                 innovation=innovation, gate=gate, manoeuvre=self._manoeuvre(ic, params),
@@ -447,14 +453,16 @@ class CompiledModel:
                 iterations=self.spec.iterations if innovation else 1,
                 persistent=None if outlier is None else outlier[k],
                 jump_gate=_chi2_gate(params["jump_gate"], zk.shape[0]) if innovation else None,
+                signed=True,
             )
+            signs.append(sign_k)
             applied.append(ok)
             nis.append(nis_k)
             beta.append(beta_k)
             exceeded.append(nis_k > gate if gate is not None else jnp.asarray(False))
             information = information + info_k
         return (mean, cov, jnp.stack(applied), jnp.stack(nis), jnp.stack(beta),
-                0.5 * (information + information.T), jnp.stack(exceeded))
+                0.5 * (information + information.T), jnp.stack(exceeded), jnp.stack(signs))
 
     def _manoeuvre(self, ic, params):
         parts = []
@@ -507,7 +515,35 @@ class CompiledModel:
                              for ic in self.spec.interconnections])
         return Observed(z_ic, std_ic), enabled
 
-    def _adapt_manoeuvre(self, level, nis, applied, params):
+    def _adapt_noise(self, noise, sign, prev, c_lag, c_sq, nis, measured, params):
+        """Sensor noise larger than reported (e.g. a noisier camera) against a broken motion
+        assumption: both raise the NIS, only the latter makes successive innovations agree in
+        sign. Per interconnection, averages (rate `innovation_memory`) of s_t s_(t-1) and s_t^2
+        of the signed normalised innovation s give rho = clip(mean lag product / mean square,
+        0, 1); the uncorrelated share (1 - rho) of the excess (NIS/m - 1, NIS capped at the
+        gate) moves the log noise level by `noise_adaptation`, within [0, log
+        noise_level_max]: the measurement variance used is the reported one times
+        exp(level), never less. Interconnections with a model-error floor keep level 0.
+        Returns (noise, prev, c_lag, c_sq, rho)."""
+        mem = params["innovation_memory"]
+        both = measured & (prev != 0.0)
+        c_lag = jnp.where(both, (1.0 - mem) * c_lag + mem * sign * prev, c_lag)
+        c_sq = jnp.where(measured, (1.0 - mem) * c_sq + mem * sign**2, c_sq)
+        rho = jnp.clip(c_lag / jnp.maximum(c_sq, 1e-12), 0.0, 1.0)
+        dims = [sum(self.channels[ch] for ch in ic.channels) for ic in self.spec.interconnections]
+        gates = jnp.stack([jnp.asarray(_chi2_gate(params["innovation_gate"], m), jnp.float64)
+                           for m in dims])
+        excess = jnp.minimum(nis, gates) / jnp.asarray(dims, jnp.float64) - 1.0
+        new = jnp.clip(noise + params["noise_adaptation"] * (1.0 - rho) * excess, 0.0,
+                       jnp.log(params["noise_level_max"]))
+        # Only exact measurement models (no model-error floor: one-to-one sensors) adapt; the
+        # excess of a constraint with a floor (R3, R4: rates of a moving target) is model error.
+        exact = jnp.asarray([ic.floor is None for ic in self.spec.interconnections])
+        noise = jnp.where(measured & exact, new, noise)
+        prev = jnp.where(measured, sign, 0.0)
+        return noise, prev, c_lag, c_sq, rho
+
+    def _adapt_manoeuvre(self, level, nis, applied, params, rho=None):
         """Manoeuvre level per estimator (log of a variance multiplier of its agility noise):
         moves by `manoeuvre_adaptation` times (mean NIS/m - 1) of the interconnections that
         touched it this tick (each NIS capped at the gate). Innovations larger than predicted,
@@ -524,7 +560,10 @@ class CompiledModel:
                 if e.name in ic.estimators:
                     m = sum(self.channels[ch] for ch in ic.channels)
                     gate = _chi2_gate(params["innovation_gate"], m)
-                    terms.append(jnp.where(applied[j], jnp.minimum(nis[j], gate) / m, 0.0))
+                    r = jnp.minimum(nis[j], gate) / m
+                    if rho is not None:  # only the correlated share is a manoeuvre
+                        r = 1.0 + rho[j] * (r - 1.0)
+                    terms.append(jnp.where(applied[j], r, 0.0))
                     used.append(applied[j])
             n = jnp.sum(jnp.stack(used))
             mean_nis = jnp.sum(jnp.stack(terms)) / jnp.maximum(n, 1)
@@ -577,23 +616,29 @@ class CompiledModel:
         obs, enabled = self._observe(meas, mask, params)
         # A broken belief handed in is reset before it can spread through the joint update.
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
-        level, outlier = self._split_adapt(state.adapt)
+        level, outlier, noise, prev, c_lag, c_sq = self._split_adapt(state.adapt)
+        # the adapted noise level scales the variance used here and in the look-ahead
+        obs = Observed(obs.z, [std * jnp.exp(0.5 * noise[k]) for k, std in enumerate(obs.std)])
         pm, pc = self._predict(mean, cov, state.action, params, level=level)
-        mean, cov, applied, nis, beta, information, exceeded = self._update(
+        mean, cov, applied, nis, beta, information, exceeded, sign = self._update(
             pm, pc, obs, enabled, params, innovation=True, outlier=outlier)
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
         reset = reset | reset_in
+        noise, prev, c_lag, c_sq, rho = self._adapt_noise(
+            noise, sign, prev, c_lag, c_sq, nis, applied | exceeded, params)
         level = self._adapt_manoeuvre(level, nis, applied | exceeded, params)
         level = jnp.where(reset, self._lowest_levels(params), level)
-        adapt = jnp.concatenate([level, exceeded.astype(jnp.float64)])
+        adapt = jnp.concatenate([level, exceeded.astype(jnp.float64), noise, prev, c_lag,
+                                 c_sq])
         post = NetworkState(mean=mean, cov=cov, action=state.action, adapt=adapt,
                             blocks=self.blocks)
         pred = NetworkState(mean=pm, cov=pc, action=state.action, adapt=state.adapt,
                             blocks=self.blocks)
         return post, pred, obs, {"applied": applied, "nis": nis, "inflation": beta,
                                  "outlier": exceeded & ~applied, "reset": reset,
-                                 "manoeuvre": level, "information": information}
+                                 "manoeuvre": level, "noise_level": noise,
+                                 "information": information}
 
     def _reset_unhealthy(self, mean, cov, params):
         """An estimator whose block is non-finite, has a non-positive variance or leaves the
@@ -637,6 +682,7 @@ class CompiledModel:
             "nis": finfo["nis"],
             "inflation": finfo["inflation"],
             "manoeuvre": finfo["manoeuvre"],
+            "noise_level": finfo["noise_level"],
             "outlier": finfo["outlier"],
             "std_predicted": {n: pred_std[s:s + k] for n, (s, k) in self.slices.items()},
             # Fisher information of this tick's measurements about the joint state: summed
@@ -729,7 +775,8 @@ def _validate_spec(spec):
                 raise ValueError(f"interconnection {ic.name!r}: weight {est}.{lab} is no state")
     required = {"dt", "leak", "gain", "saturation_knee", "cov_floor", "measurement_bound"}
     required |= {"state_bound", "innovation_gate", "jump_gate", "inflation_max"}
-    required |= {"manoeuvre_adaptation"}
+    required |= {"manoeuvre_adaptation", "noise_adaptation", "noise_level_max",
+                 "innovation_memory"}
     required |= {"manoeuvre_level_min", "manoeuvre_level_max"}
     required |= {lim.param for lim in spec.limits}
     required |= {i.noise for i in spec.interconnections}

@@ -87,6 +87,9 @@ params:
   manoeuvre_adaptation: 0.05     # rate of the manoeuvre level (log variance per tick)
   manoeuvre_level_min: 0.0001    # lowest manoeuvre level (variance multiplier)
   manoeuvre_level_max: 1.0       # highest
+  noise_adaptation: 0.05         # rate of the sensor noise level (log variance per tick)
+  noise_level_max: 100.0         # largest variance multiple over the reported noise
+  innovation_memory: 0.1         # averaging rate of the innovation sign statistics
   cov_floor: 1.0e-9              # jitter added to every covariance diagonal (keeps P > 0)
   measurement_bound: 1.0e6       # |z| at or above: channel invalid
   state_bound: 1.0e4             # |mean| or std at or above: estimator reset to its prior
