@@ -177,6 +177,7 @@ def spec_from_dict(raw):
                 noise=i["noise"],
                 weight=_weighted_by(i),
                 floor=i.get("floor"),
+                adapt_noise=bool(i.get("adapt_noise", False)),
             )
             for i in raw["interconnections"]
         )

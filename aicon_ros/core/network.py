@@ -79,6 +79,9 @@ class InterconnectionSpec:
     # params key: model-error std added in quadrature to the measurement noise (the constraint
     # is not exact: linearisation, discretisation), shape (size of z,). None: no floor.
     floor: str | None = None
+    # whether its sensor's noise level adapts (network._adapt_noise): only for a sensor
+    # measured by a one-to-one constraint whose estimator is not driven by the command
+    adapt_noise: bool = False
 
 
 @dataclass(frozen=True)
@@ -523,7 +526,7 @@ class CompiledModel:
         0, 1); the uncorrelated share (1 - rho) of the excess (NIS/m - 1, NIS capped at the
         gate) moves the log noise level by `noise_adaptation`, within [0, log
         noise_level_max]: the measurement variance used is the reported one times
-        exp(level), never less. Interconnections with a model-error floor keep level 0.
+        exp(level), never less. Only interconnections with `adapt_noise` adapt.
         Returns (noise, prev, c_lag, c_sq, rho)."""
         mem = params["innovation_memory"]
         both = measured & (prev != 0.0)
@@ -536,10 +539,11 @@ class CompiledModel:
         excess = jnp.minimum(nis, gates) / jnp.asarray(dims, jnp.float64) - 1.0
         new = jnp.clip(noise + params["noise_adaptation"] * (1.0 - rho) * excess, 0.0,
                        jnp.log(params["noise_level_max"]))
-        # Only exact measurement models (no model-error floor: one-to-one sensors) adapt; the
-        # excess of a constraint with a floor (R3, R4: rates of a moving target) is model error.
-        exact = jnp.asarray([ic.floor is None for ic in self.spec.interconnections])
-        noise = jnp.where(measured & exact, new, noise)
+        # Only interconnections marked adapt_noise: the excess of R3/R4 (rates of a moving
+        # target) is model error, and that of the robot's velocity sensor is as often actuation
+        # noise (process noise, as white as sensor noise: innovations cannot tell them apart).
+        adapts = jnp.asarray([ic.adapt_noise for ic in self.spec.interconnections])
+        noise = jnp.where(measured & adapts, new, noise)
         prev = jnp.where(measured, sign, 0.0)
         return noise, prev, c_lag, c_sq, rho
 

@@ -40,11 +40,13 @@ estimators:
     agility: agility_target       # what keeps changing while innovations stay large
     prior: {mean: prior_mean_target, std: prior_std_target}
 
-# Applied in this order at every tick (docs/design.md, "Step order").
+# Applied in this order at every tick (docs/design.md, "Step order"). floor: model-error std
+# added to the noise; adapt_noise: the sensor's noise level adapts when it is noisier than it
+# reports (docs/design.md "Core"; only for the visual one-to-one constraints).
 interconnections:
   - {name: vel, constraint: direct.robot_velocity, estimators: [robot], channels: [vel], noise: sigma_vel}
-  - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta}
-  - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi}
+  - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, adapt_noise: true}
+  - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi, adapt_noise: true}
   - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot}
   - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot, floor: floor_phi_dot}
 

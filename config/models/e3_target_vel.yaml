@@ -4,7 +4,7 @@ extends: base
 name: e3_target_vel
 description: target velocity measured, robot velocity not
 interconnections:
-  - {name: target_vel, constraint: direct.object_velocity, estimators: [target], channels: [target/vel], noise: sigma_target_vel}
+  - {name: target_vel, constraint: direct.object_velocity, estimators: [target], channels: [target/vel], noise: sigma_target_vel, adapt_noise: true}
   - theta
   - phi
   - R3

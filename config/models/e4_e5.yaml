@@ -6,7 +6,7 @@ description: restricted field of view and camera edges
 interconnections:
   - vel
   - visible
-  - {name: edges, constraint: e5_edges.edges, estimators: [target], channels: [target/edges], noise: sigma_edges, weighted_by: visibility.p}
+  - {name: edges, constraint: e5_edges.edges, estimators: [target], channels: [target/edges], noise: sigma_edges, weighted_by: visibility.p, adapt_noise: true}
   - {name: R3R4, constraint: e5_edges.parallax_and_divergence, estimators: [robot, target], channels: [target/edges_dot], noise: sigma_edges_dot, floor: floor_edges_dot, weighted_by: visibility.p}
 params:
   sigma_edges: [0.02, 0.02]

@@ -25,8 +25,8 @@ estimators:
 interconnections:
   - vel
   - {name: visible, constraint: e4_visibility.sighting, estimators: [visibility], channels: [target/visible], noise: sigma_visible}
-  - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, weighted_by: visibility.p}
-  - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi, weighted_by: visibility.p}
+  - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, weighted_by: visibility.p, adapt_noise: true}
+  - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi, weighted_by: visibility.p, adapt_noise: true}
   - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot, weighted_by: visibility.p}
   - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot, floor: floor_phi_dot, weighted_by: visibility.p}
 

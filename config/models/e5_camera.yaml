@@ -5,7 +5,7 @@ name: e5_camera
 description: camera edges, combined R3+R4 interconnection
 interconnections:
   - vel
-  - {name: edges, constraint: e5_edges.edges, estimators: [target], channels: [target/edges], noise: sigma_edges}
+  - {name: edges, constraint: e5_edges.edges, estimators: [target], channels: [target/edges], noise: sigma_edges, adapt_noise: true}
   - {name: R3R4, constraint: e5_edges.parallax_and_divergence, estimators: [robot, target], channels: [target/edges_dot], noise: sigma_edges_dot, floor: floor_edges_dot}
 params:
   sigma_edges: [0.02, 0.02]      # where the message reports no variance
