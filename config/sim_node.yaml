@@ -19,8 +19,8 @@
     # Hz (wall clock), realtime mode: steps per second; 0: 1/dt, i.e. real time.
     # Range [0, 10000]. (read-only)
     rate: 0.0
-    # steps per episode; episode_end (std_msgs/UInt64, the episode index) is published after the
-    # last one. 0: the scenario's `episode_steps`. Range [0, 1e9]. (read-only)
+    # steps per episode; episode_stats (diagnostic_msgs/DiagnosticStatus, the node's own count)
+    # and episode_end (std_msgs/UInt64, the episode index) are published after the last one. 0: the scenario's `episode_steps`. Range [0, 1e9]. (read-only)
     episode_steps: 0
     # start the next episode right after episode_end; false: wait for the `reset` service.
     auto_reset: false
@@ -38,6 +38,10 @@
     # the command topic) appears, so late-matching subscribers (a recorder) miss nothing.
     # Range [0, 60]. (read-only)
     start_settle: 0.3
+    # lockstep mode: step 0 also waits until both ground-truth topics have at least this many
+    # subscribers (aicon-run passes its watcher + recorder, so they see every step); 0: no wait.
+    # Range [0, 1000]. (read-only)
+    start_subscribers: 0
     # s: simulated time of the first step; > 0 because a zero stamp means "unstamped" in ROS.
     # Range [0.001, 1e9]. (read-only)
     start_time: 1.0

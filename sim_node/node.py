@@ -7,7 +7,10 @@ Publishes (relative names, docs/design.md), every step, all stamped with the sim
 ``velocity`` (TwistStamped, ``base_frame``), ``visual_measurements``, ``camera_measurements``
 (E5) and ``target/velocity`` (E3), each only when its sensor is enabled in the scenario;
 ``/tf`` world → base_link when tf2_msgs is installed; ``episode_end`` (std_msgs/UInt64, the
-episode index, reliable + transient local) after ``episode_steps`` steps.
+episode index, reliable + transient local) after ``episode_steps`` steps, preceded by
+``episode_stats`` (diagnostic_msgs/DiagnosticStatus, reliable + transient local): the node's own
+count of the episode (keys ``episode``, ``steps``, ``first_stamp_ns``, ``dt_ns`` and the
+ignored-command counts), so a receiver can tell a lost message from a step that never happened.
 A measurement that is not delivered this step (drop-out, FOV, update rate) is sent as
 ``visible: false`` (visual, camera) or as NaN (velocity, target velocity, which the receiver
 masks), so every enabled topic carries every stamp and a receiver's sets stay complete.
@@ -32,7 +35,9 @@ Modes:
 
 Initial measurements are published at start and after each reset, before any command. In
 lockstep mode the first step waits until a controller publishes on the command topic, plus
-``start_settle`` wall seconds, so that every subscriber already matched (ground truth and
+``start_settle`` wall seconds (and, with ``start_subscribers`` > 0, until both ground-truth
+topics have that many subscribers: a runner that must see every step says how many it starts), so
+that every subscriber already matched (ground truth and
 ``/clock`` are published once per step: a recorder must not miss step 0). Time
 starts at ``start_time`` (> 0: a zero stamp means "unstamped" in ROS). ``reset``
 (std_srvs/Trigger) starts the next episode (seed = scenario seed + episode index, the same
@@ -55,6 +60,7 @@ from aicon_msgs.msg import (
     VisualMeasurementArray,
     WheelCommandStamped,
 )
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
@@ -99,6 +105,9 @@ SIM_PARAMS = (
     P("start_settle", 0.3, "s (wall), lockstep mode: after a command publisher appears, wait "
       "this long before publishing step 0 (lets discovery of all subscribers finish)",
       0.0, 60.0, read_only=True),
+    P("start_subscribers", 0, "lockstep mode: step 0 also waits until both ground-truth topics "
+      "have at least this many subscribers (a runner's watcher, a recorder)", 0, 1000,
+      read_only=True),
     P("start_time", 1.0, "s: simulated time of the first step (must be > 0)", 1e-3, 1e9,
       read_only=True),
     P("reset_clock", False, "on reset, restart simulated time at start_time (else time goes on)"),
@@ -178,6 +187,7 @@ class SimNode(Node):
                            if bool(getattr(prm, sensor).enabled)}
         self._subs_seen = 0
         self.end_pub = self.create_publisher(UInt64, "episode_end", latched)
+        self.stats_pub = self.create_publisher(DiagnosticStatus, "episode_stats", latched)
         self.tf_pub = None
         if self.p["publish_tf"]:
             if TFMessage is None:
@@ -249,7 +259,10 @@ class SimNode(Node):
         if not self._started:
             now = time.monotonic()
             if self._controller_seen_at is None:
-                if self.cmd_sub.get_publisher_count() > 0:
+                need = self.p["start_subscribers"]
+                if self.cmd_sub.get_publisher_count() > 0 and all(
+                        pub.get_subscription_count() >= need
+                        for pub in (self.gt_robot_pub, self.gt_target_pub)):
                     self._controller_seen_at = now
                 return
             if now - self._controller_seen_at >= self.p["start_settle"]:
@@ -281,12 +294,23 @@ class SimNode(Node):
             # log first: a runner may stop this process as soon as episode_end arrives
             self.get_logger().info(f"episode {self.core.episode} ended after "
                                    f"{self.core.k} steps; counts {self.counts}")
+            self.stats_pub.publish(self._episode_stats())
             self.end_pub.publish(UInt64(data=self.core.episode))
             if self.p["auto_reset"]:
                 self.core.reset(self.p["reset_clock"])
                 self._publish_step()
             else:
                 self.episode_over = True
+
+    def _episode_stats(self) -> DiagnosticStatus:
+        """This node's own count of the episode that just ended (ground truth went out at
+        first_stamp_ns + i * dt_ns for i = 0..steps)."""
+        values = {"episode": self.core.episode, "steps": self.core.k,
+                  "first_stamp_ns": self.core.base_ns, "dt_ns": self.core.dt_ns,
+                  **{f"ignored_{k}": v for k, v in self.counts.items()}}
+        return DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
+                                message=f"episode {self.core.episode} ended",
+                                values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
 
     def _on_reset(self, _req, resp):
         self.core.reset(self.p["reset_clock"])

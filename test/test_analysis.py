@@ -168,3 +168,34 @@ def test_one_run_without_episode_split(tmp_path):
     assert len(load_runs(path)) == 2
     (run,) = load_runs(path, split_episodes=False)
     assert run.episode_summary()['steps'] == 21
+
+
+def test_episode_summary_counts_gaps_against_sim_nodes_own_count(tmp_path):
+    """A lost ground-truth set shows as missing (not as a shorter, shifted run); sets sim_node
+    did not publish in the episode show as unexpected."""
+    ts = build_typestore()
+    KV = ts.types['diagnostic_msgs/msg/KeyValue']
+    DS = ts.types['diagnostic_msgs/msg/DiagnosticStatus']
+    msgs, truth = synthetic_run(21, t0_ns=10**9)
+    stats = DS(level=0, name='/sim_node', message='', hardware_id='', values=[
+        KV(key=k, value=str(v)) for k, v in
+        {'episode': 0, 'steps': 20, 'first_stamp_ns': 10**9, 'dt_ns': STEP_NS}.items()])
+    lost = {10**9 + 5 * STEP_NS, 10**9 + 6 * STEP_NS}
+    kept = [m for m in msgs if not (m[0] == '/ground_truth/robot' and m[2] in lost)]
+    path = write_messages(tmp_path / 'gaps', kept + [
+        ('/episode_stats', 'diagnostic_msgs/msg/DiagnosticStatus', 10**9 + 20 * STEP_NS, stats)])
+    (run,) = load_runs(path)
+    s = run.episode_summary(last=10)
+    assert (s['sim_steps'], s['expected_sets'], s['steps']) == (20, 21, 19)
+    assert (s['missing_sets'], s['unexpected_sets'], s['complete']) == (2, 0, False)
+    # pairs by stamp: the sets after the gap keep their own distances
+    assert s['final_distance'] == pytest.approx(truth['d_true'][-1])
+    assert s['mean_abs_error_last'] == pytest.approx(np.mean(np.abs(truth['d_true'][-10:] - 10)))
+    full, _ = synthetic_run(22, t0_ns=10**9)  # one set more than sim_node published
+    path = write_messages(tmp_path / 'extra', full + [
+        ('/episode_stats', 'diagnostic_msgs/msg/DiagnosticStatus', 10**9 + 20 * STEP_NS, stats)])
+    (run,) = load_runs(path, split_episodes=False)
+    s = run.episode_summary()
+    assert (s['missing_sets'], s['unexpected_sets'], s['complete']) == (0, 1, False)
+    (run,) = load_runs(write_messages(tmp_path / 'none', msgs))
+    assert 'sim_steps' not in run.episode_summary()  # no count: nothing claimed

@@ -7,7 +7,9 @@ Sources (topic names relative, optionally under a namespace; docs/design.md):
 - `aicon/beliefs`: d̂ and σ_d from the entry labelled "d" of the target estimator;
 - `aicon/status`: the issued action, its labels and the per-regularity contributions
   (rows of len(action) per regularity; their norm over time is plotted);
-- `episode_end` (std_msgs/UInt64): a bag with several episodes is split at these times.
+- `episode_end` (std_msgs/UInt64): a bag with several episodes is split at these times;
+- `episode_stats` (diagnostic_msgs/DiagnosticStatus): sim_node's own count of the episode (steps,
+  first stamp, dt), against which the received ground truth is checked for gaps.
 Times are log times (= header stamps: simulated time under use_sim_time), in seconds from the
 start of the run. Pure numpy, no ROS.
 """
@@ -29,6 +31,7 @@ GT_TARGET = 'ground_truth/target'
 BELIEFS = 'aicon/beliefs'
 STATUS = 'aicon/status'
 EPISODE_END = 'episode_end'
+EPISODE_STATS = 'episode_stats'
 DEFAULT_D_STAR = 10.0  # paper testbed; the bag's custom_data 'd_star' overrides it
 
 
@@ -50,6 +53,8 @@ class Run:
     contributions: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (T, R, A)
     goal: np.ndarray = field(default_factory=lambda: np.zeros(0))
     t0_ns: int = 0
+    gt_stamps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # ns
+    sim_stats: dict = field(default_factory=dict)  # sim_node's episode_stats ({} if none)
 
     # -- derived series ---------------------------------------------------------------------
     @property
@@ -107,14 +112,39 @@ class Run:
 
 
     def episode_summary(self, last: int = 100) -> dict:
-        """aicon-run's summary: ground-truth steps, d*, mean |d_true − d*| over the last
-        ``last`` of them, and the final distance."""
+        """aicon-run's summary: ``steps`` (ground-truth sets received, paired by stamp), d*,
+        mean |d_true − d*| over the last ``last`` of them and the final distance.
+
+        With sim_node's ``episode_stats`` (:attr:`sim_stats`) also ``sim_steps`` (its own
+        count), ``expected_sets`` (steps + 1: step 0 and one per step), ``missing_sets``
+        (expected stamps without a received set) and ``unexpected_sets`` (received stamps that
+        sim_node did not publish in this episode); ``complete`` is true when both are 0. A
+        gap is reported as these counts: the errors are means over received sets only."""
         out = {'steps': int(self.t_gt.size), 'd_star': self.d_star}
         if self.t_gt.size:
             out['mean_abs_error_last'] = float(np.mean(self.task_error[-last:]))
             out['last_steps'] = int(min(last, self.t_gt.size))
             out['final_distance'] = float(self.d_true[-1])
+        if self.sim_stats:
+            st = self.sim_stats
+            expected = st['first_stamp_ns'] + st['dt_ns'] * np.arange(st['steps'] + 1,
+                                                                       dtype=np.int64)
+            got = np.asarray(self.gt_stamps, dtype=np.int64)
+            out.update({'sim_steps': int(st['steps']), 'expected_sets': int(expected.size),
+                        'missing_sets': int(np.setdiff1d(expected, got).size),
+                        'unexpected_sets': int(np.setdiff1d(got, expected).size)})
+            out['complete'] = out['missing_sets'] == 0 and out['unexpected_sets'] == 0
         return out
+
+
+def parse_episode_stats(msg) -> dict:
+    """sim_node's ``episode_stats`` (DiagnosticStatus; rclpy or bag message) as {key: int};
+    {} when it is not one (keys steps, first_stamp_ns, dt_ns missing or not integers)."""
+    try:
+        values = {kv.key: int(kv.value) for kv in msg.values}
+    except (AttributeError, TypeError, ValueError):
+        return {}
+    return values if {'steps', 'first_stamp_ns', 'dt_ns'} <= set(values) else {}
 
 
 def _topic_key(topic: str, namespace: str) -> str | None:
@@ -145,7 +175,7 @@ def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, name
     path = Path(path)
     if d_star is None:
         d_star = float(bag_custom_data(path).get('d_star', DEFAULT_D_STAR))
-    wanted = {GT_ROBOT, GT_TARGET, BELIEFS, STATUS, EPISODE_END}
+    wanted = {GT_ROBOT, GT_TARGET, BELIEFS, STATUS, EPISODE_END, EPISODE_STATS}
     series: dict[str, list] = {k: [] for k in wanted}
     ns = namespace.strip('/')
     topics = [('/' + ns + '/' if ns else '/') + k for k in wanted]
@@ -176,10 +206,12 @@ def build_run(name: str, d_star: float, series: dict, estimator: str = 'target',
               label: str = 'd') -> Run:
     """A Run from {topic key: [(stamp ns, message)]} (keys as the module constants; messages
     from a bag or live from rclpy alike)."""
+    stats = [parse_episode_stats(m) for _, m in series.get(EPISODE_STATS, [])]
     series = {k: series.get(k, []) for k in (GT_ROBOT, GT_TARGET, BELIEFS, STATUS)}
     stamps = [s for v in series.values() for s, _ in v]
     t0 = min(stamps) if stamps else 0
-    run = Run(name=name, d_star=d_star, t0_ns=t0)
+    run = Run(name=name, d_star=d_star, t0_ns=t0, sim_stats=next(
+        (st for st in reversed(stats) if st), {}))
 
     def sec(s):
         return (s - t0) / 1e9
@@ -188,12 +220,14 @@ def build_run(name: str, d_star: float, series: dict, estimator: str = 'target',
     target = {s: odometry_xy(m) for s, m in series[GT_TARGET]}
     common = sorted(set(robot) & set(target))
     if common:
+        run.gt_stamps = np.array(common, dtype=np.int64)
         run.t_gt = np.array([sec(s) for s in common])
         run.robot_xy = np.array([robot[s] for s in common]).reshape(-1, 2)
         run.target_xy = np.array([target[s] for s in common]).reshape(-1, 2)
     elif robot and target:  # different stamps: target interpolated onto robot times
         ts_r = np.array(sorted(robot))
         ts_t = np.array(sorted(target))
+        run.gt_stamps = ts_r.astype(np.int64)
         run.t_gt = (ts_r - t0) / 1e9
         run.robot_xy = np.array([robot[s] for s in ts_r]).reshape(-1, 2)
         run.target_xy = np.stack([np.interp(ts_r, ts_t, [target[s][i] for s in ts_t])

@@ -35,12 +35,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from aicon_msgs.msg import AiconStatus, EstimatorBeliefArray
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
 
-from aicon_ros.analysis.runs import BELIEFS, EPISODE_END, GT_ROBOT, GT_TARGET, STATUS
+from aicon_ros.analysis.runs import (
+    BELIEFS,
+    EPISODE_END,
+    EPISODE_STATS,
+    GT_ROBOT,
+    GT_TARGET,
+    STATUS,
+    parse_episode_stats,
+)
 from aicon_ros.config import config_names, find_config
 from aicon_ros.messages import COMMANDS, header_ns
 from aicon_ros.rosutil import (
@@ -113,6 +122,7 @@ def graph_topics(sc, namespace="", stamped=True):
     twist = "geometry_msgs/msg/TwistStamped"
     rel = [(GT_ROBOT, "nav_msgs/msg/Odometry"), (GT_TARGET, "nav_msgs/msg/Odometry"),
            (EPISODE_END, "std_msgs/msg/UInt64"),
+           (EPISODE_STATS, "diagnostic_msgs/msg/DiagnosticStatus"),
            (BELIEFS, "aicon_msgs/msg/EstimatorBeliefArray"),
            (STATUS, "aicon_msgs/msg/AiconStatus")]
     sensors = (("velocity", prm.vel_sensor, twist),
@@ -212,9 +222,12 @@ def make_plan(args, ros_args) -> Plan:
         executable("aicon-node"), "--ros-args", *ns_args, "-p", f"model:={model}",
         "-p", f"use_sim_time:={use_sim}", "-p", f"model_params.d_desired:={d_star}",
         *ros_args[1:]]
+    # Step 0 waits for our watcher (and the recorder) to be matched on ground truth: a
+    # subscriber discovered late under load would silently miss the first steps.
     plan.commands["sim_node"] = [
         executable("aicon-sim"), "--ros-args", *ns_args, "-p", f"scenario:={scenario_path}",
-        "-p", f"mode:={mode}", "-p", f"episode_steps:={steps}"]
+        "-p", f"mode:={mode}", "-p", f"episode_steps:={steps}",
+        "-p", f"start_subscribers:={2 if plan.record else 1}"]
     return plan
 
 
@@ -253,26 +266,35 @@ class Supervisor:
 
 
 class EpisodeWatcher(Node):
-    """Counts ground-truth steps and sees ``episode_end``; with ``keep`` it also keeps the
-    messages :func:`aicon_ros.analysis.runs.build_run` needs (runs without a bag)."""
+    """Counts ground-truth steps, sees ``episode_end`` and keeps sim_node's ``episode_stats``;
+    with ``keep`` it also keeps the messages :func:`aicon_ros.analysis.runs.build_run` needs
+    (runs without a bag)."""
 
     TYPES = {GT_ROBOT: Odometry, GT_TARGET: Odometry, BELIEFS: EstimatorBeliefArray,
-             STATUS: AiconStatus, EPISODE_END: UInt64}
+             STATUS: AiconStatus, EPISODE_END: UInt64, EPISODE_STATS: DiagnosticStatus}
+    LATCHED = (EPISODE_END, EPISODE_STATS)
 
     def __init__(self, namespace: str, context, keep: bool):
         super().__init__("aicon_run_watcher", namespace=namespace or "/", context=context)
         self.steps, self.received, self.episode_end, self.keep = 0, 0, False, keep
-        self.series = {key: [] for key in (GT_ROBOT, GT_TARGET, BELIEFS, STATUS)}
+        self.series = {key: [] for key in (GT_ROBOT, GT_TARGET, BELIEFS, STATUS, EPISODE_STATS)}
         # Reliable, as the graph publishes these: without a bag the summary is computed from
-        # what arrives here, and best effort dropped messages on a loaded machine.
-        qos = QoSProfile(depth=500, reliability=ReliabilityPolicy.RELIABLE)
+        # what arrives here, and best effort dropped messages on a loaded machine. Whatever
+        # is still lost shows as missing sets against episode_stats, never as a shorter run.
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         for key, typ in self.TYPES.items():
-            self.create_subscription(typ, key, functools.partial(self._on_message, key), qos)
+            self.create_subscription(typ, key, functools.partial(self._on_message, key),
+                                     latched if key in self.LATCHED else qos)
 
     def _on_message(self, key, msg):
         self.received += 1
         if key == EPISODE_END:
             self.episode_end = True
+            return
+        if key == EPISODE_STATS:  # no header: kept for the summary, with or without a bag
+            self.series[key].append((0, msg))
             return
         if key == GT_ROBOT:
             self.steps += 1
@@ -357,18 +379,24 @@ def supervise(plan: Plan, env: dict, quiet: bool):
 
 
 def episode_run(plan: Plan, series: dict):
-    """The episode as an analysis Run: from the bag, else from the watcher's messages."""
+    """The episode as an analysis Run: from the bag, else from the watcher's messages.
+    sim_node's own count comes from the bag too; the watcher's copy if the bag lacks it."""
     from aicon_ros.analysis.runs import build_run, load_runs
 
+    live_stats = next((st for st in (parse_episode_stats(m) for _, m in
+                                     reversed(series.get(EPISODE_STATS, []))) if st), {})
     if plan.record and plan.bag_dir.exists():
         try:
             runs = load_runs(plan.bag_dir, d_star=plan.d_star, namespace=plan.namespace,
                              split_episodes=False)
-            return runs[0] if runs else None
         except Exception as exc:  # noqa: BLE001 - a damaged bag must not lose the logs
             print(f"aicon-run: reading the bag failed ({exc}); try aicon-bag repair",
                   file=sys.stderr)
             return None
+        run = runs[0] if runs else None
+        if run is not None and not run.sim_stats:
+            run.sim_stats = live_stats
+        return run
     return build_run(plan.out.name, plan.d_star, series)
 
 
@@ -404,8 +432,14 @@ def main(argv=None) -> int:
     (plan.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     err = summary.get("mean_abs_error_last")
     if err is not None:
-        print(f"aicon-run: {summary['steps']} steps in {wall:.1f} s; mean |d - d*| over the last "
-              f"{summary['last_steps']} steps = {err:.3f} m (d* = {plan.d_star:g} m)")
+        print(f"aicon-run: {summary['steps']} ground-truth sets in {wall:.1f} s; mean |d - d*| "
+              f"over the last {summary['last_steps']} = {err:.3f} m (d* = {plan.d_star:g} m)")
+    if "sim_steps" not in summary:
+        print("aicon-run: no episode_stats from sim_node: completeness unknown", file=sys.stderr)
+    elif not summary["complete"]:
+        print(f"aicon-run: GAPS: {summary['missing_sets']} of {summary['expected_sets']} "
+              f"ground-truth sets sim_node published are missing, {summary['unexpected_sets']} "
+              f"unexpected; the figures above cover received sets only", file=sys.stderr)
     if plan.record and plan.bag_dir.exists():
         print(f"aicon-run: bag  {plan.bag_dir}")
     if png.exists():
