@@ -34,7 +34,7 @@ define with_shm_cleanup
 	$(PY) -m aicon_ros.rosutil clean-shm $$start || true; (exit $$status)
 endef
 
-.PHONY: all setup test lint pytest demo bench clean
+.PHONY: all setup test lint pytest demo bench clean stress-test
 all: test
 
 setup: $(STAMPS)/package
@@ -86,6 +86,32 @@ pytest: $(STAMPS)/package
 	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q test/)
 
 test: lint pytest
+
+# The tests that start ROS processes, STRESS_N times in a row (default 10) with STRESS_LOAD
+# busy-looping processes beside them (default: one per core), then the failure count. Each
+# pass is one pytest run; its failures are listed. Example: make stress-test STRESS_N=3
+STRESS_N ?= 10
+STRESS_LOAD ?= $(shell nproc)
+STRESS_TESTS ?= test/test_graph.py test/test_graph_diagnosis.py test/test_bag_graph.py \
+	test/test_bag_ros.py test/test_aicon_node_ros.py test/test_sim_node.py \
+	test/test_replay_determinism.py test/test_cli.py
+stress-test: $(STAMPS)/package
+	@export AICON_REQUIRE_ROS=1; log=$$(mktemp -d)/stress; loads=(); \
+	for i in $$(seq $(STRESS_LOAD)); do $(PY) -c 'while True: pass' & loads+=($$!); done; \
+	trap 'kill $${loads[*]} 2>/dev/null || true' EXIT; \
+	fails=0; tests=0; \
+	for i in $$(seq $(STRESS_N)); do \
+	    start=$$(date +%s); status=0; \
+	    $(VENV)/bin/pytest -q -p no:cacheprovider -rf $(STRESS_TESTS) > $$log.$$i 2>&1 || status=$$?; \
+	    $(PY) -m aicon_ros.rosutil clean-shm $$start || true; \
+	    n=$$(grep -c '^FAILED\|^ERROR' $$log.$$i || true); tests=$$((tests + n)); \
+	    if [ $$status -ne 0 ]; then fails=$$((fails + 1)); fi; \
+	    echo "stress pass $$i/$(STRESS_N): $$(tail -1 $$log.$$i)"; \
+	    grep '^FAILED\|^ERROR' $$log.$$i || true; \
+	done; \
+	echo "stress-test: $$fails of $(STRESS_N) passes failed ($$tests failed tests) under" \
+	    "$(STRESS_LOAD) busy processes; logs $$log.*"; \
+	[ $$fails -eq 0 ]
 
 # The demo: one lock-step episode of the whole graph (sim_node <-> aicon_node, recorded) on the
 # base scenario; prints where the bag and the plot are. Options: make demo DEMO_ARGS="...".

@@ -90,6 +90,15 @@ class Driver:
         return stamps
 
 
+def stamp_key(stamp):
+    return (stamp.sec, stamp.nanosec)
+
+
+def answered(cmds, stamps):
+    """How many of `stamps` (sent) have a command carrying them."""
+    return len({stamp_key(m.header.stamp) for _, m in cmds} & {stamp_key(s) for s in stamps})
+
+
 def command_values(msg):
     t = msg.twist if hasattr(msg, "twist") else msg
     return (t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z)
@@ -108,29 +117,30 @@ def base_node():
 
 def test_commands_answer_stamps_then_timeout_stops_and_resumes(base_node):
     proc, probe, drv, _ = base_node
+    # Conditions with generous deadlines, not windows: under load answers arrive late (a set
+    # lost on the best-effort sensor topics is not answered at all, hence 80 %, not all).
     stamps = drv.run(1.5)
-    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds}
-    sent = {(s.sec, s.nanosec) for s in stamps}
-    assert len(answered & sent) >= 0.8 * len(sent), "commands must carry the answered stamps"
+    probe.spin_until(lambda: answered(drv.cmds, stamps) >= 0.8 * len(stamps), 20.0,
+                     "commands carrying the answered stamps")
     assert all(m.header.frame_id == "base_link" for _, m in drv.cmds)
     assert any(abs(v) > 1e-6 for _, m in drv.cmds for v in command_values(m))
 
-    # stop publishing: zero commands (once per watchdog tick, at most stop_ticks), then silence
-    t_stop = time.monotonic()
-    drv.cmds.clear()
-    probe.spin_for(2.0)
-    zeros = [m for t, m in drv.cmds if t > t_stop + 0.05]
+    # stop publishing: zero commands (once per watchdog tick, at most stop_ticks), then silence.
+    # The watchdog's commands answer no sent stamp; late answers to sent sets are not them.
+    sent = {stamp_key(s) for s in stamps}
+
+    def quiet_for(seconds):
+        return bool(drv.cmds) and drv.cmds[-1][0] < time.monotonic() - seconds
+    probe.spin_until(lambda: quiet_for(1.0), 20.0, "the node to go quiet after the stop")
+    zeros = [m for _, m in drv.cmds if stamp_key(m.header.stamp) not in sent]
     assert 1 <= len(zeros) <= 6, len(zeros)
     assert all(all(v == 0.0 for v in command_values(m)) for m in zeros)
-    last = max(t for t, _ in drv.cmds)
-    assert last < time.monotonic() - 0.8, "node must go quiet after the stop"
 
     # resume: control is back, answering the new stamps
     drv.cmds.clear()
     stamps = drv.run(1.0)
-    sent = {(s.sec, s.nanosec) for s in stamps}
-    answered = {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds}
-    assert len(answered & sent) >= 0.6 * len(sent)
+    probe.spin_until(lambda: answered(drv.cmds, stamps) >= 0.6 * len(stamps), 20.0,
+                     "answers after resuming")
     assert proc.poll() is None
 
 
@@ -167,7 +177,7 @@ def test_fuzz_never_publishes_non_finite(base_node):
     k = 0
     from builtin_interfaces.msg import Time
 
-    while time.monotonic() < t_end:
+    while time.monotonic() < t_end or k < 120:  # every case ten times, however slow
         case = k % 12
         if case < len(bad):
             drv.publish(**bad[case])
@@ -181,22 +191,22 @@ def test_fuzz_never_publishes_non_finite(base_node):
             drv.publish()
         k += 1
         probe.spin_for(0.02)
-    probe.spin_for(0.5)
+
+    def inputs():
+        return [s for d in drv.diags for s in d.status if s.name.endswith(": inputs")]
+
+    def rejected():  # counts are cumulative: the newest report has them all
+        keys = {kv.key: kv.value for kv in inputs()[-1].values} if inputs() else {}
+        return all(int(keys.get(k, 0)) > 0 for k in (
+            "velocity.non_finite", "velocity.out_of_range", "visual_measurements.non_finite",
+            "velocity.out_of_order", "velocity.zero_stamp"))
+    probe.spin_until(lambda: len(drv.cmds) > 20 and rejected(), 20.0,
+                     "commands and the rejections in the diagnostics")
     assert proc.poll() is None, proc.output()
-    assert len(drv.cmds) > 20
     for _, m in drv.cmds:
         assert all(math.isfinite(v) for v in command_values(m))
         t = m.twist
         assert math.hypot(t.linear.x, t.linear.y) <= 8.0 + 1e-9 and abs(t.angular.z) <= 3.0 + 1e-9
-    # the rejections are visible in the diagnostics
-    inputs = [s for d in drv.diags for s in d.status if s.name.endswith(": inputs")]
-    assert inputs, "no diagnostics received"
-    keys = {kv.key: kv.value for kv in inputs[-1].values}
-    assert int(keys.get("velocity.non_finite", 0)) > 0
-    assert int(keys.get("velocity.out_of_range", 0)) > 0
-    assert int(keys.get("visual_measurements.non_finite", 0)) > 0
-    assert int(keys.get("velocity.out_of_order", 0)) > 0
-    assert int(keys.get("velocity.zero_stamp", 0)) > 0
 
 
 def _set_params(probe, ns, **values):
@@ -249,9 +259,11 @@ def test_parameter_validation_rejects_with_reason(base_node):
     drv.cmds.clear()
     drv.diags.clear()
     drv.run(1.0)
-    assert len(drv.cmds) >= 10
-    steps = [s for d in drv.diags for s in d.status if s.name.endswith(": step time")]
-    assert steps and all("recompiled" not in s.message for s in steps)
+
+    def steps():
+        return [s for d in drv.diags for s in d.status if s.name.endswith(": step time")]
+    probe.spin_until(lambda: len(drv.cmds) >= 10 and steps(), 20.0, "commands and step times")
+    assert all("recompiled" not in s.message for s in steps())
 
 
 def test_unstamped_twist():
@@ -260,8 +272,7 @@ def test_unstamped_twist():
         drv = Driver(probe, ns, cmd_type=Twist)
         drv.wait_ready(proc)
         drv.run(0.8)
-        probe.spin_for(0.2)
-        assert len(drv.cmds) >= 5, proc.output()
+        probe.spin_until(lambda: len(drv.cmds) >= 5, 20.0, "commands")
         assert all(isinstance(m, Twist) for _, m in drv.cmds)
 
 
@@ -306,10 +317,8 @@ def test_wheel_commands_with_diffdrive_model(tmp_path):
         drv = Driver(probe, ns, cmd_type=WheelCommandStamped, cmd_topic="wheel_cmd")
         drv.wait_ready(proc)
         stamps = drv.run(1.0, bearing=0.5)
-        probe.spin_for(0.2)
-        assert len(drv.cmds) >= 5, proc.output()
-        sent = {(s.sec, s.nanosec) for s in stamps}
-        assert {(m.header.stamp.sec, m.header.stamp.nanosec) for _, m in drv.cmds} & sent
+        probe.spin_until(lambda: len(drv.cmds) >= 5 and answered(drv.cmds, stamps), 20.0,
+                         "wheel commands answering the sent stamps")
         assert all(math.isfinite(m.left_velocity) and math.isfinite(m.right_velocity)
                    for _, m in drv.cmds)
         assert all(abs(m.left_velocity) <= 8.0 + 1e-9 and abs(m.right_velocity) <= 8.0 + 1e-9

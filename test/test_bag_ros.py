@@ -110,8 +110,8 @@ def test_round_trip_live_to_bag(tmp_path, probe):
             other.publish(UInt64(data=k))
             p.spin_for(0.005)
         p.spin_for(0.5)
-        t_after = time.time_ns()
         _stop(proc)
+        t_after = time.time_ns()  # after the exit: a loaded recorder may take its time
         out = proc.output()
     assert proc.returncode == 0, out
     for topic in makers:

@@ -48,7 +48,9 @@ def test_lockstep_replay_reproduces_recorded_cmd_vel(tmp_path):
                 '--wait-for-subscribers', '30', '--lockstep-timeout', '5']
         with spawn(play) as player:
             probe.spin_until(lambda: player.poll() is not None, timeout=120, what='player done')
-            probe.spin_for(0.3)
+        # the last commands may still be in flight when the player exits
+        probe.spin_until(lambda: len(replayed) >= len(recorded), timeout=30,
+                         what='every replayed command')
         assert player.returncode == 0, player.output()
         assert '0 unanswered' in player.output(), player.output()
         assert node.poll() is None, node.output()
