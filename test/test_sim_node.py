@@ -178,14 +178,15 @@ def test_lockstep_one_step_per_command_bad_commands_episode_and_reset(ros_probe)
         assert not bad.successful and "out of range" in bad.reason
         ro = h.set_param("start_time", 5.0)
         assert not ro.successful
-        ok = h.set_param("lockstep_timeout", 0.3)
-        assert ok.successful, ok.reason
         # A stale command does not answer the step; the timeout then steps with the robot
-        # stopped.
+        # stopped. The good command goes first, while there is no timeout: under load a
+        # 0.3 s timeout could beat it.
         h.send(t1, 1.0, 2.0, 0.0)  # good one first: the robot moves
         h.wait_step(t1 + DT_NS)
         assert body_twist(h.gt[t1 + DT_NS])[0] == pytest.approx(1.0)
-        h.send(t1, 1.0, 2.0, 0.0)  # stale
+        ok = h.set_param("lockstep_timeout", 0.3)
+        assert ok.successful, ok.reason
+        h.send(t1, 1.0, 2.0, 0.0)  # stale (whether it arrives before the timeout or after)
         h.wait_step(t1 + 2 * DT_NS, timeout=10.0)
         assert body_twist(h.gt[t1 + 2 * DT_NS]) == (0.0, 0.0, 0.0)
         assert proc.poll() is None
