@@ -37,7 +37,7 @@ endef
 .PHONY: all setup test lint pytest demo bench clean stress-test
 all: test
 
-setup: $(STAMPS)/package
+setup: $(STAMPS)/precompiled
 
 $(STAMPS)/venv:
 	@command -v $(PYTHON) >/dev/null || { echo "need $(PYTHON) (Python 3.11)"; exit 1; }
@@ -78,11 +78,18 @@ $(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs
 	     for e in md.distribution("aicon_ros").entry_points if e.group == "console_scripts"]'
 	touch $@
 
+# aicon_node's step compiled at install time for every model (JAX's persistent cache under
+# .venv/share/aicon_ros/jax_cache); a node seeds its own cache from it, so a first start does
+# not compile. Keys hash model, options and JAX version: a change is a miss, never a wrong hit.
+$(STAMPS)/precompiled: $(STAMPS)/package
+	$(PY) -m aicon_ros.nodes.precompile
+	touch $@
+
 lint: $(STAMPS)/requirements
 	$(VENV)/bin/ruff check --output-format concise .
 
 # AICON_REQUIRE_ROS: ROS fixtures fail instead of skipping when rclpy is missing.
-pytest: $(STAMPS)/package
+pytest: $(STAMPS)/precompiled
 	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q test/)
 
 test: lint pytest

@@ -8,9 +8,13 @@
    process (two DDS hops and this process's executor on top), for trigger=measurements
    (default) and, for comparison, trigger=timer;
 3. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
-   and with a warm one (target <= 5 s).
+   (which the node seeds from the install-time cache of `make setup`, if there is one) and with
+   a warm one (target <= 5 s).
 
     .venv/bin/python benchmarks/bench_graph.py [--steps 300] [--seconds 10] [--skip-lockstep]
+        [--skip-cold] [--skip-timer] [--node-param keep_warm_lead:=0.0 ...]
+
+``--node-param`` goes to aicon_node in the latency runs (e.g. the keep-warm baseline above).
 """
 
 from __future__ import annotations
@@ -112,7 +116,7 @@ def bench_lockstep(steps, cache, logdir):
     return wall
 
 
-def bench_latency(seconds, cache, logdir, trigger):
+def bench_latency(seconds, cache, logdir, trigger, node_params=()):
     from aicon_msgs.msg import AiconStatus, VisualMeasurement, VisualMeasurementArray
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import TwistStamped
@@ -145,7 +149,8 @@ def bench_latency(seconds, cache, logdir, trigger):
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
-           "-p", f"jax_cache_dir:={cache}", "-p", f"trigger:={trigger}", "-p", "rate:=20.0"]
+           "-p", f"jax_cache_dir:={cache}", "-p", f"trigger:={trigger}", "-p", "rate:=20.0",
+           *(a for p in node_params for a in ("-p", p))]
     try:
         with child(cmd, logdir / f"latency_{trigger}.log") as pn:
             spin_until(ex, lambda: (node.count_subscribers(f"{ns}/visual_measurements") > 0
@@ -190,7 +195,8 @@ def bench_latency(seconds, cache, logdir, trigger):
               f"{d['stamp_to_publish_p99_ms']:.2f} ms, max {d['stamp_to_publish_max_ms']:.2f} ms"
               + rx + ("  [targets median <= 2 ms, p99 <= 10 ms]"
                       if trigger == "measurements" else ""))
-    print(f"real time 20 Hz, trigger={trigger}: {len(lat_ms)}/{len(sent)} commands; latency "
+    extra = f" ({', '.join(node_params)})" if node_params else ""
+    print(f"real time 20 Hz, trigger={trigger}{extra}: {len(lat_ms)}/{len(sent)} commands; latency "
           f"stamp->command received median {np.median(lat_ms):.2f} ms, p99 "
           f"{np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms; core step median "
           f"{np.median(st):.3f} ms")
@@ -243,6 +249,10 @@ def main():
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--skip-lockstep", action="store_true")
+    ap.add_argument("--skip-cold", action="store_true")
+    ap.add_argument("--skip-timer", action="store_true")
+    ap.add_argument("--node-param", action="append", default=[],
+                    help="NAME:=VALUE for aicon_node in the latency runs (repeatable)")
     args = ap.parse_args()
     logdir = Path(tempfile.mkdtemp(prefix="bench_graph_"))
     cache = logdir / "jax_cache"
@@ -250,12 +260,19 @@ def main():
     print(f"ROS_DOMAIN_ID={ENV['ROS_DOMAIN_ID']} (localhost only); logs in {logdir}; "
           f"{os.cpu_count()} CPUs, load average {load}")
     try:
-        bench_cold_start(cache, logdir, "empty compilation cache")
-        bench_cold_start(cache, logdir, "warm compilation cache")
+        if not args.skip_cold:
+            from aicon_ros.nodes.precompile import install_cache_dir
+
+            seeded = install_cache_dir()
+            n = len(list(seeded.iterdir())) if seeded.is_dir() else 0
+            bench_cold_start(cache, logdir, f"empty compilation cache, {n} install-time "
+                             "entries to seed from")
+            bench_cold_start(cache, logdir, "warm compilation cache")
         if not args.skip_lockstep:
             bench_lockstep(args.steps, cache, logdir)
-        bench_latency(args.seconds, cache, logdir, "measurements")
-        bench_latency(min(args.seconds, 5.0), cache, logdir, "timer")
+        bench_latency(args.seconds, cache, logdir, "measurements", args.node_param)
+        if not args.skip_timer:
+            bench_latency(min(args.seconds, 5.0), cache, logdir, "timer", args.node_param)
     finally:
         clean_stale_shm(T0)
 

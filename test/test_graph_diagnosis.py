@@ -16,7 +16,11 @@ def unobservable_reports(bag):
     for _, _, t_ns, msg in iter_messages(bag, ["/diagnostics"]):
         for status in msg.status:
             if status.message.startswith("unobservable") or "unobservable:" in status.message:
-                out.append((t_ns * 1e-9 - START_S, int(status.level), status.message))
+                # the measurement time of the finding (the report's own time is the next
+                # diagnostics tick: one period later when the timer loses a race under load)
+                since = {kv.key: kv.value for kv in status.values}.get("unobservable_since")
+                t = float(since) if since is not None else t_ns * 1e-9
+                out.append((t - START_S, int(status.level), status.message))
     return out
 
 

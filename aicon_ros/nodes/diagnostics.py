@@ -97,6 +97,7 @@ class NodeDiagnostics:
         self._cov = None  # newest joint covariance
         self.sample_period = unobservable_sample_period  # s of measurement time, or None
         self._last_sample_s = None
+        self._finding_since_s = None
         self._finding = None  # newest unobservability finding (stamp-driven sampling)
         self.estimator_resets: dict[str, int] = {name: 0 for name in estimator_labels}
         self.last_reset_reason = ""
@@ -145,6 +146,12 @@ class NodeDiagnostics:
         if stamp_s - self._last_sample_s >= self.sample_period - 1e-9:
             self._finding = self._sample()
             self._last_sample_s = stamp_s
+            # measurement time of the finding, reported with it: when the report goes out
+            # depends on the timer (one period later under load), this does not
+            if self._finding is None:
+                self._finding_since_s = None
+            elif self._finding_since_s is None:
+                self._finding_since_s = stamp_s
 
     def _sample(self):
         moving = bool(self._speeds) and float(np.mean(self._speeds)) > MIN_SPEED
@@ -243,6 +250,8 @@ class NodeDiagnostics:
                 beyond = found.variance > self.unobservable_error_variance
                 problems.append(f"unobservable: {found.describe()} (variance "
                                 f"{_fmt(found.variance)}, no measurement informs it)")
+                if self.sample_period is not None and self._finding_since_s is not None:
+                    values.append(("unobservable_since", f"{self._finding_since_s:.3f}"))
                 lvl = max(lvl, ERROR if beyond else WARN)
         for name, n in self.estimator_resets.items():
             values.append((f"{name}.resets", str(n)))
