@@ -12,9 +12,10 @@
    a warm one (target <= 5 s).
 
     .venv/bin/python benchmarks/bench_graph.py [--steps 300] [--seconds 10] [--skip-lockstep]
-        [--skip-cold] [--skip-timer] [--node-param keep_warm_lead:=0.0 ...]
+        [--skip-cold] [--skip-timer] [--node-param NAME:=VALUE ...]
 
-``--node-param`` goes to aicon_node in the latency runs (e.g. the keep-warm baseline above).
+``--node-param`` goes to aicon_node in the latency runs (A/B runs of node settings under one
+load).
 """
 
 from __future__ import annotations

@@ -17,10 +17,6 @@
     # s (wall clock): how long a measurement set may wait for its missing topics before the tick
     # runs with what arrived. Range [0, 10].
     partial_set_timeout: 0.05
-    # s (wall clock), trigger 'measurements': run the compiled step once on throw-away inputs
-    # this long before the next set is due (from the median interval of recent sets), so the
-    # real tick finds its code and data in the CPU caches; 0: off. Range [0, 1]. (read-only)
-    keep_warm_lead: 0.002
     # topics a complete set needs; [''] derives them from the model's channels. (read-only)
     required_inputs: [""]
     # s on the node clock without a required input -> zero commands until stopped, then silence.

@@ -62,7 +62,6 @@ from aicon_ros.nodes.params import (
 )
 from aicon_ros.nodes.runtime import (
     ControllerRuntime,
-    WarmSchedule,
     configure_jax,
     enable_compilation_cache,
     host_defaults,
@@ -170,10 +169,6 @@ class AiconNode(Node):
             max(self.p["partial_set_timeout"], 1e-3), self._on_partial, clock=self._steady)
         self.partial_timer.cancel()
         self._partial_stamp = None
-        # Keep-warm: a one-shot steady timer re-armed after each tick (runtime.WarmSchedule).
-        self.warm_schedule = WarmSchedule(self.p["keep_warm_lead"])
-        self.warm_timer = self.create_timer(1.0, self._on_warm, clock=self._steady)
-        self.warm_timer.cancel()
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
@@ -249,19 +244,6 @@ class AiconNode(Node):
         self._control_tick(pending)
 
     # ---- ticks -----------------------------------------------------------------------
-    def _on_warm(self):
-        self.warm_timer.cancel()
-        self.runtime.keep_warm()
-
-    def _arm_warm(self):
-        delay = self.warm_schedule.on_tick(time.monotonic())
-        if delay is None:
-            return
-        period_ns = max(int(delay * 1e9), 1_000_000)
-        if abs(self.warm_timer.timer_period_ns - period_ns) > 200_000:
-            self.warm_timer.timer_period_ns = period_ns
-        self.warm_timer.reset()
-
     def _watchdog(self) -> str:
         a = self.assembler
         return self.watchdog.tick(self._now_ns(), a.oldest_required_receive_ns(),
@@ -295,8 +277,6 @@ class AiconNode(Node):
         self._last_answer = (answered, cmd) if answered is not None else None
         # Latency of this command inside the node; everything below is off that path.
         t_pub = time.perf_counter()
-        if stamp is not None:
-            self._arm_warm()
         if event == "non_finite":
             self.get_logger().error("core produced a non-finite command: published zero",
                                     throttle_duration_sec=1.0)

@@ -35,9 +35,6 @@ NODE_PARAMS = (
       0.1, 1000.0, read_only=True),
     P("partial_set_timeout", 0.05, "s (wall clock): how long a measurement set may wait for its "
       "missing topics before the tick runs with what arrived", 0.0, 10.0),
-    P("keep_warm_lead", 0.002, "s (wall clock), trigger 'measurements': run the compiled "
-      "step once on throw-away inputs this long before the next set is due (keeps it in the "
-      "CPU caches); 0: off", 0.0, 1.0, read_only=True),
     P("required_inputs", [""], "topics a complete set needs; [''] derives them from the model's "
       "channels", read_only=True),
     P("input_timeout", 0.5, "s on the node clock without a required input -> zero commands "

@@ -12,10 +12,6 @@ compiled tick and the process-wide JAX settings.
 * **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
   data; :attr:`ControllerRuntime.recompiled` tells whether it was traced again afterwards.
   The prior is built with numpy: eager JAX ops would each compile at start-up.
-* **Keep-warm** (:class:`WarmSchedule`, :meth:`ControllerRuntime.keep_warm`): shortly before
-  the next measurement set is due, the compiled step runs once on the last inputs and its
-  result is dropped, so the real tick finds the per-call path in the CPU caches (measured cause
-  of the after-idle slowdown: docs/design.md, Latency).
 * **JAX settings** (:func:`configure_jax`, :func:`enable_compilation_cache`) must run before the
   first compile.
 """
@@ -156,32 +152,6 @@ class CompiledTick:
         return host[:n_a], info, beliefs, cov
 
 
-class WarmSchedule:
-    """When to run the compiled step once on throw-away inputs before the next set is due.
-
-    Measurement sets come at a steady rate (20 Hz); between them the process sleeps and the
-    code and data of the per-call path (JAX dispatch, the XLA executable's runtime) get evicted
-    from the CPU caches by whatever else runs, which multiplied the step's cost after 50 ms of
-    idle. ``on_tick(t)`` takes the monotonic time (s) of a tick and returns the delay (s) from
-    ``t`` to the warm-up run: the period estimate (median of the last ``history`` tick
-    intervals) minus ``lead``. None when off (lead 0), before 3 intervals, or when the period is
-    not longer than 2 × lead (back-to-back ticks are warm anyway)."""
-
-    def __init__(self, lead_s: float, history: int = 8):
-        self.lead = float(lead_s)
-        self.history = history
-        self._times: list[float] = []
-
-    def on_tick(self, t: float) -> float | None:
-        if self.lead <= 0.0:
-            return None
-        self._times = (self._times + [t])[-(self.history + 1):]
-        if len(self._times) < 4:
-            return None
-        period = float(np.median(np.diff(self._times)))
-        return period - self.lead if period > 2.0 * self.lead else None
-
-
 class ControllerRuntime:
     """The model with its host-side params, prior, compiled tick and current network state."""
 
@@ -194,7 +164,6 @@ class ControllerRuntime:
         self._to_device()
         self.state = self.prior
         self.traces_after_warmup = None
-        self._last_inputs = None  # (z, var, valid) of the last tick: keep_warm's inputs
 
     def _to_device(self) -> None:
         """The device boundary: pack the host values once; derive what depends on them."""
@@ -218,12 +187,6 @@ class ControllerRuntime:
             self.tick.unpack(np.asarray(out))
         self.traces_after_warmup = m.trace_count
 
-    def keep_warm(self) -> None:
-        """Run the step on the last tick's inputs and drop the result (state unchanged)."""
-        if self._last_inputs is not None:
-            _, out = self.tick(self.state, *self._last_inputs, self.params)
-            out.block_until_ready()
-
     @property
     def recompiled(self) -> bool:
         return self.traces_after_warmup is not None and (
@@ -243,7 +206,6 @@ class ControllerRuntime:
         state, out = self.tick(self.state, z, var, valid, self.params)
         host = np.asarray(out)  # the one device->host transfer of the tick
         step_time = time.perf_counter() - t0
-        self._last_inputs = (z, var, valid)
         cmd, event = safe_command(host[:self.n_action], self.n_action, self.limit_groups)
         if event == "non_finite":
             state = state._replace(action=np.zeros(self.n_action))
