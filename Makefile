@@ -78,11 +78,14 @@ $(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs
 	     for e in md.distribution("aicon_ros").entry_points if e.group == "console_scripts"]'
 	touch $@
 
-# aicon_node's step compiled at install time for every model (JAX's persistent cache under
+# aicon_node's step compiled at install time (JAX's persistent cache under
 # .venv/share/aicon_ros/jax_cache); a node seeds its own cache from it, so a first start does
 # not compile. Keys hash model, options and JAX version: a change is a miss, never a wrong hit.
+# Default: the base model (≈ 10 s); PRECOMPILE_MODELS="" compiles every config/models file
+# (≈ 2-3 min on 2 cores).
+PRECOMPILE_MODELS ?= base
 $(STAMPS)/precompiled: $(STAMPS)/package
-	$(PY) -m aicon_ros.nodes.precompile
+	$(PY) -m aicon_ros.nodes.precompile $(PRECOMPILE_MODELS)
 	touch $@
 
 lint: $(STAMPS)/requirements
