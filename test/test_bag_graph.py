@@ -83,7 +83,9 @@ def test_typed_topics_ready_before_publishers_and_sim_time_log_times(tmp_path):
             UInt64, '/counter', QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         probe.spin_until(lambda: pub.get_subscription_count() and clock.get_subscription_count(),
                          timeout=20, what='recorder matched')
-        probe.spin_for(0.5)  # reader side of the match too (a writer-side match comes first)
+        # The reader side of the match comes after the writer side and shows nowhere outside
+        # the recorder: a generous settle (0.5 s was the margin before, too tight under load).
+        probe.spin_for(2.0)
         sim_ns = 5_000_000_000_000  # far from any wall or steady time
         msg = Clock()
         for k in range(20):

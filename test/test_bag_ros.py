@@ -109,7 +109,7 @@ def test_round_trip_live_to_bag(tmp_path, probe):
                 sent[topic].append(msg)
             other.publish(UInt64(data=k))
             p.spin_for(0.005)
-        p.spin_for(0.5)
+        p.spin_for(2.0)  # the recorder's queue drains (not observable from here): generous
         _stop(proc)
         t_after = time.time_ns()  # after the exit: a loaded recorder may take its time
         out = proc.output()
