@@ -15,6 +15,7 @@ from rosenv import require_rclpy, spawn, wait_for
 rclpy = require_rclpy()
 
 from aicon_msgs.msg import VisualMeasurementArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
@@ -47,6 +48,7 @@ class Harness:
         n = probe.node
         self.probe, self.ns = probe, ns
         self.vel, self.vis, self.gt, self.clock, self.ends = {}, {}, {}, [], []
+        self.stats = []
         n.create_subscription(TwistStamped, f"{ns}/velocity",
                               lambda m: self.vel.setdefault(ns_of(m.header.stamp), m), QOS)
         n.create_subscription(VisualMeasurementArray, f"{ns}/visual_measurements",
@@ -57,6 +59,9 @@ class Harness:
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         n.create_subscription(UInt64, f"{ns}/episode_end", lambda m: self.ends.append(m.data),
+                              latched)
+        n.create_subscription(DiagnosticStatus, f"{ns}/episode_stats",
+                              lambda m: self.stats.append({kv.key: kv.value for kv in m.values}),
                               latched)
         self.cmd_pub = n.create_publisher(TwistStamped, f"{ns}/cmd_vel", QOS)
 
@@ -162,6 +167,12 @@ def test_lockstep_one_step_per_command_bad_commands_episode_and_reset(ros_probe)
         assert stamps == [t0 + k * DT_NS for k in range(7)]
         ros_probe.spin_until(lambda: h.ends, 10.0, "episode_end")
         assert h.ends == [0]
+        # sim_node's own count (published before episode_end, latched)
+        ros_probe.spin_until(lambda: h.stats, 10.0, "episode_stats")
+        st = h.stats[0]
+        assert (st["episode"], st["steps"], st["first_stamp_ns"], st["dt_ns"]) == (
+            "0", "6", str(t0), str(DT_NS))
+        assert int(st["ignored_stale"]) >= 1 and int(st["ignored_future"]) >= 1
         h.send(t0 + 6 * DT_NS, 1.0)  # after the end: ignored
         ros_probe.spin_for(0.5)
         assert h.newest() == t0 + 6 * DT_NS
