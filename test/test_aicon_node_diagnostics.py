@@ -107,3 +107,28 @@ def test_unobservable_and_resets_and_guard():
     st = by_name(d.statuses(9.0, {}, "active"))
     assert st["command"].level == OK and ("non_finite", "1") in st["command"].values
     assert st["filter"].level == OK
+
+
+def test_a_one_period_finding_is_reported_once_whatever_the_timer_phase():
+    """Stamp-driven sampling: the finding is held until a report carried it (under load two
+    samples could pass between reports and a one-period finding went unreported), and it
+    carries its measurement time."""
+    d = make(unobservable_sample_period=1.0)
+    t = 0.0
+    for k in range(3):  # periods 0..2 grow: the sample at t = 2 finds it (window 1)
+        cov, info = common_mode_period(k)
+        for _ in range(20):
+            d.on_filter(cov, info / 20, robot_speed=2.0, stamp_s=t)
+            t = round(t + 0.05, 9)
+    cov, info = common_mode_period(0)  # then seen: the next sample finds nothing
+    for _ in range(21):
+        d.on_filter(cov, info + np.eye(3), robot_speed=2.0, stamp_s=t)
+        t = round(t + 0.05, 9)
+    first = by_name(d.statuses(t, {}, "active"))["filter"]  # the timer fired late
+    assert "unobservable: " in first.message, first.message
+    since = float(dict(first.values)["unobservable_since"])
+    assert since == 2.0
+    for _ in range(20):  # once reported, the next sample without a finding clears it
+        d.on_filter(cov, info + np.eye(3), robot_speed=2.0, stamp_s=t)
+        t = round(t + 0.05, 9)
+    assert "unobservable" not in by_name(d.statuses(t, {}, "active"))["filter"].message

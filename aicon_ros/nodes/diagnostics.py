@@ -98,6 +98,7 @@ class NodeDiagnostics:
         self.sample_period = unobservable_sample_period  # s of measurement time, or None
         self._last_sample_s = None
         self._finding_since_s = None
+        self._finding_reported = True  # the held finding went out in a report
         self._finding = None  # newest unobservability finding (stamp-driven sampling)
         self.estimator_resets: dict[str, int] = {name: 0 for name in estimator_labels}
         self.last_reset_reason = ""
@@ -144,14 +145,18 @@ class NodeDiagnostics:
             self._information, self._speeds = None, []
             return
         if stamp_s - self._last_sample_s >= self.sample_period - 1e-9:
-            self._finding = self._sample()
+            found = self._sample()
             self._last_sample_s = stamp_s
-            # measurement time of the finding, reported with it: when the report goes out
-            # depends on the timer (one period later under load), this does not
-            if self._finding is None:
-                self._finding_since_s = None
-            elif self._finding_since_s is None:
-                self._finding_since_s = stamp_s
+            # A finding is held until one report has carried it: whether the report timer
+            # fires before or after the tick that samples decided whether a one-period finding
+            # was reported at all (measured under load: at 3 s in one run, never in the next,
+            # with equal commands). It goes out with its measurement time.
+            if found is not None:
+                if self._finding is None:
+                    self._finding_since_s = stamp_s
+                self._finding, self._finding_reported = found, False
+            elif self._finding_reported:
+                self._finding, self._finding_since_s = None, None
 
     def _sample(self):
         moving = bool(self._speeds) and float(np.mean(self._speeds)) > MIN_SPEED
@@ -246,6 +251,7 @@ class NodeDiagnostics:
             for label, v in zip(self.state_labels, var):
                 values.append((f"{label}.std", _fmt(float(np.sqrt(max(v, 0.0))))))
             found = self._finding if self.sample_period is not None else self._sample()
+            self._finding_reported = True
             if found is not None:
                 beyond = found.variance > self.unobservable_error_variance
                 problems.append(f"unobservable: {found.describe()} (variance "
