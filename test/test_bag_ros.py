@@ -215,7 +215,9 @@ def test_play_publishes_clock_for_sim_time_nodes(tmp_path, probe):
     assert proc.returncode == 0, out
     assert [v for v, _, _ in seen] == [float(k) for k in range(10, 30)]
     assert not others
-    # the node's clock follows the bag: never behind the message it just got, never far ahead
+    # the node's clock follows the bag: never behind the message it just got (the player sends
+    # /clock first), never past the bag's end. How far ahead of a message it is when this
+    # process gets to it depends on how late it gets to it (0.5 s seen under load): not tested.
     for _, stamp, clock in seen:
-        assert stamp - 60_000_000 <= clock <= stamp + 60_000_000, (stamp, clock)
+        assert stamp - 60_000_000 <= clock <= t0 + 29 * 50_000_000 + 60_000_000, (stamp, clock)
     assert node.get_clock().now().nanoseconds >= t0 + 29 * 50_000_000
