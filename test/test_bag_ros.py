@@ -109,9 +109,9 @@ def test_round_trip_live_to_bag(tmp_path, probe):
                 sent[topic].append(msg)
             other.publish(UInt64(data=k))
             p.spin_for(0.005)
-        p.spin_for(0.5)
-        t_after = time.time_ns()
+        p.spin_for(2.0)  # the recorder's queue drains (not observable from here): generous
         _stop(proc)
+        t_after = time.time_ns()  # after the exit: a loaded recorder may take its time
         out = proc.output()
     assert proc.returncode == 0, out
     for topic in makers:
@@ -215,7 +215,9 @@ def test_play_publishes_clock_for_sim_time_nodes(tmp_path, probe):
     assert proc.returncode == 0, out
     assert [v for v, _, _ in seen] == [float(k) for k in range(10, 30)]
     assert not others
-    # the node's clock follows the bag: never behind the message it just got, never far ahead
+    # the node's clock follows the bag: never behind the message it just got (the player sends
+    # /clock first), never past the bag's end. How far ahead of a message it is when this
+    # process gets to it depends on how late it gets to it (0.5 s seen under load): not tested.
     for _, stamp, clock in seen:
-        assert stamp - 60_000_000 <= clock <= stamp + 60_000_000, (stamp, clock)
+        assert stamp - 60_000_000 <= clock <= t0 + 29 * 50_000_000 + 60_000_000, (stamp, clock)
     assert node.get_clock().now().nanoseconds >= t0 + 29 * 50_000_000

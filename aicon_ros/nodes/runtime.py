@@ -38,15 +38,25 @@ def configure_jax() -> None:
         jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 
-def enable_compilation_cache(path: str) -> str | None:
-    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir."""
+def enable_compilation_cache(path: str, seed: bool = True) -> str | None:
+    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir.
+    With ``seed``, entries compiled at install time (:mod:`aicon_ros.nodes.precompile`) that the
+    dir lacks are copied in first: a first start does not compile."""
     if not path:
         return None
     import jax
 
     path = os.path.expanduser(path)
     os.makedirs(path, exist_ok=True)
+    if seed:
+        from aicon_ros.nodes.precompile import seed_cache
+
+        seed_cache(path)
     jax.config.update("jax_compilation_cache_dir", path)
+    # JAX's default also turns on a GPU autotune cache *inside this dir*, whose path then goes
+    # into every entry's key (measured: the same step got a new key per cache dir, so entries
+    # compiled at install time were never hit). CPU only: off, keys are path-free.
+    jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return path
