@@ -1,0 +1,244 @@
+"""The paper's baseline comparison (Sec. "Composition Enables the Task", Fig. "baseline
+comparison"): five controllers x two conditions x many trials, batched.
+
+    res = run_compare(trials=100, steps=300)      # per-step records and timings
+    summary = summarise(res)                      # what DIR/compare.json holds
+    figure(res, "compare.png")
+
+Methods: `aicon_ros.baselines.NAMES` (AICON, Parallax-Only, Fixed-Strategy, PPO, RecurrentPPO).
+Conditions: the stationary target (config/scenarios/base.yaml) and the target at constant
+velocity (config/scenarios/moving_target.yaml), the same files the ROS graph runs, each with
+the start distance drawn uniformly from START_DISTANCE per trial (the bearing is random in
+both files already). Trial k of a condition uses the same PRNG key for every method, so all
+methods see the same starts and noise.
+
+Per method and condition: task error |d - d*| per step, its mean over the window (steps
+100-300) with a 99 % confidence interval over trials (Student t on the per-trial means), and
+for the estimator-based methods the estimation error |d_hat - d|. `claims` turns the paper's
+statements into checks on these numbers (`CLAIMS` documents each); nothing in them is fixed in
+advance but the thresholds below.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+CONDITIONS = {"stationary": "base", "moving": "moving_target"}
+START_DISTANCE = [15.0, 25.0]  # m, uniform per trial (d* = 10 m; the base file starts at 20 m)
+WINDOW = (100, 300)  # steps of the task error (the paper's: after the baselines converge)
+LABELS = {"aicon": "AICON", "parallax_only": "Parallax-Only", "fixed_strategy": "Fixed-Strategy",
+          "ppo": "PPO", "recurrent_ppo": "RecurrentPPO"}
+ESTIMATORS = ("aicon", "parallax_only", "fixed_strategy")  # methods with an estimate of d
+
+# Thresholds of the claims (fractions of d*, so they follow a scenario's d*).
+CONVERGED = 0.05  # "converges": upper 99 % bound of the window's task error <= 0.05 d*
+DIVERGES = 1.5  # "diverges": error over the window's last quarter >= 1.5 x its first quarter
+PLATEAU = 1.25  # "plateaus": that ratio stays below 1.25 (not growing)
+
+
+def load_conditions(steps=None, start_distance=START_DISTANCE):
+    """{condition: Scenario} with the randomised start distance."""
+    from sim_node.scenario import load_scenario, resolve_scenario_path
+
+    over = {"start": {"distance": list(start_distance)}}
+    if steps is not None:
+        over["episode_steps"] = int(steps)
+    return {c: load_scenario(resolve_scenario_path(n), over) for c, n in CONDITIONS.items()}
+
+
+def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
+    """Run every method on every condition. Returns {"records": {method: {condition:
+    {"d", "d_hat", "sigma_d"} (trials, steps) numpy}}, "d_star", "trials", "steps",
+    "timing": {method: {"compile_s", "run_s"}}, "criteria": {condition: criterion}}.
+    `progress(method, condition)` is called before each batch."""
+    import jax
+    import jax.numpy as jnp
+
+    from aicon_ros.baselines import NAMES, make
+    from aicon_ros.experiment import episode_batch
+
+    methods = list(methods or NAMES)
+    scs = load_conditions(steps)
+    d_star = scs["stationary"].desired_distance
+    keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(trials) + 1000 * seed)
+    records, timing = {}, {}
+    for name in methods:
+        ctrl, params = make(name, d_star=d_star)
+        run = episode_batch(ctrl, steps)
+        records[name], t = {}, {"compile_s": 0.0, "run_s": 0.0}
+        compiled, compiled_for = None, None
+        for cond, sc in scs.items():
+            if progress is not None:
+                progress(name, cond)
+            args = (keys, params, sc.params)
+            t0 = time.perf_counter()
+            shapes = (jax.tree.structure(args),
+                      [(np.shape(x), np.result_type(x)) for x in jax.tree.leaves(args)])
+            if shapes != compiled_for:  # both conditions share one compile when shapes match
+                compiled, compiled_for = run.lower(*args).compile(), shapes
+            t1 = time.perf_counter()
+            out = jax.block_until_ready(compiled(*args))
+            t2 = time.perf_counter()
+            t["compile_s"] += t1 - t0
+            t["run_s"] += t2 - t1
+            records[name][cond] = {k: np.asarray(out[k]) for k in ("d", "d_hat", "sigma_d")}
+        timing[name] = t
+    return {"records": records, "d_star": d_star, "trials": trials, "steps": steps,
+            "timing": timing, "criteria": {c: sc.criterion for c, sc in scs.items()}}
+
+
+def _window(steps):
+    a, b = WINDOW
+    return min(a, steps - 1), min(b, steps)
+
+
+def stats(rec, d_star, steps):
+    """Figures of one method on one condition."""
+    from aicon_ros.analysis.stats import scalar_band
+
+    a, b = _window(steps)
+    err = np.abs(rec["d"] - d_star)
+    per_trial = err[:, a:b].mean(axis=1)
+    mean, half, n = scalar_band(per_trial, 0.99)
+    q = max(1, (b - a) // 4)
+    early, late = float(err[:, a:a + q].mean()), float(err[:, b - q:b].mean())
+    out = {"task_error": mean, "ci99": [mean - half, mean + half], "trials": n,
+           "worst_trial": float(per_trial.max()), "median_trial": float(np.median(per_trial)),
+           "initial_error": float(err[:, 0].mean()),
+           "window_first_quarter": early, "window_last_quarter": late,
+           "growth": late / max(early, 1e-12)}
+    est = np.abs(rec["d_hat"] - rec["d"])
+    if np.all(np.isfinite(est)):
+        e_mean, e_half, _ = scalar_band(est[:, a:b].mean(axis=1), 0.99)
+        out["estimate_error"] = e_mean
+        out["estimate_ci99"] = [e_mean - e_half, e_mean + e_half]
+        out["estimate_growth"] = float(est[:, b - q:b].mean()) / max(
+            float(est[:, a:a + q].mean()), 1e-12)
+    return out
+
+
+def _fmt(s):
+    lo, hi = s["ci99"]
+    return f"{s['task_error']:.3f} m [{lo:.3f}, {hi:.3f}]"
+
+
+def claims(table, d_star, criteria):
+    """The paper's statements as checks: [{claim, holds, evidence}]. A method missing from
+    `table` makes the claims about it hold False with the reason."""
+    out = []
+
+    def add(claim, holds, evidence):
+        out.append({"claim": claim, "holds": bool(holds), "evidence": evidence})
+
+    def get(m, c):
+        return table.get(m, {}).get(c)
+
+    conv = CONVERGED * d_star
+    rows = [(m, get(m, "stationary")) for m in LABELS]
+    missing = [LABELS[m] for m, s in rows if s is None]
+    ok = not missing and all(s["ci99"][1] <= conv for _, s in rows)
+    add(f"all five converge on the stationary target (upper 99 % bound of the task error over "
+        f"steps {WINDOW[0]}-{WINDOW[1]} <= {CONVERGED:g} d* = {conv:g} m)", ok,
+        "; ".join(f"{LABELS[m]} {_fmt(s)}" for m, s in rows if s is not None)
+        + (f"; missing: {', '.join(missing)}" if missing else ""))
+
+    ai, fs, po = get("aicon", "moving"), get("fixed_strategy", "moving"), get(
+        "parallax_only", "moving")
+    ppo, rppo = get("ppo", "moving"), get("recurrent_ppo", "moving")
+    low = float(criteria["moving"]["task_error"])
+    add(f"moving target: AICON stays low (upper 99 % bound <= the moving_target criterion, "
+        f"{low:g} m)", ai is not None and ai["ci99"][1] <= low,
+        f"AICON {_fmt(ai)}" if ai else "AICON missing")
+    if ai and fs:
+        add(f"moving target: Fixed-Strategy plateaus higher than AICON (99 % intervals "
+            f"disjoint, above; last/first quarter of the window < {PLATEAU:g})",
+            fs["ci99"][0] > ai["ci99"][1] and fs["growth"] < PLATEAU,
+            f"Fixed-Strategy {_fmt(fs)}, growth {fs['growth']:.2f}; AICON {_fmt(ai)}")
+    else:
+        add("moving target: Fixed-Strategy plateaus higher than AICON", False, "method missing")
+    if po:
+        grows = max(po["growth"], po.get("estimate_growth", 0.0))
+        add(f"moving target: Parallax-Only diverges (task or estimation error over the window's "
+            f"last quarter >= {DIVERGES:g} x its first quarter)", grows >= DIVERGES,
+            f"Parallax-Only {_fmt(po)}, task growth {po['growth']:.2f}, estimation growth "
+            f"{po.get('estimate_growth', float('nan')):.2f}")
+    else:
+        add("moving target: Parallax-Only diverges", False, "method missing")
+    if ppo and fs:
+        add("moving target: PPO is no better than Fixed-Strategy (PPO's upper 99 % bound is "
+            "not below Fixed-Strategy's lower one)", not ppo["ci99"][1] < fs["ci99"][0],
+            f"PPO {_fmt(ppo)}; Fixed-Strategy {_fmt(fs)}")
+    else:
+        add("moving target: PPO is no better than Fixed-Strategy", False, "method missing")
+    if ppo and rppo and ai:
+        add("moving target: RecurrentPPO comes closer to AICON than PPO (|RecurrentPPO - AICON| "
+            "< |PPO - AICON| in mean task error)",
+            abs(rppo["task_error"] - ai["task_error"]) < abs(ppo["task_error"] - ai["task_error"]),
+            f"RecurrentPPO {_fmt(rppo)} (median trial {rppo['median_trial']:.3f} m); "
+            f"PPO {_fmt(ppo)}; AICON {_fmt(ai)}")
+    else:
+        add("moving target: RecurrentPPO comes closer to AICON than PPO", False,
+            "method missing")
+    return out
+
+
+def summarise(res):
+    """DIR/compare.json: {"methods": {method: {condition: figures}}, "claims": [...], ...}."""
+    table = {m: {c: stats(r, res["d_star"], res["steps"]) for c, r in conds.items()}
+             for m, conds in res["records"].items()}
+    run_s = sum(t["run_s"] for t in res["timing"].values())
+    trial_steps = res["trials"] * res["steps"] * sum(len(c) for c in res["records"].values())
+    return {
+        "methods": table,
+        "claims": claims(table, res["d_star"], res["criteria"]),
+        "trials": res["trials"], "steps": res["steps"], "window": list(WINDOW),
+        "start_distance": START_DISTANCE, "d_star": res["d_star"],
+        "conditions": CONDITIONS,
+        "timing": res["timing"],
+        "trial_steps_per_s": trial_steps / max(run_s, 1e-9),
+    }
+
+
+def figure(res, path):
+    """Task error over time (top) and estimation error of the estimator-based methods
+    (bottom), mean with 99 % bands, stationary solid, moving dotted."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from aicon_ros.analysis.stats import mean_band
+
+    fig, (top, bot) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
+    dt = 1.0  # x axis in steps, as in the paper
+    styles = {"stationary": "-", "moving": ":"}
+    for i, (m, conds) in enumerate(res["records"].items()):
+        colour = f"C{i}"
+        for cond, rec in conds.items():
+            t = np.arange(rec["d"].shape[1]) * dt
+            for ax, x in ((top, np.abs(rec["d"] - res["d_star"])),
+                          (bot, np.abs(rec["d_hat"] - rec["d"]) if m in ESTIMATORS else None)):
+                if x is None:
+                    continue
+                mean, half, _ = mean_band(x, 0.99)
+                ax.plot(t, mean, styles[cond], color=colour, lw=1.2,
+                        label=f"{LABELS.get(m, m)} ({cond})")
+                ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
+    top.set_yscale("log")
+    bot.set_yscale("log")
+    top.set_ylabel("task error |d − d*| [m]")
+    bot.set_ylabel("estimation error |d̂ − d| [m]")
+    bot.set_xlabel("step")
+    top.set_title(f"{res['trials']} trials per line, 99 % confidence bands; "
+                  "solid: stationary target, dotted: moving (4 m/s)", fontsize=8)
+    top.legend(fontsize=6, ncol=2)
+    bot.legend(fontsize=6, ncol=2)
+    for ax in (top, bot):
+        ax.axvspan(*WINDOW, color="0.9", zorder=0)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
