@@ -2,11 +2,23 @@
 
     aicon-experiment scenarios [NAME ...] [--seeds 20] [--out results/scenarios]
                                [--model M [--allow-mismatch]]
+    aicon-experiment compare   [--trials 100] [--steps 300] [--out results/compare]
+    aicon-experiment landscape [--trials 100] [--out results/landscape]
+    aicon-experiment paper     [--trials 100] [--out docs/results] [--doc docs/results.md]
+                               [--all-scenarios]
 
 `scenarios` runs every scenario in config/scenarios (or those named) with the model that
 covers it (aicon_ros.coverage), prints a table, and writes DIR/scenarios.json,
 DIR/scenarios.md and DIR/scenarios.png (one representative trajectory per scenario). Exit
 status 1 when a scenario misses its criterion.
+
+`compare` (the paper's baseline comparison, aicon_ros.experiments.compare) writes
+DIR/compare.json and compare.png; `landscape` (uncertainty landscapes, ablations, size sweep,
+closed-loop lateral share; aicon_ros.experiments.landscape) DIR/landscape.json and
+landscape.png; `paper` (aicon_ros.experiments.paper) runs both and the generalisation suite and
+writes the results document. Their exit status is 0 whatever the claims say (the claims are
+results, listed in the JSON with `holds`). All use JAX's persistent compilation cache
+(--cache-dir, "" to switch it off), so a second run skips most compilation.
 """
 
 from __future__ import annotations
@@ -108,6 +120,49 @@ def cmd_scenarios(args) -> int:
     return 1 if failed else 0
 
 
+def _cache(args):
+    if args.cache_dir:
+        from aicon_ros.nodes.runtime import enable_compilation_cache
+
+        enable_compilation_cache(args.cache_dir)
+
+
+def _print_claims(claims):
+    for c in claims:
+        print(f"  [{'holds' if c['holds'] else 'FAILS'}] {c['claim']}: {c['evidence']}")
+
+
+def cmd_compare(args) -> int:
+    from aicon_ros.experiments import paper
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    s = paper.part_compare(out, args.trials, args.steps)
+    _print_claims(s["claims"])
+    print(f"compare: {s['wall_s']:.0f} s, {s['trial_steps_per_s']:,.0f} trial-steps/s after "
+          f"compilation; wrote {out}/compare.json, compare.png")
+    return 0
+
+
+def cmd_landscape(args) -> int:
+    from aicon_ros.experiments import paper
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    s = paper.part_landscape(out, args.trials, args.steps)
+    _print_claims(s["claims"])
+    print(f"landscape: {s['wall_s']:.0f} s; wrote {out}/landscape.json, landscape.png")
+    return 0
+
+
+def cmd_paper(args, argv) -> int:
+    from aicon_ros.experiments import paper
+
+    paper.run_paper(argv, out=args.out, doc=args.doc, trials=args.trials, steps=args.steps,
+                    all_scenarios=args.all_scenarios)
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="aicon-experiment", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -119,7 +174,30 @@ def main(argv=None) -> int:
                    help="run every scenario with this model (must cover it)")
     s.add_argument("--allow-mismatch", action="store_true",
                    help="with --model: run even where the model does not cover the scenario")
+    for name, out, what in (("compare", "results/compare", "the baseline comparison"),
+                            ("landscape", "results/landscape", "the uncertainty landscapes"),
+                            ("paper", "docs/results", "A + B + the generalisation suite")):
+        c = sub.add_parser(name, help=what)
+        c.add_argument("--trials", type=int, default=100, help="trials per case (default 100)")
+        c.add_argument("--steps", type=int, default=300, help="steps per trial (default 300)")
+        c.add_argument("--out", default=out, help=f"output directory (default {out})")
+        c.add_argument("--cache-dir", default="~/.cache/aicon_ros/jax",
+                       help='JAX compilation cache ("" = off)')
+        if name == "paper":
+            c.add_argument("--doc", default="docs/results.md", help="results document")
+            c.add_argument("--all-scenarios", action="store_true",
+                           help="part C on every scenario, not only the paper's figure")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
+    if args.command != "scenarios":
+        if args.trials < 2 or args.steps < 2:
+            p.error("--trials and --steps must be >= 2")
+        _cache(args)
+        if args.command == "compare":
+            return cmd_compare(args)
+        if args.command == "landscape":
+            return cmd_landscape(args)
+        return cmd_paper(args, argv)
     if args.seeds < 1:
         p.error("--seeds must be >= 1")
     if args.allow_mismatch and not args.model:

@@ -38,13 +38,12 @@ DIVERGES = 1.5  # "diverges": error over the window's last quarter >= 1.5 x its 
 PLATEAU = 1.25  # "plateaus": that ratio stays below 1.25 (not growing)
 
 
-def load_conditions(steps=None, start_distance=START_DISTANCE):
-    """{condition: Scenario} with the randomised start distance."""
+def load_conditions(start_distance=START_DISTANCE):
+    """{condition: Scenario} with the randomised start distance (episode length: the runner's
+    `steps`, not the file's)."""
     from sim_node.scenario import load_scenario, resolve_scenario_path
 
     over = {"start": {"distance": list(start_distance)}}
-    if steps is not None:
-        over["episode_steps"] = int(steps)
     return {c: load_scenario(resolve_scenario_path(n), over) for c, n in CONDITIONS.items()}
 
 
@@ -60,7 +59,7 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
     from aicon_ros.experiment import episode_batch
 
     methods = list(methods or NAMES)
-    scs = load_conditions(steps)
+    scs = load_conditions()
     d_star = scs["stationary"].desired_distance
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(trials) + 1000 * seed)
     records, timing = {}, {}
@@ -125,62 +124,57 @@ def _fmt(s):
 
 
 def claims(table, d_star, criteria):
-    """The paper's statements as checks: [{claim, holds, evidence}]. A method missing from
-    `table` makes the claims about it hold False with the reason."""
+    """The paper's statements as checks: [{id, claim, holds, evidence}]. A method missing from
+    `table` makes the claims about it hold False with that as the evidence."""
     out = []
 
-    def add(claim, holds, evidence):
-        out.append({"claim": claim, "holds": bool(holds), "evidence": evidence})
+    def add(key, claim, holds, evidence):
+        out.append({"id": key, "claim": claim, "holds": bool(holds), "evidence": evidence})
 
     def get(m, c):
         return table.get(m, {}).get(c)
 
     conv = CONVERGED * d_star
+    bound = (f"upper 99 % bound of the task error over steps {WINDOW[0]}-{WINDOW[1]} <= "
+             f"{CONVERGED:g} d* = {conv:g} m")
     rows = [(m, get(m, "stationary")) for m in LABELS]
+    for m, s in rows:
+        add(f"stationary_converges:{m}", f"{LABELS[m]} converges on the stationary target "
+            f"({bound})", s is not None and s["ci99"][1] <= conv,
+            _fmt(s) + f", worst trial {s['worst_trial']:.3f} m" if s else "method missing")
     missing = [LABELS[m] for m, s in rows if s is None]
-    ok = not missing and all(s["ci99"][1] <= conv for _, s in rows)
-    add(f"all five converge on the stationary target (upper 99 % bound of the task error over "
-        f"steps {WINDOW[0]}-{WINDOW[1]} <= {CONVERGED:g} d* = {conv:g} m)", ok,
+    add("stationary_all_converge", f"all five converge on the stationary target ({bound})",
+        not missing and all(s["ci99"][1] <= conv for _, s in rows),
         "; ".join(f"{LABELS[m]} {_fmt(s)}" for m, s in rows if s is not None)
         + (f"; missing: {', '.join(missing)}" if missing else ""))
 
-    ai, fs, po = get("aicon", "moving"), get("fixed_strategy", "moving"), get(
-        "parallax_only", "moving")
-    ppo, rppo = get("ppo", "moving"), get("recurrent_ppo", "moving")
+    ai, fs = get("aicon", "moving"), get("fixed_strategy", "moving")
+    po, ppo, rppo = get("parallax_only", "moving"), get("ppo", "moving"), get(
+        "recurrent_ppo", "moving")
     low = float(criteria["moving"]["task_error"])
-    add(f"moving target: AICON stays low (upper 99 % bound <= the moving_target criterion, "
-        f"{low:g} m)", ai is not None and ai["ci99"][1] <= low,
-        f"AICON {_fmt(ai)}" if ai else "AICON missing")
-    if ai and fs:
-        add(f"moving target: Fixed-Strategy plateaus higher than AICON (99 % intervals "
-            f"disjoint, above; last/first quarter of the window < {PLATEAU:g})",
-            fs["ci99"][0] > ai["ci99"][1] and fs["growth"] < PLATEAU,
-            f"Fixed-Strategy {_fmt(fs)}, growth {fs['growth']:.2f}; AICON {_fmt(ai)}")
-    else:
-        add("moving target: Fixed-Strategy plateaus higher than AICON", False, "method missing")
-    if po:
-        grows = max(po["growth"], po.get("estimate_growth", 0.0))
-        add(f"moving target: Parallax-Only diverges (task or estimation error over the window's "
-            f"last quarter >= {DIVERGES:g} x its first quarter)", grows >= DIVERGES,
-            f"Parallax-Only {_fmt(po)}, task growth {po['growth']:.2f}, estimation growth "
-            f"{po.get('estimate_growth', float('nan')):.2f}")
-    else:
-        add("moving target: Parallax-Only diverges", False, "method missing")
-    if ppo and fs:
-        add("moving target: PPO is no better than Fixed-Strategy (PPO's upper 99 % bound is "
-            "not below Fixed-Strategy's lower one)", not ppo["ci99"][1] < fs["ci99"][0],
-            f"PPO {_fmt(ppo)}; Fixed-Strategy {_fmt(fs)}")
-    else:
-        add("moving target: PPO is no better than Fixed-Strategy", False, "method missing")
-    if ppo and rppo and ai:
-        add("moving target: RecurrentPPO comes closer to AICON than PPO (|RecurrentPPO - AICON| "
-            "< |PPO - AICON| in mean task error)",
-            abs(rppo["task_error"] - ai["task_error"]) < abs(ppo["task_error"] - ai["task_error"]),
-            f"RecurrentPPO {_fmt(rppo)} (median trial {rppo['median_trial']:.3f} m); "
-            f"PPO {_fmt(ppo)}; AICON {_fmt(ai)}")
-    else:
-        add("moving target: RecurrentPPO comes closer to AICON than PPO", False,
-            "method missing")
+    add("moving_aicon_low", "moving target: AICON stays low (upper 99 % bound <= the "
+        f"moving_target criterion, {low:g} m)", ai is not None and ai["ci99"][1] <= low,
+        f"AICON {_fmt(ai)}" if ai else "method missing")
+    add("moving_fixed_plateaus_higher", "moving target: Fixed-Strategy plateaus higher than "
+        f"AICON (99 % intervals disjoint, above; last/first quarter of the window < {PLATEAU:g})",
+        bool(ai and fs) and fs["ci99"][0] > ai["ci99"][1] and fs["growth"] < PLATEAU,
+        f"Fixed-Strategy {_fmt(fs)}, growth {fs['growth']:.2f}; AICON {_fmt(ai)}"
+        if ai and fs else "method missing")
+    add("moving_parallax_diverges", "moving target: Parallax-Only diverges (task or "
+        f"estimation error over the window's last quarter >= {DIVERGES:g} x its first quarter)",
+        bool(po) and max(po["growth"], po.get("estimate_growth", 0.0)) >= DIVERGES,
+        f"Parallax-Only {_fmt(po)}, task growth {po['growth']:.2f}, estimation growth "
+        f"{po.get('estimate_growth', float('nan')):.2f}" if po else "method missing")
+    add("moving_ppo_no_better", "moving target: PPO is no better than Fixed-Strategy (PPO's "
+        "upper 99 % bound is not below Fixed-Strategy's lower one)",
+        bool(ppo and fs) and not ppo["ci99"][1] < fs["ci99"][0],
+        f"PPO {_fmt(ppo)}; Fixed-Strategy {_fmt(fs)}" if ppo and fs else "method missing")
+    add("moving_rppo_closer", "moving target: RecurrentPPO comes closer to AICON than PPO "
+        "(|RecurrentPPO - AICON| < |PPO - AICON| in mean task error)",
+        bool(ppo and rppo and ai)
+        and abs(rppo["task_error"] - ai["task_error"]) < abs(ppo["task_error"] - ai["task_error"]),
+        f"RecurrentPPO {_fmt(rppo)} (median trial {rppo['median_trial']:.3f} m); PPO "
+        f"{_fmt(ppo)}; AICON {_fmt(ai)}" if ppo and rppo and ai else "method missing")
     return out
 
 
@@ -203,7 +197,8 @@ def summarise(res):
 
 def figure(res, path):
     """Task error over time (top) and estimation error of the estimator-based methods
-    (bottom), mean with 99 % bands, stationary solid, moving dotted."""
+    (bottom), mean with 99 % bands, one column per condition (log scale; a band reaching below
+    the axis is cut there)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -211,33 +206,35 @@ def figure(res, path):
 
     from aicon_ros.analysis.stats import mean_band
 
-    fig, (top, bot) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
-    dt = 1.0  # x axis in steps, as in the paper
-    styles = {"stationary": "-", "moving": ":"}
-    for i, (m, conds) in enumerate(res["records"].items()):
-        colour = f"C{i}"
-        for cond, rec in conds.items():
-            t = np.arange(rec["d"].shape[1]) * dt
-            for ax, x in ((top, np.abs(rec["d"] - res["d_star"])),
-                          (bot, np.abs(rec["d_hat"] - rec["d"]) if m in ESTIMATORS else None)):
-                if x is None:
-                    continue
+    conds = list(CONDITIONS)
+    fig, axes = plt.subplots(2, len(conds), figsize=(11, 6.5), sharex=True, squeeze=False)
+    floor = 1e-2
+    for i, (m, per) in enumerate(res["records"].items()):
+        for j, cond in enumerate(conds):
+            rec = per[cond]
+            t = np.arange(rec["d"].shape[1])
+            rows = [(0, np.abs(rec["d"] - res["d_star"]))]
+            if m in ESTIMATORS:
+                rows.append((1, np.abs(rec["d_hat"] - rec["d"])))
+            for r, x in rows:
+                ax = axes[r, j]
                 mean, half, _ = mean_band(x, 0.99)
-                ax.plot(t, mean, styles[cond], color=colour, lw=1.2,
-                        label=f"{LABELS.get(m, m)} ({cond})")
-                ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
-    top.set_yscale("log")
-    bot.set_yscale("log")
-    top.set_ylabel("task error |d − d*| [m]")
-    bot.set_ylabel("estimation error |d̂ − d| [m]")
-    bot.set_xlabel("step")
-    top.set_title(f"{res['trials']} trials per line, 99 % confidence bands; "
-                  "solid: stationary target, dotted: moving (4 m/s)", fontsize=8)
-    top.legend(fontsize=6, ncol=2)
-    bot.legend(fontsize=6, ncol=2)
-    for ax in (top, bot):
-        ax.axvspan(*WINDOW, color="0.9", zorder=0)
-        ax.grid(alpha=0.3)
+                ax.plot(t, mean, color=f"C{i}", lw=1.2, label=LABELS.get(m, m))
+                ax.fill_between(t, np.maximum(mean - half, floor), mean + half, color=f"C{i}",
+                                alpha=0.2, lw=0)
+    for j, cond in enumerate(conds):
+        axes[0, j].set_title(f"{cond} target ({CONDITIONS[cond]}.yaml), {res['trials']} "
+                             "trials, 99 % bands", fontsize=8)
+        axes[1, j].set_xlabel("step")
+        for r in range(2):
+            ax = axes[r, j]
+            ax.set_yscale("log")
+            ax.set_ylim(bottom=floor)
+            ax.axvspan(*WINDOW, color="0.93", zorder=0)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+    axes[0, 0].set_ylabel("task error |d − d*| [m]")
+    axes[1, 0].set_ylabel("estimation error |d̂ − d| [m]")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -71,26 +71,46 @@ def _setup(model, radius, distance=DISTANCE, ref=REF_SPEED):
     return beliefs, obs, enabled, params
 
 
+_FNS: dict = {}
+
+
+def _value_and_grad(model):
+    """Jitted f(actions (k, 3), beliefs, obs, enabled, params) -> (sigma_d^2 (k,), gradient
+    (k, 3)) of the model's look-ahead; one compile per model (sizes are values, not shapes)."""
+    if model.name not in _FNS:
+        import jax
+
+        from aicon_ros import core
+
+        def one(a, beliefs, obs, enabled, params):
+            # The un-jitted look-ahead (what the jitted `model.lookahead_goal` runs): a jitted
+            # core entry point cannot be nested in another jit or vmap (its compiler options).
+            return model._lookahead_goal(a, beliefs, obs, enabled, params)[0]
+
+        _FNS[model.name] = core.jit(jax.vmap(jax.value_and_grad(one),
+                                             (0, None, None, None, None)))
+    return _FNS[model.name]
+
+
 def landscape(model, radius=1.0, grid=GRID, span=SPAN):
     """sigma_d after one look-ahead step over commanded (v_lat, v_lon) in [-span, span]^2 and
     the gradient of sigma_d^2 there. Returns dict of numpy arrays: v_lat, v_lon (grid,),
     sigma_d (grid, grid) [i_lon, i_lat], grad_lat, grad_lon (same), and the reference
     gradient `ref_grad` [g_lon, g_lat] with its `angle_deg`."""
-    import jax
     import jax.numpy as jnp
 
     beliefs, obs, enabled, params = _setup(model, radius)
     axis = np.linspace(-span, span, grid)
     lat, lon = np.meshgrid(axis, axis)  # [i_lon, i_lat]
-    acts = jnp.asarray(np.stack([lon.ravel(), lat.ravel(), np.zeros(lat.size)], axis=1))
-    var = jax.vmap(lambda a: model.lookahead_goal(a, beliefs, obs, enabled, params)[0])(acts)
-    grad = jax.vmap(lambda a: model.action_gradient(a, beliefs, obs, enabled, params))(acts)
-    ref = jnp.asarray([REF_SPEED, REF_SPEED, 0.0])
-    g = np.asarray(model.action_gradient(ref, beliefs, obs, enabled, params))
-    grad = np.asarray(grad)
+    acts = np.stack([lon.ravel(), lat.ravel(), np.zeros(lat.size)], axis=1)
+    acts = np.concatenate([acts, [[REF_SPEED, REF_SPEED, 0.0]]])  # last: the reference
+    var, grad = _value_and_grad(model)(jnp.asarray(acts), beliefs, obs, enabled, params)
+    var, grad = np.asarray(var), np.asarray(grad)
+    g = grad[-1]
+    var, grad = var[:-1], grad[:-1]
     return {
         "v_lat": axis, "v_lon": axis,
-        "sigma_d": np.sqrt(np.maximum(np.asarray(var), 0.0)).reshape(lat.shape),
+        "sigma_d": np.sqrt(np.maximum(var, 0.0)).reshape(lat.shape),
         "grad_lon": grad[:, 0].reshape(lat.shape), "grad_lat": grad[:, 1].reshape(lat.shape),
         "ref_grad": [float(g[0]), float(g[1])],
         "angle_deg": gradient_angle(g[0], g[1]),
@@ -133,7 +153,8 @@ def closed_loop(trials=100, steps=None, cases=CLOSED_LOOP, progress=None):
     return rows
 
 
-def run_landscape(trials=100, steps=None, sizes=SIZES, progress=None):
+def run_landscape(trials=100, steps=None, sizes=SIZES, progress=None,
+                  closed_loop_cases=CLOSED_LOOP):
     """Everything of the part: landscapes (for the figure), angles, closed-loop shares,
     claims, timing. The JSON part is `summary(result)`."""
     from aicon_ros.core import load_model
@@ -154,7 +175,7 @@ def run_landscape(trials=100, steps=None, sizes=SIZES, progress=None):
         size_maps[float(r)] = m
         sweep.append([float(r), m["angle_deg"]])
     t1 = time.perf_counter()
-    loop = closed_loop(trials, steps, progress=progress)
+    loop = closed_loop(trials, steps, closed_loop_cases, progress=progress)
     t2 = time.perf_counter()
     res = {"maps": maps, "size_maps": size_maps, "ablation": ablation, "size_sweep": sweep,
            "closed_loop": loop, "timing": {"landscapes_s": t1 - t0, "closed_loop_s": t2 - t1}}
@@ -172,23 +193,26 @@ def summary(res):
 
 
 def claims(res):
-    """The paper's statements as checks on the angles and shares: [{claim, holds, evidence}]."""
+    """The paper's statements as checks on the angles and shares: [{id, claim, holds, evidence}]."""
     a = res["ablation"]
     out = []
 
-    def add(claim, holds, evidence):
-        out.append({"claim": claim, "holds": bool(holds), "evidence": evidence})
+    def add(key, claim, holds, evidence):
+        out.append({"id": key, "claim": claim, "holds": bool(holds), "evidence": evidence})
 
-    add("without R3 the preferred direction turns longitudinal (angle > 45 deg and above "
+    add("ablation_no_r3_longitudinal",
+        "without R3 the preferred direction turns longitudinal (angle > 45 deg and above "
         "base's)", a["no_r3"] > 45.0 and a["no_r3"] > a["base"],
         f"no_r3 {a['no_r3']:.1f} deg, base {a['base']:.1f} deg")
-    add("without R4 the preferred direction turns lateral (angle < 45 deg and below base's)",
+    add("ablation_no_r4_lateral",
+        "without R4 the preferred direction turns lateral (angle < 45 deg and below base's)",
         a["no_r4"] < 45.0 and a["no_r4"] < a["base"],
         f"no_r4 {a['no_r4']:.1f} deg, base {a['base']:.1f} deg")
     sw = res["size_sweep"]
     angles = [x for _, x in sw]
     mono = all(b >= a_ - 1.0 for a_, b in zip(angles, angles[1:]))  # 1 deg numerical slack
-    add(f"small targets favour lateral motion, large ones longitudinal, continuously (angle "
+    add("size_sweep_continuous",
+        f"small targets favour lateral motion, large ones longitudinal, continuously (angle "
         f"< 45 deg at {sw[0][0]:g} m, > 45 deg at {sw[-1][0]:g} m, non-decreasing in size)",
         angles[0] < 45.0 < angles[-1] and mono,
         ", ".join(f"{r:g} m: {x:.1f} deg" for r, x in sw))
@@ -196,11 +220,12 @@ def claims(res):
     keys = [("base", "no_r4"), ("base", "base"), ("base", "no_r3")]
     if all(k in share for k in keys):
         s4, sb, s3 = (share[k] for k in keys)
-        add("closed loop: lateral share no_r4 > base > no_r3", s4 > sb > s3,
+        add("closed_loop_ablation", "closed loop: lateral share no_r4 > base > no_r3", s4 > sb > s3,
             f"no_r4 {s4:.2f}, base {sb:.2f}, no_r3 {s3:.2f}")
     if ("small_target", "base") in share and ("large_target", "base") in share:
         ss, sl = share[("small_target", "base")], share[("large_target", "base")]
-        add("closed loop: small target moves more laterally than large target", ss > sl,
+        add("closed_loop_size", "closed loop: the small target is approached with more lateral "
+            "motion than the large one", ss > sl,
             f"small {ss:.2f}, large {sl:.2f}")
     return out
 

@@ -1,0 +1,330 @@
+"""The paper's empirical section in one run (`aicon-experiment paper`, `make paper`):
+
+A. the baseline comparison (`compare`), B. the uncertainty landscapes (`landscape`), C. the
+generalisation suite (the scenario suite's `run_suite` on PAPER_SCENARIOS, or every scenario).
+Writes OUT/{compare,landscape,generalisation}.{json,png} and the results document (default
+docs/results.md): the exact command, versions, wall times at the top, then every claim with
+whether it holds and its evidence, and for each claim or scenario that disagrees with the paper
+a hypothesis (HYPOTHESES, chosen by what failed). Everything in it is computed by the run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+# The paper's generalisation figure: base, four sensorimotor disturbances, four target
+# manipulations (its caption: target size variations), E1-E6 and the two combinations.
+DISTURBANCES = ("disturbance_actuation", "disturbance_drift", "disturbance_kicks",
+                "disturbance_noise")
+TARGETS = ("small_target", "large_target", "size_grow", "size_shrink")
+EXTENSIONS = ("e1_accel", "e1_accel_no_vel", "e2_diffdrive", "e3_target_vel", "e4_fov",
+              "e5_camera", "e6_obstacles", "e2_e6", "e4_e5")
+PAPER_SCENARIOS = ("base",) + DISTURBANCES + TARGETS + EXTENSIONS
+
+# Hypotheses shown next to a claim that does not hold (by claim id) or a scenario that misses
+# its criterion (by what it missed). They are starting points for an investigation, not
+# findings.
+HYPOTHESES = {
+    "stationary_converges": "its worst trials never settle (see the worst trial): for a learned "
+    "policy, start distances or bearings it rarely met in training.",
+    "stationary_all_converge": "see the per-method claims above.",
+    "moving_aicon_low": "the filter's retuning (issue 9) changed how the target-velocity states "
+    "and the manoeuvre level follow a moving target.",
+    "moving_fixed_plateaus_higher": "our Fixed-Strategy uses the same (current) filter, whose "
+    "target-velocity states track a moving target well, and its gains were swept "
+    "(benchmarks/sweep_hand_baselines.py); with an estimate that good, the explicit policy does "
+    "nearly as well as AICON. The paper's filter may have tracked motion less well.",
+    "moving_parallax_diverges": "the error is high but does not grow within 300 steps: our "
+    "Parallax-Only keeps its estimate (see its estimation error) and lags the target at a "
+    "steady offset; a longer episode or the paper's filter (without target-velocity states) "
+    "may be what makes it diverge.",
+    "moving_ppo_no_better": "PPO's reactive policy follows the target better than the "
+    "explore-then-exploit rule; check Fixed-Strategy's gains against the current filter.",
+    "moving_rppo_closer": "the shipped RecurrentPPO (8 LSTM units, 2 M steps on the stationary "
+    "target only) loses a moving target in a share of trials (the mean is dominated by them, "
+    "see the median); the paper's RecurrentPPO had substantially more capacity.",
+    "ablation_no_r3_longitudinal": "with R3 removed, phi and R4 should only inform through "
+    "approach; check the configuration's belief (velocity of the target uncertain?).",
+    "ablation_no_r4_lateral": "with R4 removed, only parallax informs d; check the "
+    "configuration's belief.",
+    "size_sweep_continuous": "the angle saturates or turns at the ends of the range: the "
+    "divergence gain grows as r/d, the parallax one does not depend on r.",
+    "closed_loop_ablation": "the closed loop spends most steps on the approach (longitudinal "
+    "for every model); the share over the exploration phase alone may separate them.",
+    "closed_loop_size": "as above: most commanded motion is the approach.",
+    # scenarios: keyed by a phrase of the criterion's reason (scenarios.judge)
+    "task error": "the behaviour does not reach d* closely enough in this condition: a "
+    "gain or noise setting of the model that the retuning (issue 9) has not reached yet.",
+    "worst seed": "a few starts are much worse than the rest (see worst seed).",
+    "NEES": "the filter's uncertainty is not calibrated here (noise or manoeuvre parameters).",
+    "outside 3 sigma": "the filter is over-confident in part of the episode.",
+    "collided": "the safety term does not keep the robot clear of every obstacle.",
+    "unobservable direction reported": "the online diagnosis flags a direction that grows "
+    "while the robot moves; a false alarm or a real gap in the composition.",
+    "expected failure": "the paper's failure case (E1 without velocity) did not fail: the "
+    "velocity is held by another route (prior, process noise) long enough for the criterion.",
+    "expected an unobservability report": "the diagnosis did not name the unseen velocity.",
+}
+
+
+def _hypothesis_for_claim(cid):
+    return HYPOTHESES.get(cid) or HYPOTHESES.get(cid.split(":")[0], "")
+
+
+def _hypothesis_for_scenario(why):
+    hits = [h for k, h in HYPOTHESES.items() if " " in k and k in why]
+    return " ".join(hits) or "—"
+
+
+def versions():
+    import importlib.metadata as md
+
+    out = {"python": platform.python_version()}
+    for pkg in ("aicon_ros", "jax", "jaxlib", "numpy", "scipy", "matplotlib", "torch",
+                "stable_baselines3", "sb3_contrib"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    try:
+        here = os.path.dirname(os.path.abspath(__file__))
+        rev = subprocess.run(["git", "-C", here, "describe", "--always", "--dirty"],
+                             capture_output=True, text=True, timeout=10)
+        out["git"] = rev.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        out["git"] = None
+    return out
+
+
+def _bar(total, desc):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="batch", file=sys.stderr, disable=None,
+                leave=False)
+
+
+def part_compare(out, trials, steps):
+    from aicon_ros.baselines import NAMES
+    from aicon_ros.experiments import compare as C
+
+    t0 = time.perf_counter()
+    bar = _bar(len(NAMES) * len(C.CONDITIONS), "A compare")
+
+    def progress(m, c):
+        bar.set_postfix_str(f"{m}/{c}")
+        bar.update(1)
+
+    res = C.run_compare(trials, steps, progress=progress)
+    bar.close()
+    summary = C.summarise(res)
+    C.figure(res, out / "compare.png")
+    summary["wall_s"] = time.perf_counter() - t0
+    (out / "compare.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def part_landscape(out, trials, steps):
+    from aicon_ros.experiments import landscape as L
+
+    t0 = time.perf_counter()
+    bar = _bar(len(L.ABLATIONS) + len(L.SIZES) + len(L.CLOSED_LOOP), "B landscape")
+
+    def progress(what):
+        bar.set_postfix_str(what)
+        bar.update(1)
+
+    res = L.run_landscape(trials, steps, progress=progress)
+    bar.close()
+    L.figure(res, out / "landscape.png")
+    summary = L.summary(res)
+    summary["wall_s"] = time.perf_counter() - t0
+    (out / "landscape.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def part_generalisation(out, trials, names):
+    from aicon_ros.experiments import figures
+    from aicon_ros.experiments import scenarios as S
+
+    t0 = time.perf_counter()
+    bar = _bar(len(names), "C generalisation")
+
+    def progress(i, n, name):
+        bar.set_postfix_str(name)
+        bar.update(1)
+
+    results = S.run_suite(names, seeds=trials, progress=progress, keep_records=True)
+    bar.close()
+    scs = []
+    for r, name in zip(results, names):
+        prep = S.prepare(name)
+        if "d_safety" in prep.model.spec.params:
+            r["d_safety"] = float(prep.params["d_safety"])
+        scs.append(prep.scenario)
+    figures.suite_grid(results, out / "generalisation.png", scs)
+    steps = sum(r["records"]["d"].shape[0] * r["records"]["d"].shape[1] for r in results)
+    plain = [{k: v for k, v in r.items() if k != "records"} for r in results]
+    wall = time.perf_counter() - t0
+    ok = [r for r in plain if r["passed"]]
+    summary = {
+        "scenarios": plain, "trials": trials, "wall_s": wall,
+        "trial_steps_per_s": steps / max(wall, 1e-9),
+        "claims": [{
+            "id": "generalisation",
+            "claim": "every scenario meets its declared criterion (the paper: all pass except "
+                     "E1 without velocity measurements, whose criterion expects the failure)",
+            "holds": len(ok) == len(plain),
+            "evidence": f"{len(ok)}/{len(plain)} meet their criterion"
+                        + ("; missed: " + ", ".join(r["scenario"] for r in plain
+                                                     if not r["passed"])
+                           if len(ok) < len(plain) else ""),
+        }],
+    }
+    (out / "generalisation.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def _claims_md(claims):
+    lines = ["| claim | holds | evidence |", "|---|---|---|"]
+    for c in claims:
+        lines.append(f"| {c['claim']} | {'yes' if c['holds'] else '**no**'} | "
+                     f"{c['evidence']} |")
+    missed = [c for c in claims if not c["holds"]]
+    if missed:
+        lines += ["", "Disagreements with the paper, with a hypothesis each:", ""]
+        lines += [f"- *{c['claim']}*: {_hypothesis_for_claim(c['id'])}" for c in missed]
+    return lines
+
+
+def document(command, vers, walls, a, b, c, fig_dir):
+    """The results document (markdown) from the three parts' summaries."""
+    total = sum(walls.values())
+    lines = [
+        "# Results: the paper's experiments, reproduced",
+        "",
+        "Generated by `" + command + "` (`make paper`); do not edit by hand — rerun to "
+        "regenerate (the numbers follow the core's current tuning).",
+        "",
+        f"- date: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}; machine: "
+        f"{os.cpu_count()} CPUs, {platform.machine()}, load average at the end "
+        f"{os.getloadavg()[0]:.1f}",
+        "- versions: " + ", ".join(f"{k} {v}" for k, v in vers.items() if v),
+        f"- wall time: {total:.0f} s in all — " + ", ".join(
+            f"{k} {v:.0f} s" for k, v in walls.items()),
+    ]
+    if a:
+        comp = sum(t["compile_s"] for t in a["timing"].values())
+        lines.append(f"- batched runner (part A, controller + world in one jitted scan): "
+                     f"{a['trial_steps_per_s']:,.0f} trial-steps/s after compilation "
+                     f"({comp:.0f} s of compilation in part A)")
+    if c:
+        lines.append(f"- part C, compilation included: {c['trial_steps_per_s']:,.0f} "
+                     "trial-steps/s")
+    if a:
+        lines += ["", "## A. Composition enables the task (baseline comparison)", "",
+                  f"{a['trials']} trials × {a['steps']} steps per method and condition; random "
+                  f"start bearing and start distance (uniform {a['start_distance'][0]:g}–"
+                  f"{a['start_distance'][1]:g} m, d* = {a['d_star']:g} m); conditions "
+                  + ", ".join(f"{k} (`config/scenarios/{v}.yaml`)"
+                              for k, v in a["conditions"].items())
+                  + f". Task error: mean |d − d*| over steps {a['window'][0]}–{a['window'][1]},"
+                  " 99 % confidence interval over trials.", "",
+                  f"![baseline comparison]({fig_dir}/compare.png)", "",
+                  "| method | stationary [m] | 99 % CI | moving [m] | 99 % CI | moving: "
+                  "median trial / worst trial [m] | estimation error stationary / moving [m] |",
+                  "|---|---|---|---|---|---|---|"]
+        from aicon_ros.experiments.compare import LABELS
+
+        for m, conds in a["methods"].items():
+            s, v = conds["stationary"], conds["moving"]
+            est = (f"{s['estimate_error']:.3f} / {v['estimate_error']:.3f}"
+                   if "estimate_error" in s else "–")
+            lines.append(f"| {LABELS.get(m, m)} | {s['task_error']:.3f} | "
+                         f"[{s['ci99'][0]:.3f}, {s['ci99'][1]:.3f}] | {v['task_error']:.3f} | "
+                         f"[{v['ci99'][0]:.3f}, {v['ci99'][1]:.3f}] | {v['median_trial']:.3f} / "
+                         f"{v['worst_trial']:.3f} | {est} |")
+        lines += [""] + _claims_md(a["claims"])
+    if b:
+        lines += ["", "## B. Composition adapts automatically (uncertainty landscapes)", "",
+                  "σ_d after one look-ahead step of the model as a function of the commanded "
+                  "velocity relative to the target (target ahead at "
+                  f"{b['configuration']['distance_m']:g} m), arrows: direction of increasing "
+                  "uncertainty. Angle of the uncertainty gradient at the reference command "
+                  f"({b['configuration']['reference_command_m_s'][0]:g} m/s lateral and "
+                  "longitudinal): 0° lateral, 90° longitudinal.", "",
+                  f"![uncertainty landscapes]({fig_dir}/landscape.png)", "",
+                  "| model | gradient angle |", "|---|---|"]
+        lines += [f"| {m} | {x:.1f}° |" for m, x in b["ablation"].items()]
+        lines += ["", "Size sweep (base): " + ", ".join(f"{r:g} m → {x:.1f}°"
+                                                         for r, x in b["size_sweep"]) + ".",
+                  "", "Closed loop, lateral share of the commanded motion (Σ v_lat² / Σ v², "
+                  "all steps):", "", "| scenario | model | trials | lateral share | task error "
+                  "[m] |", "|---|---|---|---|---|"]
+        lines += [f"| {r['scenario']} | {r['model']} | {r['trials']} | {r['lateral_share']:.3f}"
+                  f" | {r['task_error']:.3f} |" for r in b["closed_loop"]]
+        lines += [""] + _claims_md(b["claims"])
+    if c:
+        lines += ["", "## C. Generalisation (scenario suite)", "",
+                  f"{c['trials']} trials per scenario, each run with the model that covers it "
+                  "and judged by the criterion its file declares (`config/scenarios/*.yaml`). "
+                  "Panels: the median trial's trajectory (colour: time), target path and size, "
+                  "d* circle, obstacles with the safety margin, field-of-view cone.", "",
+                  f"![generalisation]({fig_dir}/generalisation.png)", "",
+                  "| scenario | model | task error [m] | worst trial [m] | estimate error [m] | "
+                  "NEES | outside 3σ | collisions | result |", "|---|---|---|---|---|---|---|---|"
+                  "---|"]
+        for r in c["scenarios"]:
+            res = ("pass" if r["passed"] else f"**FAIL**: {r['why']}")
+            if r["criterion"]["expect"] == "fail" and r["passed"]:
+                res = "fails as expected"
+            lines.append(f"| {r['scenario']} | {r['model']} | {r['task_error']:.3f} | "
+                         f"{r['worst_seed']:.3f} | {r['estimate_error']:.3f} | {r['nees']:.2f} "
+                         f"| {100 * r['frac_outside_3sigma']:.1f} % | {r['collisions']} | {res} |")
+        lines += [""] + _claims_md(c["claims"])
+        missed = [r for r in c["scenarios"] if not r["passed"]]
+        if missed:
+            lines += ["", "Scenarios that disagree with the paper:", ""]
+            lines += [f"- {r['scenario']}: {r['why']}. Hypothesis: "
+                      f"{_hypothesis_for_scenario(r['why'])}" for r in missed]
+    return "\n".join(lines) + "\n"
+
+
+def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps=300,
+              suite_trials=None, all_scenarios=False, parts=("A", "B", "C")):
+    """Run the parts, write their outputs and the document; returns (summaries, walls)."""
+    from aicon_ros.experiments import scenarios as S
+
+    out, doc = Path(out), Path(doc)
+    out.mkdir(parents=True, exist_ok=True)
+    doc.parent.mkdir(parents=True, exist_ok=True)
+    walls, a = {}, None
+    b = c = None
+    if "A" in parts:
+        a = part_compare(out, trials, steps)
+        walls["A compare"] = a["wall_s"]
+        print(f"A compare: {a['wall_s']:.0f} s, {a['trial_steps_per_s']:,.0f} trial-steps/s "
+              f"after compilation; claims hold: "
+              f"{sum(x['holds'] for x in a['claims'])}/{len(a['claims'])}", flush=True)
+    if "B" in parts:
+        b = part_landscape(out, trials, steps)
+        walls["B landscape"] = b["wall_s"]
+        print(f"B landscape: {b['wall_s']:.0f} s; claims hold: "
+              f"{sum(x['holds'] for x in b['claims'])}/{len(b['claims'])}", flush=True)
+    if "C" in parts:
+        names = list(S.scenario_names() if all_scenarios else PAPER_SCENARIOS)
+        c = part_generalisation(out, suite_trials or trials, names)
+        walls["C generalisation"] = c["wall_s"]
+        print(f"C generalisation: {c['wall_s']:.0f} s, {c['trial_steps_per_s']:,.0f} "
+              f"trial-steps/s (compilation included); {c['claims'][0]['evidence']}", flush=True)
+    fig_dir = os.path.relpath(out, doc.parent)
+    command = " ".join(["aicon-experiment"] + list(argv))
+    doc.write_text(document(command, versions(), walls, a, b, c, fig_dir))
+    print(f"paper: {sum(walls.values()):.0f} s in all; wrote {doc} and {out}/", flush=True)
+    return {"A": a, "B": b, "C": c}, walls
