@@ -1,6 +1,7 @@
 # aicon_ros: one-command set-up on a fresh clone.
 #   make test   venv + pinned deps + aicon_msgs + aicon_ros, then ruff and pytest
 #   make demo   the same set-up, then the demo run
+#   make paper  the same set-up, then the paper's experiments (docs/results.md, docs/results/)
 # Every step is keyed on a stamp file, so re-running only redoes what changed.
 
 SHELL := /bin/bash
@@ -34,7 +35,7 @@ define with_shm_cleanup
 	$(PY) -m aicon_ros.rosutil clean-shm $$start || true; (exit $$status)
 endef
 
-.PHONY: all setup test lint pytest demo bench clean
+.PHONY: all setup test lint pytest demo bench paper clean
 all: test
 
 setup: $(STAMPS)/package
@@ -103,6 +104,13 @@ demo-roundtrip: $(STAMPS)/package
 	pub=$$!; status=0; \
 	$(VENV)/bin/aicon-topic echo /demo/visual_measurements --count 2 || status=$$?; \
 	kill -INT $$pub 2>/dev/null || true; wait $$pub 2>/dev/null || true; exit $$status
+
+# The paper's empirical section (aicon-experiment paper): baseline comparison, uncertainty
+# landscapes, generalisation suite; writes docs/results.md and docs/results/. Options:
+# make paper PAPER_ARGS="--trials 20".
+PAPER_ARGS ?=
+paper: $(STAMPS)/package
+	$(VENV)/bin/aicon-experiment paper $(PAPER_ARGS)
 
 # Every benchmark under benchmarks/ prints its figures.
 bench: $(STAMPS)/package

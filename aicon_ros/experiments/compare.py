@@ -123,7 +123,7 @@ def _fmt(s):
     return f"{s['task_error']:.3f} m [{lo:.3f}, {hi:.3f}]"
 
 
-def claims(table, d_star, criteria):
+def claims(table, d_star, criteria, window=WINDOW):
     """The paper's statements as checks: [{id, claim, holds, evidence}]. A method missing from
     `table` makes the claims about it hold False with that as the evidence."""
     out = []
@@ -135,7 +135,7 @@ def claims(table, d_star, criteria):
         return table.get(m, {}).get(c)
 
     conv = CONVERGED * d_star
-    bound = (f"upper 99 % bound of the task error over steps {WINDOW[0]}-{WINDOW[1]} <= "
+    bound = (f"upper 99 % bound of the task error over steps {window[0]}-{window[1]} <= "
              f"{CONVERGED:g} d* = {conv:g} m")
     rows = [(m, get(m, "stationary")) for m in LABELS]
     for m, s in rows:
@@ -186,8 +186,8 @@ def summarise(res):
     trial_steps = res["trials"] * res["steps"] * sum(len(c) for c in res["records"].values())
     return {
         "methods": table,
-        "claims": claims(table, res["d_star"], res["criteria"]),
-        "trials": res["trials"], "steps": res["steps"], "window": list(WINDOW),
+        "claims": claims(table, res["d_star"], res["criteria"], _window(res["steps"])),
+        "trials": res["trials"], "steps": res["steps"], "window": list(_window(res["steps"])),
         "start_distance": START_DISTANCE, "d_star": res["d_star"],
         "conditions": CONDITIONS,
         "timing": res["timing"],

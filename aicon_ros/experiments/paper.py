@@ -28,9 +28,9 @@ EXTENSIONS = ("e1_accel", "e1_accel_no_vel", "e2_diffdrive", "e3_target_vel", "e
               "e5_camera", "e6_obstacles", "e2_e6", "e4_e5")
 PAPER_SCENARIOS = ("base",) + DISTURBANCES + TARGETS + EXTENSIONS
 
-# Hypotheses shown next to a claim that does not hold (by claim id) or a scenario that misses
-# its criterion (by what it missed). They are starting points for an investigation, not
-# findings.
+# Hypotheses shown next to a claim that does not hold (by claim id; for a scenario that misses
+# its criterion, `scenario_hypothesis` reads its figures). Starting points for an
+# investigation, not findings.
 HYPOTHESES = {
     "stationary_converges": "its worst trials never settle (see the worst trial): for a learned "
     "policy, start distances or bearings it rarely met in training.",
@@ -59,18 +59,7 @@ HYPOTHESES = {
     "closed_loop_ablation": "the closed loop spends most steps on the approach (longitudinal "
     "for every model); the share over the exploration phase alone may separate them.",
     "closed_loop_size": "as above: most commanded motion is the approach.",
-    # scenarios: keyed by a phrase of the criterion's reason (scenarios.judge)
-    "task error": "the behaviour does not reach d* closely enough in this condition: a "
-    "gain or noise setting of the model that the retuning (issue 9) has not reached yet.",
-    "worst seed": "a few starts are much worse than the rest (see worst seed).",
-    "NEES": "the filter's uncertainty is not calibrated here (noise or manoeuvre parameters).",
-    "outside 3 sigma": "the filter is over-confident in part of the episode.",
-    "collided": "the safety term does not keep the robot clear of every obstacle.",
-    "unobservable direction reported": "the online diagnosis flags a direction that grows "
-    "while the robot moves; a false alarm or a real gap in the composition.",
-    "expected failure": "the paper's failure case (E1 without velocity) did not fail: the "
-    "velocity is held by another route (prior, process noise) long enough for the criterion.",
-    "expected an unobservability report": "the diagnosis did not name the unseen velocity.",
+    "generalisation": "see the scenarios below.",
 }
 
 
@@ -78,9 +67,34 @@ def _hypothesis_for_claim(cid):
     return HYPOTHESES.get(cid) or HYPOTHESES.get(cid.split(":")[0], "")
 
 
-def _hypothesis_for_scenario(why):
-    hits = [h for k, h in HYPOTHESES.items() if " " in k and k in why]
-    return " ".join(hits) or "—"
+def scenario_hypothesis(r):
+    """A hypothesis for a scenario that misses its criterion, from its own figures: whether the
+    estimate or the behaviour is off, and which way the filter's confidence is wrong."""
+    out = []
+    why = r["why"]
+    if r["criterion"]["expect"] == "fail":
+        return ("the paper's failure case did not show: the unobservable quantity was held by "
+                "another route (prior, process noise) for the whole episode.")
+    if "task error" in why or "worst seed" in why:
+        if r["estimate_error"] < 0.5 * r["task_error"]:
+            out.append(f"the estimate is good ({r['estimate_error']:.3f} m) but the behaviour "
+                       "does not hold d*: another goal term (safety margin, visibility) or the "
+                       "actuation limits compete with the distance term, or the gain is too low "
+                       "for this condition.")
+        else:
+            out.append(f"the distance estimate itself is off ({r['estimate_error']:.3f} m): the "
+                       "model's noise or dynamics do not match this condition.")
+    if "NEES" in why or "outside 3 sigma" in why:
+        out.append("the filter is over-confident here (NEES above the band): process or "
+                   "measurement noise too small for this condition." if r["nees"] > 1.0 else
+                   "the filter is under-confident here (NEES below the band): its noise is "
+                   "larger than this condition needs.")
+    if "collided" in why:
+        out.append("the safety term does not keep every start clear of the obstacles.")
+    if "unobservable" in why:
+        out.append("the online diagnosis reports a growing unseen direction: a false alarm or "
+                   "a real gap in the composition.")
+    return " ".join(out) or "—"
 
 
 def versions():
@@ -291,8 +305,8 @@ def document(command, vers, walls, a, b, c, fig_dir):
         missed = [r for r in c["scenarios"] if not r["passed"]]
         if missed:
             lines += ["", "Scenarios that disagree with the paper:", ""]
-            lines += [f"- {r['scenario']}: {r['why']}. Hypothesis: "
-                      f"{_hypothesis_for_scenario(r['why'])}" for r in missed]
+            lines += [f"- {r['scenario']}: {r['why']}. Hypothesis: {scenario_hypothesis(r)}"
+                      for r in missed]
     return "\n".join(lines) + "\n"
 
 
