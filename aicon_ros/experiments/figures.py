@@ -66,6 +66,8 @@ def suite_grid(results, path, scenarios):
         out = res["records"]
         seed = representative_seed(out, res["criterion"]["window"], sc.desired_distance)
         mark = "pass" if res["passed"] else "FAIL"
+        if res["passed"] and res["criterion"]["expect"] == "fail":
+            mark = "fails as expected"
         title = f"{res['scenario']} [{res['model']}]\n{res['task_error']:.2f} m, {mark}"
         d_safety = res.get("d_safety")
         trajectory_panel(ax, out, seed, sc, title=title, d_safety=d_safety)
