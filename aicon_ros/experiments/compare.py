@@ -74,7 +74,8 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
             args = (keys, params, sc.params)
             t0 = time.perf_counter()
             shapes = (jax.tree.structure(args),
-                      [(np.shape(x), np.result_type(x)) for x in jax.tree.leaves(args)])
+                      [(np.shape(x), str(getattr(x, "dtype", type(x))))
+                       for x in jax.tree.leaves(args)])
             if shapes != compiled_for:  # both conditions share one compile when shapes match
                 compiled, compiled_for = run.lower(*args).compile(), shapes
             t1 = time.perf_counter()
