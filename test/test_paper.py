@@ -114,7 +114,7 @@ def test_results_document_lists_claims_and_hypotheses(compare, landscape):
     assert doc.startswith("# Results") and "`aicon-experiment paper --trials 6`" in doc
     assert "jax " in doc and "![baseline comparison](results/compare.png)" in doc
     for c in a["claims"] + b["claims"]:
-        assert c["claim"] in doc
+        assert c["claim"].replace("|", "\\|") in doc  # escaped inside the markdown table
     for c in a["claims"]:
         if not c["holds"]:
             assert P._hypothesis_for_claim(c["id"]) in doc

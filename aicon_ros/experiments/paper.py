@@ -206,10 +206,13 @@ def part_generalisation(out, trials, names):
 
 
 def _claims_md(claims):
+    def cell(text):  # a "|" inside a claim (|x - y|) would end the table cell
+        return text.replace("|", "\\|")
+
     lines = ["| claim | holds | evidence |", "|---|---|---|"]
     for c in claims:
-        lines.append(f"| {c['claim']} | {'yes' if c['holds'] else '**no**'} | "
-                     f"{c['evidence']} |")
+        lines.append(f"| {cell(c['claim'])} | {'yes' if c['holds'] else '**no**'} | "
+                     f"{cell(c['evidence'])} |")
     missed = [c for c in claims if not c["holds"]]
     if missed:
         lines += ["", "Disagreements with the paper, with a hypothesis each:", ""]
