@@ -118,3 +118,12 @@ def test_results_document_lists_claims_and_hypotheses(compare, landscape):
     for c in a["claims"]:
         if not c["holds"]:
             assert P._hypothesis_for_claim(c["id"]) in doc
+
+
+def test_cli_rejects_too_few_trials_or_steps():
+    from aicon_ros.experiments.cli import main
+
+    for argv in (["compare", "--trials", "1"], ["paper", "--steps", "1"]):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2

@@ -179,7 +179,8 @@ def main(argv=None) -> int:
                             ("paper", "docs/results", "A + B + the generalisation suite")):
         c = sub.add_parser(name, help=what)
         c.add_argument("--trials", type=int, default=100, help="trials per case (default 100)")
-        c.add_argument("--steps", type=int, default=300, help="steps per trial (default 300)")
+        c.add_argument("--steps", type=int, default=300,
+                       help="steps per trial (default 300; part C: each scenario's own)")
         c.add_argument("--out", default=out, help=f"output directory (default {out})")
         c.add_argument("--cache-dir", default="~/.cache/aicon_ros/jax",
                        help='JAX compilation cache ("" = off)')
