@@ -210,6 +210,7 @@ def spec_from_dict(raw):
             params=dict(raw.get("params", {})),
             features=tuple(raw.get("features", ())),
             iterations=int(raw.get("filter", {}).get("iterations", 1)),
+            horizon=int(act.get("horizon", 1)),
         )
     except KeyError as e:
         raise ValueError(f"model {raw.get('name', '?')!r}: missing key {e}") from e

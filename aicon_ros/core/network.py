@@ -107,6 +107,7 @@ class ModelSpec:
     params: dict = field(default_factory=dict, compare=False, hash=False)
     features: tuple = ()  # world features this model covers (models.FEATURES)
     iterations: int = 1  # Gauss-Newton iterations of every real update (1: plain EKF)
+    horizon: int = 1  # look-ahead steps holding the candidate action (1: the paper's one step)
 
 
 def _block_diag(blocks, xp):
@@ -547,12 +548,23 @@ class CompiledModel:
         return s.mean, s.cov
 
     def _lookahead_goal(self, action, state, obs, enabled, params):
-        """Goal after one look-ahead step driven by `action` from `state` (a NetworkState, or
-        a dict of per-estimator beliefs); returns (goal, terms)."""
+        """Goal after the look-ahead driven by `action` from `state` (a NetworkState, or a dict
+        of per-estimator beliefs): `spec.horizon` steps of predict + expected-measurement
+        update, the action held; returns (goal, terms)."""
         mean, cov = self._joint(state)
         a = action_mod.soft_saturate(action, self._limits, params)
-        mean, cov = self._predict(mean, cov, a, params)
-        mean, cov, *_ = self._update(mean, cov, obs, enabled, params, innovation=False)
+
+        def ahead(mc):
+            m, c = self._predict(*mc, a, params)
+            m, c, *_ = self._update(m, c, obs, enabled, params, innovation=False)
+            return m, c
+
+        if self.spec.horizon == 1:
+            mean, cov = ahead((mean, cov))
+        else:
+            # Looped, not unrolled: compile time stays that of one step.
+            mean, cov = jax.lax.fori_loop(0, self.spec.horizon, lambda _, mc: ahead(mc),
+                                          (mean, cov))
         terms = self._goal_terms(self.marginals(mean, cov), params)
         return sum(terms.values()), terms
 
@@ -711,6 +723,8 @@ def _validate_spec(spec):
                 raise ValueError(f"estimator {e.name!r}: angle label {a!r} not in labels")
         names.add(e.name)
         labels[e.name] = tuple(e.labels)
+    if int(spec.horizon) < 1:
+        raise ValueError(f"action horizon must be >= 1 (got {spec.horizon})")
     channels = dict(spec.channels)
     seen = set()
     for ic in spec.interconnections:
