@@ -272,3 +272,26 @@ def test_invalid_configuration_and_params_raise_clear_errors(base):
     with pytest.raises(ValueError, match="size"):
         base.step(base.init_state(params), dict(meas, vel=jnp.zeros(2)), ALL_VALID, params)
     assert load_spec("no_r4").params == load_spec("base").params
+
+
+def test_lookahead_horizon_holds_the_action_for_n_steps(base, moving_state):
+    """action.horizon N: the goal after N predict + expected-measurement steps with the same
+    action (E1 uses 20); every other model keeps the paper's one step."""
+    import dataclasses
+
+    assert base.spec.horizon == 1 and load_spec("e1_accel").horizon == 20
+    assert load_spec("e1_accel_no_vel").horizon == load_spec("e1_accel").horizon
+    state, obs, applied, params = moving_state
+    a = jnp.array([1.0, -2.0, 0.3])
+    three = CompiledModel(dataclasses.replace(base.spec, horizon=3))
+    goal, _ = three._lookahead_goal(a, state, obs, applied, params)
+    mean, cov = state.mean, state.cov
+    for _ in range(3):
+        mean, cov = base._predict(mean, cov, a, params)
+        mean, cov, *_ = base._update(mean, cov, obs, applied, params, innovation=False)
+    expected = sum(base._goal_terms(base.marginals(mean, cov), params).values())
+    np.testing.assert_allclose(float(goal), float(expected), rtol=1e-10)
+    one, _ = base._lookahead_goal(a, state, obs, applied, params)
+    assert abs(float(one) - float(goal)) > 1e-6
+    with pytest.raises(ValueError, match="horizon"):
+        CompiledModel(dataclasses.replace(base.spec, horizon=0))

@@ -19,7 +19,9 @@ KNOWN_MISSES = {
     "disturbance_drift": "issue 9: misses its criterion at 3 seeds",
     "disturbance_dropout": "issue 9: misses its criterion at 3 seeds",
     "disturbance_noise": "issue 9: misses its criterion at 3 seeds",
-    "e1_accel": "issue 9: misses its criterion at 3 seeds",
+    # Now a success (0.08 m): with noise-free actuation and a robot starting at rest the
+    # integrated accelerations do ground the velocity (/work/notes/e1.md, docs/design.md).
+    "e1_accel_no_vel": "issue 9: the expected failure no longer happens",
     "e2_e6": "issue 9: misses its criterion at 3 seeds",
     "e3_target_vel": "issue 9: misses its criterion at 3 seeds",
     "e4_fov": "issue 9: misses its criterion at 3 seeds",
