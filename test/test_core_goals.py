@@ -46,3 +46,20 @@ def test_out_of_view_probability():
     exact = float(goals.out_of_view(b, {"h": np.pi / 4}, estimator="obj", index=0, reference="h"))
     mc = np.mean(np.abs(rng.normal(0.6, 0.3, 400_000)) > np.pi / 4)
     np.testing.assert_allclose(exact, mc, atol=3e-3)
+
+
+def test_safety_margin_on_clearance_uses_the_radius_and_its_correlation():
+    """With radius_index the term is E[max(0, d_safety - (d - r))^2] under the joint belief."""
+    rng = np.random.default_rng(3)
+    mean = np.array([0.0, 3.0, 1.5])
+    cov = np.array([[0.01, 0.0, 0.0], [0.0, 0.25, 0.1], [0.0, 0.1, 0.09]])  # d, r correlated
+    b = {"obj": Belief(jnp.asarray(mean), jnp.asarray(cov))}
+    exact = float(goals.safety_margin(b, {"ds": 1.0}, estimator="obj", index=1,
+                                      reference="ds", radius_index=2))
+    x = rng.multivariate_normal(mean, cov, 400_000)
+    mc = np.mean(np.maximum(0.0, 1.0 - (x[:, 1] - x[:, 2])) ** 2)
+    np.testing.assert_allclose(exact, mc, rtol=2e-2)
+    # A large obstacle whose centre is beyond d_safety still counts; the centre-distance form
+    # does not see it.
+    centre = float(goals.safety_margin(b, {"ds": 1.0}, estimator="obj", index=1, reference="ds"))
+    assert centre < 1e-3 < exact

@@ -20,14 +20,25 @@ def std(beliefs, params, *, estimator, index):
     return jnp.sqrt(jnp.maximum(beliefs[estimator].cov[index, index], 1e-30))
 
 
-def safety_margin(beliefs, params, *, estimator, index, reference):
-    """E6: E[max(0, d_safety - d)^2] under N(mu, sigma^2), exact (truncated second moment).
+def safety_margin(beliefs, params, *, estimator, index, reference, radius_index=None):
+    """E6: E[max(0, d_safety - c)^2] under the Gaussian belief, exact (truncated second moment).
+
+    c is the clearance: the centre distance d, or with `radius_index` (the obstacle's radius
+    state) the distance to the obstacle's surface d - r. d - r is Gaussian under the belief,
+    with variance var_d + var_r - 2 cov_dr, so the expectation stays exact; d_safety is then a
+    margin to the surface (robot radius plus slack) instead of one centre distance for every
+    obstacle size (docs/design.md "Core").
 
     The paper prints min(0, d_safety - d)^2, which would penalise being *far*; its text says
     the term enforces a margin "without affecting distant obstacles", so we implement that."""
-    mu = beliefs[estimator].mean[index]
-    sigma = jnp.sqrt(jnp.maximum(beliefs[estimator].cov[index, index], 1e-30))
-    m = params[reference] - mu  # u = d_safety - d ~ N(m, sigma^2); E[max(0,u)^2]
+    b = beliefs[estimator]
+    mu = b.mean[index]
+    var = b.cov[index, index]
+    if radius_index is not None:
+        mu = mu - b.mean[radius_index]
+        var = var + b.cov[radius_index, radius_index] - 2.0 * b.cov[index, radius_index]
+    sigma = jnp.sqrt(jnp.maximum(var, 1e-30))
+    m = params[reference] - mu  # u = d_safety - c ~ N(m, sigma^2); E[max(0,u)^2]
     alpha = m / sigma
     pdf = jnp.exp(-0.5 * alpha * alpha) / jnp.sqrt(2.0 * jnp.pi)
     return (m * m + sigma * sigma) * ndtr(alpha) + m * sigma * pdf

@@ -36,9 +36,9 @@ goals:
   - distance_error
   - distance_variance
   - distance_std
-  - {name: "obstacle{i}/safety", foreach: {var: i, values: [0, 1, 2]}, fn: safety_margin, weight: w_safety, args: {estimator: "obstacle{i}", label: d, reference: d_safety}}
+  - {name: "obstacle{i}/safety", foreach: {var: i, values: [0, 1, 2]}, fn: safety_margin, weight: w_safety, args: {estimator: "obstacle{i}", label: d, reference: d_safety, radius_index: 4}}
 params:
-  d_safety: 3.0             # m to the obstacle centre (obstacle radius <= 1.5 + robot 0.3 + margin)
+  d_safety: 1.0             # m from the obstacle surface (radius_index 4 = r): robot 0.3 + margin
   w_safety: 50.0
   # Obstacles: the target's 5-state model without a size rate (obstacles keep their size).
   q_obstacle: [0.0001, 0.001, 0.05, 0.05, 0.001]
