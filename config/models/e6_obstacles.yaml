@@ -1,6 +1,6 @@
 # E6 obstacles: one estimator per obstacle with the target's forward model and interconnections,
-# and a safety goal E[max(0, d_safety - d_i)^2] per obstacle (the paper prints min(0, .)^2:
-# see docs/design.md "Core"). `foreach` expands an entry once per value, replacing {i}.
+# and a safety goal E[max(0, d_safety - (d_i - r_i))^2] per obstacle, on the clearance from the
+# obstacle's surface (the paper prints min(0, d_safety - d_i)^2: see docs/design.md "Core"). `foreach` expands an entry once per value, replacing {i}.
 extends: base
 name: e6_obstacles
 description: three obstacles (config/scenarios/e6_obstacles.yaml), safety margin goal
@@ -38,8 +38,8 @@ goals:
   - distance_std
   - {name: "obstacle{i}/safety", foreach: {var: i, values: [0, 1, 2]}, fn: safety_margin, weight: w_safety, args: {estimator: "obstacle{i}", label: d, reference: d_safety, radius_index: 4}}
 params:
-  d_safety: 1.0             # m from the obstacle surface (radius_index 4 = r): robot 0.3 + margin
-  w_safety: 50.0
+  d_safety: 0.6             # m from the obstacle surface (radius_index 4 = r): robot 0.3 + 0.3 slack
+  w_safety: 250.0           # large: an obstacle still uncertain at the start repels (20-seed sweep over d_safety, w_safety)
   # Obstacles: the target's 5-state model without a size rate (obstacles keep their size).
   q_obstacle: [0.0001, 0.001, 0.05, 0.05, 0.001]
   manoeuvre_obstacle: [0.01, 0.1, 0.5, 0.5, 0.05]
