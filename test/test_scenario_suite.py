@@ -2,8 +2,8 @@
 judged by the criterion its file declares (the same code as `aicon-experiment scenarios`,
 which reports the full 20-seed figures). No ROS.
 
-Scenarios listed in KNOWN_MISSES do not meet their criterion yet (issue 9; the full figures and
-the reasons are in docs/results.md): they run as non-strict xfails, so a fix shows as XPASS.
+Scenarios listed in KNOWN_MISSES do not meet their criterion yet (issue 9; the 20-seed figures
+are in README's scenario table): they run as non-strict xfails, so a fix shows as XPASS.
 """
 
 import numpy as np
@@ -11,30 +11,15 @@ import pytest
 
 from aicon_ros.experiments import scenarios as S
 
-SEEDS = 3
-KNOWN_MISSES = {
-    "base": "issue 9: misses its criterion at 3 seeds",
-    "d_star_far": "issue 9: misses its criterion at 3 seeds",
-    "d_star_near": "issue 9: misses its criterion at 3 seeds",
-    "disturbance_drift": "issue 9: misses its criterion at 3 seeds",
-    "disturbance_dropout": "issue 9: misses its criterion at 3 seeds",
-    "disturbance_noise": "issue 9: misses its criterion at 3 seeds",
-    "e1_accel_no_vel": "issue 9: the expected failure no longer happens",
-    "e2_e6": "issue 9: NEES 0.13 at 3 seeds (0.40 at 20 seeds, where it passes)",
-    "e3_target_vel": "issue 9: misses its criterion at 3 seeds",
-    "e4_fov": "issue 9: misses its criterion at 3 seeds",
-    "e5_camera": "issue 9: misses its criterion at 3 seeds",
-    "noisy_sensors": "issue 9: misses its criterion at 3 seeds",
-    "random_yaw": "issue 9: misses its criterion at 3 seeds",
-    "scripted_target": "issue 9: misses its criterion at 3 seeds",
-    "start_inside": "issue 9: misses its criterion at 3 seeds",
-    "start_range": "issue 9: misses its criterion at 3 seeds",
-    "target_charge": "issue 9: misses its criterion at 3 seeds",
-    "target_circle": "issue 9: misses its criterion at 3 seeds",
-    "target_flee": "issue 9: misses its criterion at 3 seeds",
-    "target_flee_fast": "issue 9: misses its criterion at 3 seeds",
-    "target_speed_change": "issue 9: misses its criterion at 3 seeds",
-    "target_stop_and_go": "issue 9: misses its criterion at 3 seeds",
+SEEDS = 10  # NEES over fewer seeds is too noisy to judge (base: 0.14 at 3 seeds, 0.7 at 20)
+KNOWN_MISSES = {  # 10-seed figures; the 20-seed ones are in README's scenario table
+    "d_star_near": "issue 9: under-confident (NEES 0.24): error 9 mm, sigma_d ~2x that",
+    "disturbance_kicks": "issue 9: task error 0.51 m (kicks displace the robot; estimate 0.11 m)",
+    "disturbance_noise": "issue 9: 9 % of steps outside 3 sigma (unreported noise in R3/R4)",
+    "e3_target_vel": "issue 9: under-confident (NEES 0.24) without a robot velocity sensor",
+    "e4_e5": "issue 9: task error 0.8 m: one seed loses the target out of view",
+    "scripted_target": "issue 9: NEES 3.2, 6 % outside 3 sigma (abrupt segment changes)",
+    "start_inside": "issue 9: under-confident at rest (NEES 0.09; error 3 cm)",
 }
 
 

@@ -1,8 +1,8 @@
 # E1 without robot velocity measurements: the paper's one failure case. Integrated
 # accelerations have no absolute velocity reference, so the robot's velocity (and with it the
 # distance) is not observable; aicon_node's diagnostics report the growing variance.
-# In our world (noise-free actuation, start at rest) the known accelerations still ground it
-# and the robot keeps d* (0.08 m): docs/design.md "Core", look-ahead horizon.
+# With noise-free actuation the known accelerations would still ground it (0.08 m); the E1
+# scenarios' actuators are noisy (2 m/s^2), as real ones: docs/design.md "Core", look-ahead.
 extends: e1_accel
 name: e1_accel_no_vel
 description: acceleration control, no robot velocity measurement (expected failure)
