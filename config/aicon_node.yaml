@@ -69,8 +69,9 @@
     # diagnostics periods in which a combination of states no measurement informs must grow
     # before it is reported unobservable. Range [1, 1000]. (read-only)
     unobservable_window: 1
-    # relative variance growth over the window that counts. Range [0, 1e+06]. (read-only)
-    unobservable_growth: 0.0
+    # relative change of the unseen combination's variance over the window that still counts
+    # (-0.5: it may shrink by less than half). Range [-1, 1e+06]. (read-only)
+    unobservable_growth: -0.5
     # variance of an unobservable combination at which WARN becomes ERROR. Range [1e-12, 1e+300].
     # (read-only)
     unobservable_error_variance: 10000.0

@@ -77,7 +77,7 @@ class NodeDiagnostics:
     def __init__(self, prefix: str, estimator_labels: dict[str, list[str]], *,
                  expected_rate: float | None, step_warn_s: float, step_error_s: float,
                  rate_tolerance: float = 0.2, unobservable_window: int = 1,
-                 unobservable_growth: float = 0.0, unobservable_error_variance: float = 1e4,
+                 unobservable_growth: float = -0.5, unobservable_error_variance: float = 1e4,
                  unobservable_sample_period: float | None = None):
         self.prefix = prefix
         self.expected_rate = expected_rate

@@ -77,9 +77,9 @@ NODE_PARAMS = (
     P("unobservable_window", 1, "diagnostics periods in which a combination of states no "
       "measurement informs must grow before it is reported unobservable", 1, 1000,
       read_only=True),
-    P("unobservable_growth", 0.0, "relative variance growth over the window that counts "
-      "(0: any growth)",
-      0.0, 1e6, read_only=True),
+    P("unobservable_growth", -0.5, "relative change of the unseen combination's variance over "
+      "the window that still counts (-0.5: it may shrink by less than half)",
+      -1.0, 1e6, read_only=True),
     P("unobservable_error_variance", 1e4, "variance of an unobservable combination at which "
       "WARN becomes ERROR", 1e-12, 1e300, read_only=True),
     P("max_input_speed", 100.0, "m/s: |velocity component| above this is rejected as a sensor "
