@@ -14,10 +14,11 @@ joint covariance, the measurements' information and the robot's speed;
   :mod:`aicon_ros.nodes.inputs`), timeout state;
 * ``filter``: std of every state, estimator resets after a non-finite state, and the
   unobservability check of :mod:`aicon_ros.diagnosis` (one sample per diagnostics period: a
-  combination of states that no measurement informs and whose variance keeps growing while the
-  robot moves) reported as WARN ``unobservable: <combination of estimator.state>``; ERROR once
-  its variance exceeds ``error_variance`` (e.g. acceleration control without velocity
-  measurements: the common velocity of robot and target);
+  combination of states that no measurement informs, period after period while the robot
+  moves, and whose variance does not shrink by half) reported as WARN
+  ``unobservable: <combination of estimator.state>``; ERROR once its variance exceeds
+  ``error_variance`` (e.g. acceleration control without velocity measurements: the common
+  velocity of robot and target);
 * ``command``: published / zero / clipped / non-finite-guard counts.
 """
 
