@@ -72,19 +72,14 @@ class BaselineTick:
     def _tick(self, state, z, var, valid, params):
         import jax.numpy as jnp
 
-        from aicon_ros.core.network import VAR_SUFFIX
+        from aicon_ros.nodes.runtime import channel_dicts
 
         self.traces += 1
         ctrl_state, held = state
         sizes = [n for _, n in self.channels]
         per_elem = jnp.repeat(valid, np.asarray(sizes), total_repeat_length=sum(sizes))
         held = jnp.where(per_elem, z, held)  # masked channels: their last valid value
-        meas, mask, offset = {}, {}, 0
-        for i, (ch, n) in enumerate(self.channels):
-            meas[ch] = held[offset] if n == 1 else held[offset:offset + n]
-            meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
-            mask[ch] = valid[i]
-            offset += n
+        meas, mask = channel_dicts(self.channels, held, var, valid)
         if self.hand:
             ctrl_state, action, info = self.impl.filter_and_act(ctrl_state, meas, mask, params)
         else:

@@ -93,6 +93,21 @@ def prior_state(model, values):
     return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)), values)
 
 
+
+def channel_dicts(channels, z, var, valid):
+    """The core's measurement and mask dicts from the tick's flat buffers: values `z` and
+    variances `var` laid out channel after channel (`channels`: (name, size) pairs), one
+    validity flag per channel. Traced inside the compiled tick."""
+    from aicon_ros.core.network import VAR_SUFFIX
+
+    meas, mask, offset = {}, {}, 0
+    for i, (ch, n) in enumerate(channels):
+        meas[ch] = z[offset] if n == 1 else z[offset:offset + n]
+        meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
+        mask[ch] = valid[i]
+        offset += n
+    return meas, mask
+
 class CompiledTick:
     """The node's compiled control step: flat inputs, ONE flat output fetched with one transfer.
 
@@ -118,14 +133,7 @@ class CompiledTick:
     def _tick(self, state, z, var, valid, params):
         import jax.numpy as jnp
 
-        from aicon_ros.core.network import VAR_SUFFIX
-
-        meas, mask, offset = {}, {}, 0
-        for i, (ch, n) in enumerate(self.channels):
-            meas[ch] = z[offset] if n == 1 else z[offset:offset + n]
-            meas[ch + VAR_SUFFIX] = var[offset] if n == 1 else var[offset:offset + n]
-            mask[ch] = valid[i]
-            offset += n
+        meas, mask = channel_dicts(self.channels, z, var, valid)
         new_state, action, info = self.model.step_fn(state, meas, mask, params,
                                                      contributions=self.contributions)
         self.info_layout = info.layout
