@@ -34,6 +34,17 @@ _SENSOR_CHANNELS = {
 }
 
 
+def half_fov(scenario) -> float:
+    """Half the opening angle [rad] of the scenario's visual and camera sensors
+    (``sensors.fov_deg``; π when unrestricted): what a model's ``half_fov`` is set to and what
+    the trajectory panel draws."""
+    return 0.5 * float(scenario.params.fov)
+
+
+def fov_restricted(scenario) -> bool:
+    return half_fov(scenario) < math.pi - 1e-9
+
+
 class ModelMismatch(ValueError):
     """The model does not cover the scenario (message names the missing features)."""
 
@@ -48,7 +59,7 @@ def scenario_features(scenario) -> dict:
     return {
         "actuation": p.static.actuation,
         "sensors": frozenset(k for k, sp in sensors.items() if bool(sp.enabled)),
-        "fov": float(p.fov) < 2.0 * math.pi - 1e-9,
+        "fov": fov_restricted(scenario),
         "obstacles": int(p.obstacles.radius.shape[0]),
     }
 

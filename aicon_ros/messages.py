@@ -106,6 +106,15 @@ def odometry_xy(msg) -> tuple[float, float]:
     return float(p.x), float(p.y)
 
 
+def odometry_yaw(msg) -> float:
+    """Rotation about z of an Odometry pose (the planar heading; NaN for a zero quaternion)."""
+    q = msg.pose.pose.orientation
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    if x == y == z == w == 0.0:
+        return math.nan
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 def fill_odometry(odo, ns: int, frame_id: str, child_frame_id: str, pose, twist) -> None:
     """nav_msgs/Odometry: ``pose`` (x, y, yaw) in ``frame_id``, ``twist`` (vx, vy, wz) in the
     child frame."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -11,16 +13,18 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .runs import Run  # noqa: E402
+from .trajectory import Scene, draw_trajectory, scene_from_scenario  # noqa: E402
 
 
-def plot_run(run: Run, path: Path, title: str | None = None) -> Path:
-    """One run: trajectory (world frame); over time distance true vs d̂ ± 2σ, errors, σ_d,
-    action, per-regularity gradient contributions."""
+def plot_run(run: Run, path: Path, title: str | None = None, scene: Scene | None = None) -> Path:
+    """One run: trajectory panel (world frame; ``scene``, default :func:`run_scene`); over time
+    distance true vs d̂ ± 2σ, errors, σ_d, action, per-regularity gradient contributions."""
     fig = plt.figure(figsize=(13, 12))
     grid = fig.add_gridspec(5, 2, width_ratios=(1.6, 1.0))
     axes = [fig.add_subplot(grid[0, 0])]
     axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, 5)]
-    _plot_trajectory(fig.add_subplot(grid[0:3, 1]), run)
+    draw_trajectory(fig.add_subplot(grid[0:3, 1]), run_scene(run) if scene is None else scene,
+                    title='trajectory (world frame)', fontsize=7)
     ax = axes[0]
     if run.t_gt.size:
         ax.plot(run.t_gt, run.d_true, 'k', label='d true')
@@ -73,19 +77,67 @@ def plot_run(run: Run, path: Path, title: str | None = None) -> Path:
     return path
 
 
-def _plot_trajectory(ax, run: Run) -> None:
-    r, tg = run.robot_xy, run.target_xy
-    if len(r):
-        ax.plot(r[:, 0], r[:, 1], 'C0', label='robot')
-        ax.plot(tg[:, 0], tg[:, 1], 'C3', label='target')
-        ax.plot(r[0, 0], r[0, 1], 'ko', ms=4, label='start')
-        ax.plot(tg[-1, 0], tg[-1, 1], 'C3*', ms=10)
-        ax.add_patch(plt.Circle(tuple(tg[-1]), run.d_star, fill=False, ls=':', color='gray'))
-        ax.legend(loc='best', fontsize=8)
-    ax.set_aspect('equal', adjustable='datalim')
-    ax.set_title('trajectory (world frame)')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
+def run_scene(run: Run, scenario=None, d_safety: float | None = None,
+              half_fov: float | None | str = 'scenario') -> Scene:
+    """The trajectory panel's scene of a run: its ground-truth path with what its scenario
+    contains. The scenario: ``scenario`` (loaded), else the one the run's bag names
+    (:attr:`Run.meta`: ``scenario_file``, else the name ``scenario``), else none (path, target
+    marker and d* ring only). ``d_safety`` and ``half_fov`` [rad]: given, else the bag's
+    values, else the safety margin of the bag's model file and the scenario's field of view."""
+    meta = run.meta or {}
+    if scenario is None:
+        scenario = _meta_scenario(meta)
+    if d_safety is None:
+        d_safety = _meta_float(meta.get('d_safety'))
+        if 'd_safety' not in meta and meta.get('model'):  # bags of older aicon-runs
+            d_safety = _model_d_safety(str(meta['model']))
+    if half_fov == 'scenario' and 'half_fov' in meta:
+        half_fov = _meta_float(meta['half_fov'])
+    n = len(run.robot_xy)
+    yaw = run.robot_yaw if len(run.robot_yaw) == n else np.full(n, np.nan)
+    pose = np.column_stack([run.robot_xy, yaw]) if n else np.zeros((0, 3))
+    if scenario is None:
+        return Scene(pose=pose, target=run.target_xy, d_star=run.d_star, d_safety=d_safety,
+                     half_fov=None if half_fov == 'scenario' else half_fov)
+    t = run.t_gt - run.t_gt[0] if run.t_gt.size else run.t_gt  # s since step 0
+    return scene_from_scenario(scenario, t, pose, run.target_xy, run.d_star, d_safety, half_fov)
+
+
+def _meta_scenario(meta: dict):
+    from aicon_ros.config import find_config
+
+    for key in ('scenario_file', 'scenario'):
+        name = meta.get(key)
+        if not name:
+            continue
+        try:
+            from sim_node.scenario import load_scenario
+
+            return load_scenario(str(find_config('scenarios', str(name))))
+        except (FileNotFoundError, ValueError) as exc:
+            # the file moved or changed since the recording: the panel loses the scenario,
+            # the rest of the figure stays
+            warnings.warn(f'trajectory panel without the scenario {name!r}: {exc}',
+                          stacklevel=3)
+    return None
+
+
+def _meta_float(value) -> float | None:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _model_d_safety(model: str) -> float | None:
+    try:
+        from aicon_ros.core import load_spec
+
+        params = load_spec(model).params
+    except (FileNotFoundError, ValueError, KeyError):
+        return None
+    return _meta_float(params['d_safety']) if 'd_safety' in params else None
 
 
 def plot_bands(grid: np.ndarray, bands: dict[str, tuple], n_runs: int, path: Path,

@@ -3,13 +3,16 @@ metrics and aicon-run's episode summary.
 
 Sources (topic names relative, optionally under a namespace; docs/design.md):
 - `ground_truth/robot`, `ground_truth/target` (nav_msgs/Odometry, frame world):
-  d_true = |p_target − p_robot| (planar, centre to centre);
+  d_true = |p_target − p_robot| (planar, centre to centre); the robot's heading from its
+  orientation (the field-of-view cone of the trajectory panel);
 - `aicon/beliefs`: d̂ and σ_d from the entry labelled "d" of the target estimator;
 - `aicon/status`: the issued action, its labels and the per-regularity contributions
   (rows of len(action) per regularity; their norm over time is plotted);
 - `episode_end` (std_msgs/UInt64): a bag with several episodes is split at these times;
 - `episode_stats` (diagnostic_msgs/DiagnosticStatus): sim_node's own count of the episode (steps,
   first stamp, dt), against which the received ground truth is checked for gaps.
+The bag's custom_data (aicon-run writes d_star, scenario and scenario_file, model, d_safety,
+half_fov) is kept as :attr:`Run.meta`: the trajectory panel draws the scenario from it.
 Times are log times (= header stamps: simulated time under use_sim_time), in seconds from the
 start of the run. Pure numpy, no ROS.
 """
@@ -24,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from aicon_ros.bag.reader import iter_messages
-from aicon_ros.messages import belief_entry, odometry_xy
+from aicon_ros.messages import belief_entry, odometry_xy, odometry_yaw
 
 GT_ROBOT = 'ground_truth/robot'
 GT_TARGET = 'ground_truth/target'
@@ -43,6 +46,7 @@ class Run:
     d_true: np.ndarray = field(default_factory=lambda: np.zeros(0))
     robot_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # world, at t_gt
     target_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    robot_yaw: np.ndarray = field(default_factory=lambda: np.zeros(0))  # rad, at t_gt
     t_est: np.ndarray = field(default_factory=lambda: np.zeros(0))
     d_hat: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sigma_d: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -55,6 +59,7 @@ class Run:
     t0_ns: int = 0
     gt_stamps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # ns
     sim_stats: dict = field(default_factory=dict)  # sim_node's episode_stats ({} if none)
+    meta: dict = field(default_factory=dict)  # the bag's custom_data (aicon-run: scenario, ...)
 
     # -- derived series ---------------------------------------------------------------------
     @property
@@ -173,8 +178,9 @@ def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, name
     """Runs of one bag (one per episode when it has `episode_end` messages, unless not
     ``split_episodes``)."""
     path = Path(path)
+    meta = bag_custom_data(path)
     if d_star is None:
-        d_star = float(bag_custom_data(path).get('d_star', DEFAULT_D_STAR))
+        d_star = float(meta.get('d_star', DEFAULT_D_STAR))
     wanted = {GT_ROBOT, GT_TARGET, BELIEFS, STATUS, EPISODE_END, EPISODE_STATS}
     series: dict[str, list] = {k: [] for k in wanted}
     ns = namespace.strip('/')
@@ -191,6 +197,7 @@ def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, name
         run = build_run(name, d_star, {key: [(s, m) for s, m in v if lo <= s < hi]
                                        for key, v in series.items()}, estimator, label)
         if run.t_gt.size or run.t_est.size:
+            run.meta = dict(meta)
             runs.append(run)
     return runs
 
@@ -217,12 +224,14 @@ def build_run(name: str, d_star: float, series: dict, estimator: str = 'target',
         return (s - t0) / 1e9
 
     robot = {s: odometry_xy(m) for s, m in series[GT_ROBOT]}
+    yaw = {s: odometry_yaw(m) for s, m in series[GT_ROBOT]}
     target = {s: odometry_xy(m) for s, m in series[GT_TARGET]}
     common = sorted(set(robot) & set(target))
     if common:
         run.gt_stamps = np.array(common, dtype=np.int64)
         run.t_gt = np.array([sec(s) for s in common])
         run.robot_xy = np.array([robot[s] for s in common]).reshape(-1, 2)
+        run.robot_yaw = np.array([yaw[s] for s in common], dtype=float)
         run.target_xy = np.array([target[s] for s in common]).reshape(-1, 2)
     elif robot and target:  # different stamps: target interpolated onto robot times
         ts_r = np.array(sorted(robot))
@@ -230,6 +239,7 @@ def build_run(name: str, d_star: float, series: dict, estimator: str = 'target',
         run.gt_stamps = ts_r.astype(np.int64)
         run.t_gt = (ts_r - t0) / 1e9
         run.robot_xy = np.array([robot[s] for s in ts_r]).reshape(-1, 2)
+        run.robot_yaw = np.array([yaw[s] for s in ts_r], dtype=float)
         run.target_xy = np.stack([np.interp(ts_r, ts_t, [target[s][i] for s in ts_t])
                                   for i in (0, 1)], axis=1)
     if run.t_gt.size:

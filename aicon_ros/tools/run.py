@@ -132,7 +132,7 @@ def resolve_model(sc, model=None, allow_mismatch=False):
         coverage.check_covers(m, sc)
     extra = []
     if "half_fov" in m.spec.params:
-        extra = ["-p", f"model_params.half_fov:={0.5 * float(sc.params.fov)!r}"]
+        extra = ["-p", f"model_params.half_fov:={coverage.half_fov(sc)!r}"]
     return model, extra
 
 
@@ -189,6 +189,10 @@ class Plan:
     out: Path
     record: bool
     timeout: float
+    # what the trajectory panel draws beyond the scenario file: E6's margin (None: the model
+    # has none), the cone's half angle [rad] (None: unrestricted; the camera's with --vision)
+    d_safety: float | None = None
+    half_fov: float | None = None
     commands: dict = field(default_factory=dict)  # process name -> command line, start order
 
     @property
@@ -244,6 +248,7 @@ def make_plan(args, ros_args) -> Plan:
     timeout = args.timeout or (120.0 + steps * (dt * 3 if args.realtime else 0.2))
     plan = Plan(sc, scenario_path, model, controller, steps, mode, f"/{name}" if name else "", out,
                 not args.no_record and executable("aicon-bag") is not None, timeout)
+    plan.d_safety, plan.half_fov = panel_extras(sc, model, controller, ros_args, args)
     # Under a namespace several graphs may share one domain, and /clock is global: the
     # controller then runs on the wall clock (it is triggered by measurements either way).
     use_sim = "false" if name else "true"
@@ -257,8 +262,12 @@ def make_plan(args, ros_args) -> Plan:
         topics = graph_topics(sc, plan.namespace, stamped=stamped)
         if vision:
             topics += [(f"{plan.namespace}/{t}", typ) for t, typ in VISION_TOPICS]
-        custom = {"d_star": f"{d_star:g}", "scenario": scenario_path.stem, "model": model,
-                  "controller": controller, "steps": steps, "mode": mode}
+        custom = {"d_star": f"{d_star:g}", "scenario": scenario_path.stem,
+                  "scenario_file": str(scenario_path), "model": model,
+                  "controller": controller, "steps": steps, "mode": mode,
+                  # read back by aicon-analyze's trajectory panel (none: no margin / cone)
+                  "d_safety": "none" if plan.d_safety is None else repr(plan.d_safety),
+                  "half_fov": "none" if plan.half_fov is None else repr(plan.half_fov)}
         plan.commands["recorder"] = [
             executable("aicon-bag"), "record", *(f"{t}:{typ}" for t, typ in topics),
             "-o", str(plan.bag_dir), "--ready-file", str(plan.ready_file),
@@ -295,6 +304,27 @@ def make_plan(args, ros_args) -> Plan:
             plan.commands["aicon_node"][i:i] = [
                 "-p", f"model_params.half_fov:={math.radians(0.5 * args.camera_fov)!r}"]
     return plan
+
+
+def panel_extras(sc, model, controller, ros_args, args):
+    """(d_safety, half_fov) for the trajectory panel: the AICON model's safety margin (its file,
+    or a ``model_params.d_safety:=`` after --ros-args), the field of view the run sees (the
+    camera's with --vision, else the scenario's; None when unrestricted)."""
+    from aicon_ros.analysis.trajectory import half_fov_of
+
+    d_safety = None
+    if controller == "aicon":
+        d_safety = load_model_params(model).get("d_safety")
+        for a in ros_args:
+            key, sep, value = a.replace(" ", "").partition(":=")
+            if sep and key == "model_params.d_safety":
+                with contextlib.suppress(ValueError):
+                    d_safety = float(value)
+    if getattr(args, "vision", False):
+        half = math.radians(0.5 * float(args.camera_fov))
+    else:
+        half = half_fov_of(sc)
+    return (None if d_safety is None else float(d_safety)), half
 
 
 SIM_VISUAL = "sim/visual_measurements"
@@ -512,9 +542,10 @@ def main(argv=None) -> int:
                     "wall_s": wall, "ok": rc == 0})
     png = plan.out / "run.png"
     if not args.no_plot and run is not None and run.t_gt.size:
-        from aicon_ros.analysis.plots import plot_run
+        from aicon_ros.analysis.plots import plot_run, run_scene
 
-        plot_run(run, png, plan.title)
+        plot_run(run, png, plan.title,
+                 run_scene(run, plan.scenario, plan.d_safety, plan.half_fov))
     (plan.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     err = summary.get("mean_abs_error_last")
     if err is not None:
