@@ -71,8 +71,12 @@ def test_e6_panel_has_obstacles_with_radii_and_safety_rings():
     T.draw_trajectory(ax, scene)
     radii = np.asarray(sc.params.obstacles.radius)
     grey = matplotlib.colors.to_rgba(T.OBSTACLE)[:3]
-    obstacles = [p for p in circles(ax, True) if p.get_facecolor()[:3] == grey]
+    grey_discs = [p for p in circles(ax, True) if p.get_facecolor()[:3] == grey]
+    obstacles = [p for p in grey_discs if p.get_alpha() > 0.5]  # at the end
     assert sorted(p.radius for p in obstacles) == pytest.approx(sorted(radii))
+    (moving_start,) = [p for p in grey_discs if p.get_alpha() < 0.5]  # obstacle 2 moves
+    assert moving_start.center == pytest.approx(tuple(scene.obstacles[0, 2]))
+    assert moving_start.radius == pytest.approx(radii[2])
     assert len(by_label(ax, T.L_OBSTACLE)) == 1
     ends = scene.obstacles[-1]
     for p in obstacles:

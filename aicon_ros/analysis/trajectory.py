@@ -8,10 +8,11 @@ A panel draws a :class:`Scene` (world frame, equal aspect):
 - the target's path (dashed) and the target as a circle of its true radius at the end, a
   fainter one at the start when its size changed;
 - the d* ring around the final target (where the robot should be);
-- every obstacle as a filled circle of its radius (at the end; its path when it moves) and a
-  dashed ring at radius + d_safety: E6's safety goal is on the clearance of the robot's centre
-  from the obstacle's *surface* (config/models/e6_obstacles.yaml), so that ring is what the
-  robot's centre should stay outside of;
+- every obstacle as a filled circle of its radius at the end (a moving one also its path and a
+  fainter circle at the start) and a dashed ring at radius + d_safety: E6's safety goal is on
+  the clearance of the robot's centre from the obstacle's *surface*
+  (config/models/e6_obstacles.yaml), so that ring is what the robot's centre should stay
+  outside of;
 - with a restricted field of view (E4), the cone heading ± half_fov at :data:`FOV_INSTANTS`
   (fractions of the episode), as wedges of radius ``FOV_REACH`` · d*.
 
@@ -141,8 +142,10 @@ def draw_trajectory(ax, scene: Scene, title=None, legend=True, fontsize=6, axis_
     # obstacles first (underneath the paths)
     for i in range(scene.n_obstacles):
         track, r = scene.obstacles[:, i], float(scene.obstacle_radius[i])
-        if np.ptp(track, axis=0).max() > 1e-9:
+        if np.ptp(track, axis=0).max() > 1e-9:  # a moving one: its path and where it began
             ax.plot(track[:, 0], track[:, 1], color=OBSTACLE, lw=0.6, ls="-")
+            ax.add_patch(Circle(tuple(track[0]), r, facecolor=OBSTACLE, edgecolor="none",
+                                alpha=0.2))
         first = i == 0
         ax.add_patch(Circle(tuple(track[-1]), r, facecolor=OBSTACLE, edgecolor="none",
                             alpha=0.6, label=L_OBSTACLE if first else None))
