@@ -32,7 +32,7 @@ def suite_grid(results, path, scenarios):
     n = len(results)
     cols = min(6, n)
     rows = -(-n // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.7 * rows + 0.4), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.7 * rows), squeeze=False)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     legend = {}
@@ -48,9 +48,13 @@ def suite_grid(results, path, scenarios):
             ax.set_facecolor("#fbe3e3")
         for handle, label in zip(*ax.get_legend_handles_labels()):
             legend.setdefault(label, handle)
-    fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=len(legend),
-               fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.35 / (2.7 * rows + 0.4), 1, 1))
+    # one legend row holds about two entries per panel column
+    ncol = max(1, min(len(legend), 2 * cols))
+    legend_rows = -(-len(legend) // ncol)
+    fig.set_figheight(2.7 * rows + 0.25 * legend_rows + 0.1)
+    fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=ncol, fontsize=7,
+               frameon=False)
+    fig.tight_layout(rect=(0, (0.25 * legend_rows + 0.1) / fig.get_figheight(), 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
