@@ -35,3 +35,22 @@ def test_the_field_of_view_comes_from_the_scenario():
     sc = plan("e4_fov", "--no-record").scenario
     assert half == pytest.approx(0.5 * float(sc.params.fov))
     assert not any("half_fov" in a for a in plan("base", "--no-record").commands["aicon_node"])
+
+
+def test_the_trajectory_panel_gets_the_runs_margin_and_field_of_view(tmp_path):
+    """run.png's panel: the model's d_safety (or the --ros-args override), the scenario's or the
+    camera's half field of view; the recorder writes them into the bag for aicon-analyze."""
+    import math
+
+    p = plan("e6_obstacles", "--out", str(tmp_path / "a"))
+    assert (p.d_safety, p.half_fov) == (0.6, None)
+    assert p.record  # aicon-bag is installed next to the tests' interpreter
+    rec = p.commands["recorder"]
+    custom = [rec[i + 1] for i, a in enumerate(rec) if a == "--custom"]
+    assert {"d_safety=0.6", "half_fov=none", f"scenario_file={p.scenario_path}"} <= set(custom)
+    assert plan("e6_obstacles", "--no-record", "--ros-args", "-p",
+                "model_params.d_safety:=0.9").d_safety == 0.9
+    assert plan("e4_fov", "--no-record").half_fov == pytest.approx(math.radians(45.0))
+    p = plan("base", "--no-record", "--vision", "--camera-fov", "100")
+    assert (p.d_safety, p.half_fov) == (None, pytest.approx(math.radians(50.0)))
+    assert plan("e6_obstacles", "--no-record", "--controller", "parallax_only").d_safety is None

@@ -291,8 +291,9 @@ def document(command, vers, walls, a, b, c, fig_dir):
         lines += ["", "## C. Generalisation (scenario suite)", "",
                   f"{c['trials']} trials per scenario, each run with the model that covers it "
                   "and judged by the criterion its file declares (`config/scenarios/*.yaml`). "
-                  "Panels: the median trial's trajectory (colour: time), target path and size, "
-                  "d* circle, obstacles with the safety margin, field-of-view cone.", "",
+                  "Panels: the median trial's trajectory (start ○, end □), target path and true "
+                  "radius, d* ring, obstacles with their radii and the safety margin (dashed: "
+                  "radius + d_safety), field-of-view cone at the start, middle and end.", "",
                   f"![generalisation]({fig_dir}/generalisation.png)", "",
                   "| scenario | model | task error [m] | worst trial [m] | estimate error [m] | "
                   "NEES | outside 3σ | collisions | result |", "|---|---|---|---|---|---|---|---|"

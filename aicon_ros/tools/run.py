@@ -21,7 +21,9 @@ waits for ``episode_end`` (progress bar on ground-truth steps), stops everything
 flushes everything), and writes into DIR (default
 ``results/<scenario>-<model or controller>-<time>/``): ``bag/`` (rosbag2 MCAP), ``run.png`` and
 ``summary.json`` (both from :mod:`aicon_ros.analysis`, read from the bag, or from what the
-runner itself received with ``--no-record``) and the processes' logs.
+runner itself received with ``--no-record``) and the processes' logs. The run.png trajectory
+panel draws the scenario file's obstacles, the model's safety margin and the field of view
+(:mod:`aicon_ros.analysis.trajectory`); the bag's custom_data names them for aicon-analyze.
 """
 
 from __future__ import annotations
