@@ -15,6 +15,7 @@ import math
 import os
 import signal
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -29,7 +30,6 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-SENSOR = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SIM_MAX_NS = 10**12  # sim stamps start at 1 s; wall-clock stamps (zero commands) are ~1e18
@@ -70,7 +70,8 @@ class Probe:
         self.stats = []  # episode_stats values dicts
         n.create_subscription(TwistStamped, f"{ns}/cmd_vel", self._on_cmd, RELIABLE)
         n.create_subscription(TwistStamped, f"{ns}/velocity",
-                              lambda m: self.vel_stamps.append(stamp_ns(m.header.stamp)), SENSOR)
+                              lambda m: self.vel_stamps.append(stamp_ns(m.header.stamp)),
+                              RELIABLE)  # lossless: commands are checked against it
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 50)
         n.create_subscription(DiagnosticStatus, f"{ns}/episode_stats",
                               lambda m: self.stats.append({kv.key: kv.value for kv in m.values}),
@@ -143,7 +144,8 @@ def test_aicon_node_survives_its_inputs_stopping_and_restarting(graph):
     # the timeout as the node documents it: ERROR on inputs, zero commands, then quiet
     p.until(lambda: p.timeout_state() == "quiet", 30, "the input timeout to go quiet", (node,))
     level, message, _ = p.inputs[-1]
-    assert level == DiagnosticStatus.ERROR[0] and message.startswith("input timeout (quiet)"), message
+    assert level == ord(DiagnosticStatus.ERROR), (level, message)
+    assert message.startswith("input timeout (quiet)"), message
     quiet_at = len(p.cmds)
     zeros = [c for s, c in p.cmds[killed_at:] if s >= SIM_MAX_NS]
     assert 1 <= len(zeros) <= STOP_TICKS, zeros
@@ -169,6 +171,7 @@ def test_aicon_node_survives_its_inputs_stopping_and_restarting(graph):
     assert all_finite(p.cmds)
     log = node.output()
     assert "input stamps jumped back" in log and "inputs back: control resumes" in log, log
+    assert "[ERROR]" not in log, log
 
 
 def test_nodes_survive_the_recorder_dying_and_a_new_one(graph, tmp_path):
@@ -187,71 +190,73 @@ def test_nodes_survive_the_recorder_dying_and_a_new_one(graph, tmp_path):
     topics = graph_topics(load_scenario(resolve_scenario_path("base")), ns)
 
     def recorder(name):
-        bag, ready = tmp_path / name, tmp_path / f"{name}.ready"
+        bag = tmp_path / name
         cmd = [script("aicon-bag"), "record", *(f"{t}:{typ}" for t, typ in topics),
-               "-o", str(bag), "--ready-file", str(ready), "--flush-interval", "0.2",
-               "--ros-args", "-p", "use_sim_time:=true"]
-        return bag, ready, stack.enter_context(spawn(cmd))
+               "-o", str(bag), "--flush-interval", "0.2", "--ros-args", "-p", "use_sim_time:=true"]
+        return bag, stack.enter_context(spawn(cmd))
 
-    bag1, ready1, rec1 = recorder("bag1")
-    wait_for(lambda: ready1.exists() or rec1.poll() is not None, START_UP, what="recorder 1")
-    assert rec1.poll() is None, rec1.output()
+    names = [f"{ns}/cmd_vel", f"{ns}/velocity", f"{ns}/ground_truth/robot"]
+    bag1, rec1 = recorder("bag1")
     node = stack.enter_context(spawn(node_cmd(ns, "use_sim_time:=true")))
     sim = stack.enter_context(spawn(sim_cmd(ns, "episode_steps:=100000")))
     nodes = (node, sim)
     p.until(lambda: len(p.cmds) >= 20, START_UP, "commands", (*nodes, rec1))
-    # kill it only once a chunk with the commands in it is on disk
-    p.until(lambda: "/".join((ns, "cmd_vel")) in flushed_topics(bag1), 60,
+    # kill it only once a chunk with commands in it is on disk
+    p.until(lambda: flushed_counts(bag1)[names[0]], 60,
             "a flushed chunk with commands in bag 1", (*nodes, rec1))
+    on_disk = flushed_counts(bag1)  # at least this much must survive the kill
     os.killpg(rec1.pid, signal.SIGKILL)
     rec1.wait(timeout=10)
     killed_at = len(p.cmds)
     p.until(lambda: len(p.cmds) >= killed_at + 20, 60, "commands after the kill", nodes)
 
-    bag2, ready2, rec2 = recorder("bag2")
-    p.until(lambda: ready2.exists(), START_UP, "recorder 2", (*nodes, rec2))
-    started_at = len(p.cmds)
-    p.until(lambda: len(p.cmds) >= started_at + 40, 60, "commands while recording bag 2",
-            (*nodes, rec2))
+    bag2, rec2 = recorder("bag2")
+    # "ready" means subscribed; matching the publishers can take seconds more under load
+    p.until(lambda: min(flushed_counts(bag2)[t] for t in names) >= 10, START_UP,
+            "10 messages of each topic flushed into bag 2", (*nodes, rec2))
     os.killpg(rec2.pid, signal.SIGINT)  # a clean stop: the bag is closed
     wait_for(lambda: rec2.poll() is not None, 30, what="recorder 2 to exit")
     assert rec2.returncode == 0, rec2.output()
     for proc in nodes:
         assert proc.poll() is None, proc.output()
+        assert "[ERROR]" not in proc.output(), proc.output()
     assert all_finite(p.cmds)
-    probe_stamps = {s for s, _ in p.cmds}
+
+    def probe_has(stamps):  # the bag may have a command that the probe still has to take
+        p.until(lambda: set(stamps) <= {s for s, _ in p.cmds}, 30, "the bag's commands", nodes)
 
     # bag 2: finalised, readable, the graph's traffic of its time and nothing older
     assert (bag2 / "metadata.yaml").exists() and not needs_repair(bag2)
-    names = [f"{ns}/cmd_vel", f"{ns}/velocity", f"{ns}/ground_truth/robot"]
     got2 = read_topics(bag2, names)
     assert all(len(got2[t]) >= 10 for t in names), {t: len(v) for t, v in got2.items()}
     cmd2 = [stamp_ns(m.header.stamp) for _, m in got2[f"{ns}/cmd_vel"]]
-    assert set(cmd2) <= probe_stamps
+    probe_has(cmd2)
 
     # bag 1: what a SIGKILLed recorder leaves (docstring of aicon_ros.bag.recorder)
     assert not (bag1 / "metadata.yaml").exists() and needs_repair(bag1)
     report = repair(bag1, tmp_path / "bag1_repaired")
     assert report.total > 0, report.text()
+    assert all(report.messages.get(t, 0) >= n for t, n in on_disk.items()), (on_disk, report)
     got1 = read_topics(tmp_path / "bag1_repaired", names)
     cmd1 = [stamp_ns(m.header.stamp) for _, m in got1[f"{ns}/cmd_vel"]]
-    assert cmd1 and set(cmd1) <= probe_stamps
+    assert cmd1
+    probe_has(cmd1)
     assert max(cmd1) < min(cmd2), "bag 1 ends before bag 2 begins (sim time goes on)"
 
 
-def flushed_topics(bag: Path) -> set[str]:
-    """Topics with a message in a completed chunk of the (still written) MCAP under `bag`."""
+def flushed_counts(bag: Path) -> Counter:
+    """Messages per topic in the completed chunks of the (still written) MCAP under `bag`."""
     from mcap.records import Channel, Message
     from mcap.stream_reader import StreamReader
 
-    found, channels = set(), {}
+    found, channels = Counter(), {}
     for path in bag.glob("*.mcap"):
         with open(path, "rb") as fh, contextlib.suppress(Exception):  # stops at the cut
             for record in StreamReader(fh, skip_magic=False).records:
                 if isinstance(record, Channel):
                     channels[record.id] = record.topic
                 elif isinstance(record, Message) and record.channel_id in channels:
-                    found.add(channels[record.channel_id])
+                    found[channels[record.channel_id]] += 1
     return found
 
 
@@ -290,3 +295,4 @@ def test_reset_called_100_times_in_real_time(graph):
     assert all_finite(p.cmds)
     for proc in nodes:
         assert proc.poll() is None, proc.output()
+        assert "[ERROR]" not in proc.output(), proc.output()
