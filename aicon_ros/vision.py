@@ -33,7 +33,10 @@ objects read by field name (rclpy's or rosbags').
   belongs to the newest CameraInfo (one per image), whichever of the two arrives first. A frame
   whose box does not come before the next CameraInfo or within ``detection_timeout`` is
   published as not visible. A frame stamp equal to the last one published is a re-send: the
-  same output again, not filtered twice.
+  same output again, not filtered twice. An older stamp is dropped (``out_of_order``), except
+  that after ``reset_after_out_of_order`` older stamps in a row the camera counts as restarted
+  (a new driver or simulator, a bag loop: its clock started again): the stamp is taken as the
+  new time base and the rate filters restart (``time_reset``), as aicon_node does.
 """
 
 from __future__ import annotations
@@ -67,6 +70,8 @@ VISION_PARAMS = (
     P("qos_reliability", "best_effort", "input subscriptions: 'best_effort' (sensor data) or "
       "'reliable'", choices=("best_effort", "reliable"), read_only=True),
     P("qos_depth", 5, "input subscription queue depth", 1, 1000, read_only=True),
+    P("reset_after_out_of_order", 5, "consecutive older frame stamps after which the camera "
+      "counts as restarted (new time base, rate filters restart)", 1, 100000),
 )
 # aicon-vision reads them at start-up only: all read-only, so a runtime set is refused, not ignored
 VISION_PARAMS = tuple(replace(p, read_only=True) for p in VISION_PARAMS)
@@ -293,8 +298,9 @@ class VisionFrontEnd:
 
     ``process(stamp_ns, box)`` with a RegionOfInterest-like ``box`` or None returns a dict of
     channel values (``target/theta`` ...) and their ``:var`` entries plus ``visible``; None
-    for a stamp older than the last one (dropped). A stamp equal to the last returns the same
-    result (re-send)."""
+    for a stamp older than the last one (dropped), unless it is the
+    ``reset_after_out_of_order``-th older one in a row (the camera restarted its clock: taken,
+    ``time_reset`` counted). A stamp equal to the last returns the same result (re-send)."""
 
     def __init__(self, camera: Pinhole, cfg: dict):
         self.camera = camera
@@ -302,7 +308,9 @@ class VisionFrontEnd:
         self._filters = {ch: RateFilter(cfg["rate_process_noise"], cfg["rate_prior_std"],
                                         cfg["max_gap"]) for ch in ("theta", "phi")}
         self.last = None  # (stamp_ns, result)
-        self.counts = {"visible": 0, "lost": 0, "resent": 0, "out_of_order": 0}
+        self.counts = {"visible": 0, "lost": 0, "resent": 0, "out_of_order": 0,
+                       "time_reset": 0}
+        self._older_in_a_row = 0
 
     def process(self, stamp_ns: int, box):
         if self.last is not None:
@@ -310,8 +318,16 @@ class VisionFrontEnd:
                 self.counts["resent"] += 1
                 return self.last[1]
             if stamp_ns < self.last[0]:
-                self.counts["out_of_order"] += 1
-                return None
+                self._older_in_a_row += 1
+                if self._older_in_a_row < self.cfg["reset_after_out_of_order"]:
+                    self.counts["out_of_order"] += 1
+                    return None
+                # Dropping for ever would starve the controller until the new clock passes
+                # the old one (seen with a restarted sim_node): start a new time base.
+                self.counts["time_reset"] += 1
+                for f in self._filters.values():
+                    f.reset()
+        self._older_in_a_row = 0
         c = self.cfg
         m = None if box is None else self.camera.measure(
             box, c["pixel_noise"], c["border_margin"], c["min_box_width"])

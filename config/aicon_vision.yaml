@@ -29,3 +29,6 @@
     qos_reliability: best_effort
     # input subscription queue depth. Range [1, 1000].
     qos_depth: 5
+    # consecutive older frame stamps after which the camera counts as restarted (new time base,
+    # rate filters restart). Range [1, 100000].
+    reset_after_out_of_order: 5

@@ -1,7 +1,8 @@
 """Long-running nodes survive their surroundings (issue 11, item 5), against real processes:
-sim_node in real-time mode, aicon_node, the recorder.
+sim_node in real-time mode, aicon_node, aicon-vision, the recorder.
 
-1. the inputs stop (sim_node SIGKILLed) and come back (a new sim_node, its clock restarted);
+1. the inputs stop (sim_node SIGKILLed) and come back (a new sim_node, its clock restarted),
+   for aicon_node and aicon-vision; sim_node's own input (aicon_node) is killed and restarted;
 2. the recorder is SIGKILLed and a new one records a new bag;
 3. sim_node's ``reset`` is called 100 times while the graph runs in real time.
 
@@ -23,8 +24,10 @@ from rosenv import require_rclpy, ros_node, script, spawn, wait_for
 
 rclpy = require_rclpy()
 
+from aicon_msgs.msg import VisualMeasurementArray  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import TwistStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
@@ -35,6 +38,8 @@ LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 SIM_MAX_NS = 10**12  # sim stamps start at 1 s; wall-clock stamps (zero commands) are ~1e18
 START_UP = 120.0  # s: compile + discovery, two cores shared with anything else
 STOP_TICKS = 10  # aicon_node's default stop_ticks
+STEP_NS = 50_000_000  # the base scenario's dt
+VISUAL = "visual_measurements"
 
 
 def sim_cmd(ns, *params):
@@ -68,6 +73,11 @@ class Probe:
         self.vel_stamps = []  # what sim_node published on velocity, in arrival order
         self.inputs = []  # aicon_node's "inputs" diagnostics: (level, message, values)
         self.stats = []  # episode_stats values dicts
+        self.vision = []  # stamps aicon-vision published (on vision/visual_measurements)
+        self.truth = []  # (stamp, (vx, vy)) of sim_node's ground_truth/robot
+        n.create_subscription(VisualMeasurementArray, f"{ns}/vision/{VISUAL}",
+                              lambda m: self.vision.append(stamp_ns(m.header.stamp)), RELIABLE)
+        n.create_subscription(Odometry, f"{ns}/ground_truth/robot", self._on_truth, RELIABLE)
         n.create_subscription(TwistStamped, f"{ns}/cmd_vel", self._on_cmd, RELIABLE)
         n.create_subscription(TwistStamped, f"{ns}/velocity",
                               lambda m: self.vel_stamps.append(stamp_ns(m.header.stamp)),
@@ -81,6 +91,10 @@ class Probe:
     def _on_cmd(self, m):
         t = m.twist
         self.cmds.append((stamp_ns(m.header.stamp), (t.linear.x, t.linear.y, t.angular.z)))
+
+    def _on_truth(self, m):
+        v = m.twist.twist.linear
+        self.truth.append((stamp_ns(m.header.stamp), (v.x, v.y)))
 
     def _on_diag(self, arr):
         for s in arr.status:
@@ -123,26 +137,33 @@ def graph():
         yield stack, probe
 
 
-def test_aicon_node_survives_its_inputs_stopping_and_restarting(graph):
-    """Wall clock (as on a robot): sim_node is killed, aicon_node times out by its documented
-    rule (at most stop_ticks zero commands, then silence; diagnostics ERROR "input timeout"),
-    then a new sim_node (its clock starting again at 1 s) is answered by the same aicon_node."""
+def test_nodes_survive_their_inputs_stopping_and_restarting(graph):
+    """Wall clock (as on a robot). sim_node (with its camera) is killed: aicon_node times out by
+    its documented rule (at most stop_ticks zero commands, then silence; diagnostics ERROR "input
+    timeout"), aicon-vision waits; a new sim_node (its clock back at 1 s) is answered by both.
+    Then aicon_node is killed: sim_node steps on with the robot stopped (command_timeout) and
+    follows a new aicon_node."""
     stack, ros_probe = graph
     ns = "/survive_inputs"
     p = Probe(ros_probe, ns)
+    sim = ("camera:=true",)
+    vision = [script("aicon-vision"), "--ros-args", "-r", f"__ns:={ns}",
+              "-r", f"{VISUAL}:=vision/{VISUAL}"]  # beside sim_node's own, watched only
     node = stack.enter_context(spawn(node_cmd(ns)))
-    sim1 = stack.enter_context(spawn(sim_cmd(ns)))
-    p.until(lambda: len(p.sim_commands()) >= 20, START_UP, "commands answering sim_node",
-            (node, sim1))
+    sim1 = stack.enter_context(spawn(sim_cmd(ns, *sim)))
+    front = stack.enter_context(spawn(vision))
+    p.until(lambda: len(p.sim_commands()) >= 20 and len(p.vision) >= 20, START_UP,
+            "commands and vision output from sim_node", (node, sim1, front))
     first = p.sim_commands()
-    assert increasing([s for s, _ in first])
+    assert increasing([s for s, _ in first]) and increasing(p.vision)
     assert any(abs(v) > 1e-3 for _, c in first for v in c), "the robot was never commanded"
 
     os.killpg(sim1.pid, signal.SIGKILL)
     sim1.wait(timeout=10)
     killed_at = len(p.cmds)
     # the timeout as the node documents it: ERROR on inputs, zero commands, then quiet
-    p.until(lambda: p.timeout_state() == "quiet", 30, "the input timeout to go quiet", (node,))
+    p.until(lambda: p.timeout_state() == "quiet", 30, "the input timeout to go quiet",
+            (node, front))
     level, message, _ = p.inputs[-1]
     assert level == ord(DiagnosticStatus.ERROR), (level, message)
     assert message.startswith("input timeout (quiet)"), message
@@ -152,14 +173,14 @@ def test_aicon_node_survives_its_inputs_stopping_and_restarting(graph):
     assert all(c == (0.0, 0.0, 0.0) for c in zeros), zeros
     # quiet means silent: a few more diagnostics periods without a single command
     seen = len(p.inputs)
-    p.until(lambda: len(p.inputs) >= seen + 3, 30, "diagnostics while quiet", (node,))
+    p.until(lambda: len(p.inputs) >= seen + 3, 30, "diagnostics while quiet", (node, front))
     assert len(p.cmds) == quiet_at and p.timeout_state() == "quiet"
 
-    # a new sim_node: same topics, its clock back at 1 s (the node's time-reset rule)
-    vel_before = len(p.vel_stamps)
-    sim2 = stack.enter_context(spawn(sim_cmd(ns)))
-    p.until(lambda: len(p.sim_commands(quiet_at)) >= 20, START_UP,
-            "commands answering the new sim_node", (node, sim2))
+    # a new sim_node: same topics, its clock back at 1 s (the nodes' time-reset rules)
+    vel_before, vision_before = len(p.vel_stamps), len(p.vision)
+    sim2 = stack.enter_context(spawn(sim_cmd(ns, *sim)))
+    p.until(lambda: len(p.sim_commands(quiet_at)) >= 20 and len(p.vision) >= vision_before + 20,
+            START_UP, "commands and vision output from the new sim_node", (node, sim2, front))
     resumed = p.sim_commands(quiet_at)
     stamps = [s for s, _ in resumed]
     assert increasing(stamps)
@@ -167,11 +188,37 @@ def test_aicon_node_survives_its_inputs_stopping_and_restarting(graph):
     assert set(stamps) <= set(p.vel_stamps[vel_before:]), "commands not answering sim_node 2"
     assert stamps[0] < first[-1][0], "the new sim_node's clock restarted: stamps went back"
     assert any(abs(v) > 1e-3 for _, c in resumed for v in c)
+    seen_again = p.vision[vision_before:]
+    assert increasing(seen_again) and seen_again[0] < first[-1][0], seen_again[:8]
     p.until(lambda: p.timeout_state() == "active", 30, "diagnostics back to active", (node,))
-    assert all_finite(p.cmds)
     log = node.output()
     assert "input stamps jumped back" in log and "inputs back: control resumes" in log, log
     assert "[ERROR]" not in log, log
+
+    # aicon_node dies: sim_node goes on stepping, the robot stopped after command_timeout
+    os.killpg(node.pid, signal.SIGKILL)
+    node.wait(timeout=10)
+    last_cmd = max(s for s, _ in p.sim_commands())
+    stopped_from = last_cmd + int(0.5e9) + 2 * STEP_NS  # sim_node's default command_timeout
+
+    def stopped_steps():
+        return [v for t, v in p.truth if t > stopped_from]
+    p.until(lambda: len(stopped_steps()) >= 10, 30, "sim_node stepping without commands",
+            (sim2, front))
+    assert all(abs(vx) < 1e-9 and abs(vy) < 1e-9 for vx, vy in stopped_steps()), stopped_steps()
+    # and a new aicon_node takes over
+    node2 = stack.enter_context(spawn(node_cmd(ns)))
+    after = len(p.cmds)
+    p.until(lambda: len(p.sim_commands(after)) >= 20, START_UP, "commands of a new aicon_node",
+            (node2, sim2, front))
+    taken_over = [s for s, _ in p.sim_commands(after)]
+    assert increasing(taken_over) and taken_over[0] > last_cmd
+    assert set(taken_over) <= set(p.vel_stamps[vel_before:])
+    p.until(lambda: any(abs(v[0]) + abs(v[1]) > 1e-3 for t, v in p.truth if t > taken_over[0]),
+            30, "the robot moving again", (node2, sim2))
+    assert all_finite(p.cmds)
+    for proc in (sim2, front, node2):
+        assert "[ERROR]" not in proc.output(), proc.output()
 
 
 def test_nodes_survive_the_recorder_dying_and_a_new_one(graph, tmp_path):
@@ -289,7 +336,7 @@ def test_reset_called_100_times_in_real_time(graph):
     last = next(s for s in p.stats if s.get("episode") == "100")
     assert int(last["steps"]) == steps and int(last["first_stamp_ns"]) == t_last, last
     # and aicon_node answered it
-    answered = [s for s, _ in p.cmds[before:] if t_last <= s <= t_last + steps * 50_000_000]
+    answered = [s for s, _ in p.cmds[before:] if t_last <= s <= t_last + steps * STEP_NS]
     assert len(answered) >= steps // 2, (len(answered), steps)
     assert increasing(answered)
     assert all_finite(p.cmds)

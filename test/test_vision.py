@@ -129,7 +129,27 @@ def test_front_end_visible_lost_resent_out_of_order():
     assert not any(mask.values()) and math.isnan(values["target/theta"])
     values, mask = measurement_channels(first)
     assert all(mask.values()) and values["target/phi:var"] > 0.0
-    assert fe.counts == {"visible": 1, "lost": 1, "resent": 1, "out_of_order": 1}
+    assert fe.counts == {"visible": 1, "lost": 1, "resent": 1, "out_of_order": 1,
+                         "time_reset": 0}
+
+
+def test_front_end_takes_a_restarted_camera_clock_after_reset_after_older_stamps():
+    fe = VisionFrontEnd(CAM, dict(CFG, reset_after_out_of_order=3))
+    box = roi(CAM.box(0.2, 0.3))
+    for k in range(10):  # a first camera run up to 1.45 s; the rate filter is warm
+        fe.process(1_000_000_000 + k * 50_000_000, box)
+    # the camera restarts at 1 s: two frames dropped, the third is the new time base
+    assert fe.process(1_000_000_000, box) is None
+    assert fe.process(1_050_000_000, box) is None
+    again = fe.process(1_100_000_000, box)
+    assert again["visible"] and fe.counts["time_reset"] == 1 and fe.counts["out_of_order"] == 2
+    assert again["target/theta_dot:var"] == pytest.approx(CFG["rate_prior_std"] ** 2)
+    assert fe.process(1_150_000_000, box)["visible"]  # and goes on from there
+    # older stamps that are not in a row do not add up to a reset
+    fe.process(1_000_000_000, box)
+    fe.process(1_200_000_000, box)
+    fe.process(1_000_000_000, box)
+    assert fe.counts["time_reset"] == 1 and fe.counts["out_of_order"] == 4
 
 
 def test_params_yaml_has_every_key_commented_with_the_declared_default():

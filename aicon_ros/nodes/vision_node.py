@@ -86,11 +86,15 @@ class VisionNode(Node):
 
     def _publish(self, frames):
         for stamp, box in frames:
+            resets = self.front.counts["time_reset"]
             result = self.front.process(stamp, box)
             if result is None:  # older than the last frame
                 self.get_logger().warning("camera frame out of order: dropped",
                                           throttle_duration_sec=5.0)
                 continue
+            if self.front.counts["time_reset"] != resets:
+                self.get_logger().warning("camera stamps jumped back: source restarted its "
+                                          "clock; rate filters restarted")
             values, mask = measurement_channels(result)
             arr = VisualMeasurementArray()
             msgs.set_header(arr.header, stamp, self.p["frame_id"])
