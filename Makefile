@@ -120,7 +120,7 @@ STRESS_LOAD ?= $(shell nproc)
 STRESS_TESTS ?= test/test_graph.py test/test_graph_diagnosis.py test/test_bag_graph.py \
 	test/test_bag_ros.py test/test_aicon_node_ros.py test/test_sim_node.py \
 	test/test_replay_determinism.py test/test_cli.py test/test_baseline_controllers.py \
-	test/test_setup_shell.py test/test_markers.py test/test_vision.py
+	test/test_setup_shell.py test/test_markers.py test/test_vision.py test/test_survival.py
 stress-test: $(STAMPS)/package
 	@export AICON_REQUIRE_ROS=1; log=$$(mktemp -d)/stress; loads=(); \
 	for i in $$(seq $(STRESS_LOAD)); do $(PY) -c 'while True: pass' & loads+=($$!); done; \
