@@ -184,8 +184,10 @@ def test_nodes_survive_their_inputs_stopping_and_restarting(graph):
     resumed = p.sim_commands(quiet_at)
     stamps = [s for s, _ in resumed]
     assert increasing(stamps)
-    # they answer the new inputs: every stamp is one the new sim_node published
-    assert set(stamps) <= set(p.vel_stamps[vel_before:]), "commands not answering sim_node 2"
+    # they answer the new inputs: every stamp is one the new sim_node published (its velocity
+    # message may reach the probe after the command that answers it)
+    p.until(lambda: set(stamps) <= set(p.vel_stamps[vel_before:]), 30,
+            "commands answering sim_node 2's stamps", (node, sim2))
     assert stamps[0] < first[-1][0], "the new sim_node's clock restarted: stamps went back"
     assert any(abs(v) > 1e-3 for _, c in resumed for v in c)
     seen_again = p.vision[vision_before:]
@@ -213,7 +215,8 @@ def test_nodes_survive_their_inputs_stopping_and_restarting(graph):
             (node2, sim2, front))
     taken_over = [s for s, _ in p.sim_commands(after)]
     assert increasing(taken_over) and taken_over[0] > last_cmd
-    assert set(taken_over) <= set(p.vel_stamps[vel_before:])
+    p.until(lambda: set(taken_over) <= set(p.vel_stamps[vel_before:]), 30,
+            "the new aicon_node answering sim_node 2's stamps", (node2, sim2))
     p.until(lambda: any(abs(v[0]) + abs(v[1]) > 1e-3 for t, v in p.truth if t > taken_over[0]),
             30, "the robot moving again", (node2, sim2))
     assert all_finite(p.cmds)
