@@ -109,9 +109,9 @@ class Probe:
             return predicate()
         return self.probe.spin_until(check, timeout, what)
 
-    def sim_commands(self, since=0):
-        """Commands from index `since` on that answer a sim stamp (not the watchdog's zeros)."""
-        return [c for c in self.cmds[since:] if c[0] < SIM_MAX_NS]
+    def sim_commands(self, since=0, until=None):
+        """Commands [since:until] that answer a sim stamp (not the watchdog's zeros)."""
+        return [c for c in self.cmds[since:until] if c[0] < SIM_MAX_NS]
 
     def timeout_state(self):
         return self.inputs[-1][2].get("timeout_state") if self.inputs else None
@@ -167,13 +167,16 @@ def test_nodes_survive_their_inputs_stopping_and_restarting(graph):
     level, message, _ = p.inputs[-1]
     assert level == ord(DiagnosticStatus.ERROR), (level, message)
     assert message.startswith("input timeout (quiet)"), message
+
+    def diagnostics_later(n=3):  # n more diagnostics periods
+        seen = len(p.inputs)
+        p.until(lambda: len(p.inputs) >= seen + n, 30, "diagnostics while quiet", (node, front))
+    diagnostics_later()  # the last zero command is surely in
     quiet_at = len(p.cmds)
     zeros = [c for s, c in p.cmds[killed_at:] if s >= SIM_MAX_NS]
     assert 1 <= len(zeros) <= STOP_TICKS, zeros
     assert all(c == (0.0, 0.0, 0.0) for c in zeros), zeros
-    # quiet means silent: a few more diagnostics periods without a single command
-    seen = len(p.inputs)
-    p.until(lambda: len(p.inputs) >= seen + 3, 30, "diagnostics while quiet", (node, front))
+    diagnostics_later()  # quiet means silent
     assert len(p.cmds) == quiet_at and p.timeout_state() == "quiet"
 
     # a new sim_node: same topics, its clock back at 1 s (the nodes' time-reset rules)
@@ -200,11 +203,10 @@ def test_nodes_survive_their_inputs_stopping_and_restarting(graph):
     # aicon_node dies: sim_node goes on stepping, the robot stopped after command_timeout
     os.killpg(node.pid, signal.SIGKILL)
     node.wait(timeout=10)
-    last_cmd = max(s for s, _ in p.sim_commands())
-    stopped_from = last_cmd + int(0.5e9) + 2 * STEP_NS  # sim_node's default command_timeout
 
-    def stopped_steps():
-        return [v for t, v in p.truth if t > stopped_from]
+    def stopped_steps():  # the last command may still be on its way to the probe: look again
+        stopped_from = max(s for s, _ in p.sim_commands()) + int(0.5e9) + 2 * STEP_NS
+        return [v for t, v in p.truth if t > stopped_from]  # 0.5 s: default command_timeout
     p.until(lambda: len(stopped_steps()) >= 10, 30, "sim_node stepping without commands",
             (sim2, front))
     assert all(abs(vx) < 1e-9 and abs(vy) < 1e-9 for vx, vy in stopped_steps()), stopped_steps()
@@ -214,7 +216,7 @@ def test_nodes_survive_their_inputs_stopping_and_restarting(graph):
     p.until(lambda: len(p.sim_commands(after)) >= 20, START_UP, "commands of a new aicon_node",
             (node2, sim2, front))
     taken_over = [s for s, _ in p.sim_commands(after)]
-    assert increasing(taken_over) and taken_over[0] > last_cmd
+    assert increasing(taken_over) and taken_over[0] > max(s for s, _ in p.sim_commands(0, after))
     p.until(lambda: set(taken_over) <= set(p.vel_stamps[vel_before:]), 30,
             "the new aicon_node answering sim_node 2's stamps", (node2, sim2))
     p.until(lambda: any(abs(v[0]) + abs(v[1]) > 1e-3 for t, v in p.truth if t > taken_over[0]),
