@@ -31,13 +31,15 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
+from aicon_ros.nodes.params import NODE_PARAM_BY_NAME  # noqa: E402
+
 CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SIM_MAX_NS = 10**12  # sim stamps start at 1 s; wall-clock stamps (zero commands) are ~1e18
 START_UP = 120.0  # s: compile + discovery, two cores shared with anything else
-STOP_TICKS = 10  # aicon_node's default stop_ticks
+STOP_TICKS = NODE_PARAM_BY_NAME["stop_ticks"].default  # the nodes run with their defaults
 STEP_NS = 50_000_000  # the base scenario's dt
 VISUAL = "visual_measurements"
 
@@ -63,8 +65,9 @@ def stamp_ns(stamp) -> int:
 
 
 class Probe:
-    """The test's side of the graph under namespace `ns`: commands, sim_node's velocity
-    stamps, aicon_node's input diagnostics, episode_stats and the reset client."""
+    """The test's side of the graph under namespace `ns` (reliable subscriptions, lossless):
+    commands, sim_node's velocity stamps and robot ground truth, aicon-vision's output stamps,
+    aicon_node's input diagnostics, episode_stats and the reset client."""
 
     def __init__(self, probe, ns):
         n = probe.node
@@ -314,8 +317,9 @@ def flushed_counts(bag: Path) -> Counter:
 
 def test_reset_called_100_times_in_real_time(graph):
     """sim_node's reset (std_srvs/Trigger) 100 times in a row while the graph runs in real time
-    on sim time: every call answers with the next episode, both nodes live on and never send a
-    non-finite command, and the last episode runs its episode_steps steps to episode_end."""
+    on sim time: every call answers with the next episode and aicon_node answers that episode,
+    both nodes live on and never send a non-finite command, and the last episode runs its
+    episode_steps steps to episode_end."""
     stack, ros_probe = graph
     ns = "/survive_reset"
     steps = 40
@@ -326,14 +330,14 @@ def test_reset_called_100_times_in_real_time(graph):
     p.until(lambda: len(p.cmds) >= 10, START_UP, "commands", nodes)
     assert p.reset.wait_for_service(timeout_sec=30)
 
-    answers = []
     for i in range(1, 101):
         resp = p.call_reset()
-        answers.append(resp.message)
         assert resp.success and resp.message.startswith(f"episode {i},"), (i, resp.message)
-        for proc in nodes:
-            assert proc.poll() is None, proc.output()
-    t_last = int(answers[-1].rsplit("t ", 1)[1].split()[0])  # "..., t <ns> ns"
+        t_last = int(resp.message.rsplit("t ", 1)[1].split()[0])  # "..., t <ns> ns"
+        # the reset published the new episode's first step: aicon_node answers it (or a later
+        # one) before the next call, so every reset lands in a running control loop
+        p.until(lambda t=t_last: p.cmds and p.cmds[-1][0] >= t, 30,
+                f"a command in episode {i}", nodes)
     before = len(p.cmds)
     # the last episode proceeds: step count from 0 to episode_steps, then episode_end
     p.until(lambda: any(s.get("episode") == "100" for s in p.stats), 60,
