@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 from aicon_ros.core import ekf, load_model, load_spec
 from aicon_ros.core.models import spec_from_dict, load_raw
-from aicon_ros.core.network import CompiledModel
+from aicon_ros.core.network import CompiledModel, NetworkState
 
 CHANNELS = ["vel", "target/theta", "target/phi", "target/theta_dot", "target/phi_dot"]
 
@@ -304,6 +304,40 @@ def test_noise_larger_than_reported_raises_the_noise_level_a_jump_does_not(base)
     assert np.exp(jump[-50:].max()) < 2.0, np.exp(jump[-50:])
     quiet = _bearing_noise_levels(base, lambda k: 0.02 * noise[k] / 0.1, ticks=60)
     assert np.all(quiet == 0.0) or np.exp(quiet.max()) < 1.5
+
+
+def test_rate_channels_share_their_sensors_noise_level_beyond_a_dead_zone(base):
+    """Departure from the paper (design.md "Core"): R3 and R4 (`noise_like: theta` / `phi`)
+    use the bearing's and the visual angle's adapted noise level, less
+    `shared_noise_deadzone`: a camera far noisier than it reports makes its rates noisier
+    too, the level's ordinary wander on a clean sensor leaves the rates as reported."""
+    params = base.default_params()
+    names = base.interconnection_names
+    n_e, n_i = len(base.estimator_names), len(names)
+    dz = float(params["shared_noise_deadzone"])
+    meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
+
+    def stds(theta_level, phi_level):
+        state = base.init_state(params)
+        adapt = np.asarray(state.adapt).copy()
+        adapt[n_e + n_i + names.index("theta")] = theta_level
+        adapt[n_e + n_i + names.index("phi")] = phi_level
+        state = NetworkState(mean=state.mean, cov=state.cov, action=state.action,
+                             adapt=jnp.asarray(adapt), blocks=base.blocks)
+        _, _, obs, _ = base.filter_fn(state, meas, ALL_VALID, params)
+        return {n: float(obs.std[k][0]) for k, n in enumerate(names)}
+
+    clean, quiet, loud = stds(0.0, 0.0), stds(0.5 * dz, 0.5 * dz), stds(dz + 2.0, dz + 1.0)
+    assert quiet["R3"] == pytest.approx(clean["R3"]) and quiet["R4"] == pytest.approx(clean["R4"])
+    assert quiet["theta"] == pytest.approx(clean["theta"] * np.exp(0.25 * dz))
+    assert loud["R3"] == pytest.approx(clean["R3"] * np.exp(1.0))
+    assert loud["R4"] == pytest.approx(clean["R4"] * np.exp(0.5))
+    assert loud["vel"] == pytest.approx(clean["vel"])
+    raw = load_raw("base")
+    bad = dict(raw, interconnections=[dict(i, noise_like="vel") if i["name"] == "R3" else i
+                                      for i in raw["interconnections"]])
+    with pytest.raises(ValueError, match="noise_like"):
+        CompiledModel(spec_from_dict(bad))
 
 
 def test_lookahead_horizon_holds_the_action_for_n_steps(base, moving_state):

@@ -178,6 +178,7 @@ def spec_from_dict(raw):
                 weight=_weighted_by(i),
                 floor=i.get("floor"),
                 adapt_noise=bool(i.get("adapt_noise", False)),
+                noise_like=i.get("noise_like"),
             )
             for i in raw["interconnections"]
         )

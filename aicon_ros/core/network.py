@@ -82,6 +82,9 @@ class InterconnectionSpec:
     # whether its sensor's noise level adapts (network._adapt_noise): only for a sensor
     # measured by a one-to-one constraint whose estimator is not driven by the command
     adapt_noise: bool = False
+    # name of an adapting interconnection whose noise level this one uses (a rate channel of
+    # the same sensor: a noisier camera makes its rates noisier too). None: its own level.
+    noise_like: str | None = None
 
 
 @dataclass(frozen=True)
@@ -273,6 +276,10 @@ class CompiledModel:
         self._ic_weight = [None if ic.weight is None else
                            self.slices[ic.weight[0]][0] + self.labels[ic.weight[0]]
                            .index(ic.weight[1]) for ic in spec.interconnections]
+        names = [ic.name for ic in spec.interconnections]
+        self._noise_src = np.asarray([j if ic.noise_like is None else names.index(ic.noise_like)
+                                      for j, ic in enumerate(spec.interconnections)],
+                                     dtype=np.int32)
         self.trace_count = 0  # incremented whenever a step function is traced (tests)
         defaults = {k: np.asarray(v, dtype=np.float64) for k, v in spec.params.items()}
         self.param_layout = layout_of(defaults)
@@ -331,6 +338,7 @@ class CompiledModel:
         positive = ["dt", "cov_floor", "measurement_bound", "state_bound", "innovation_gate"]
         positive += ["manoeuvre_level_min", "manoeuvre_level_max", "jump_gate"]
         positive += ["noise_level_max"]
+        positive += [k for k in ["shared_noise_deadzone"] if k in params]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
@@ -634,7 +642,12 @@ class CompiledModel:
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
         level, outlier, noise, prev, c_lag, c_sq = self._split_adapt(state.adapt)
         # the adapted noise level scales the variance used here and in the look-ahead
-        obs = Observed(obs.z, [std * jnp.exp(0.5 * noise[k]) for k, std in enumerate(obs.std)])
+        # a rate channel takes its sensor's level only beyond a dead zone: the level's
+        # ordinary wander (log level up to ~0.7 on clean sensors) would cost the rates their
+        # information exactly where a fleeing target needs it
+        shared = jnp.maximum(noise[self._noise_src] - params["shared_noise_deadzone"], 0.0)
+        used = jnp.where(self._noise_src == np.arange(len(self._noise_src)), noise, shared)
+        obs = Observed(obs.z, [std * jnp.exp(0.5 * used[k]) for k, std in enumerate(obs.std)])
         pm, pc = self._predict(mean, cov, state.action, params, level=level)
         mean, cov, applied, nis, beta, information, exceeded, sign = self._update(
             pm, pc, obs, enabled, params, innovation=True, outlier=outlier)
@@ -787,6 +800,14 @@ def _validate_spec(spec):
         for ch in ic.channels:
             if ch not in channels:
                 raise ValueError(f"interconnection {ic.name!r}: undeclared channel {ch!r}")
+    by_name = {ic.name: ic for ic in spec.interconnections}
+    for ic in spec.interconnections:
+        if ic.noise_like is not None:
+            src = by_name.get(ic.noise_like)
+            if src is None or not src.adapt_noise or ic.adapt_noise:
+                raise ValueError(f"interconnection {ic.name!r}: noise_like {ic.noise_like!r} "
+                                 "must name another interconnection with adapt_noise (and "
+                                 "this one must not adapt its own)")
         if ic.weight is not None:
             est, lab = ic.weight
             if est not in labels or lab not in labels[est]:
@@ -800,6 +821,8 @@ def _validate_spec(spec):
     required |= {i.noise for i in spec.interconnections}
     required |= {i.floor for i in spec.interconnections if i.floor is not None}
     required |= {g.weight for g in spec.goals}
+    if any(i.noise_like is not None for i in spec.interconnections):
+        required.add("shared_noise_deadzone")
     if any(ic.weight is not None for ic in spec.interconnections):
         required.add("weight_floor")
     for e in spec.estimators:

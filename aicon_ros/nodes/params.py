@@ -158,7 +158,8 @@ MODEL_PARAMS = (
     *(M(k, "manoeuvre model of an estimator (jumps, sustained agility), " + _FIXED)
       for k in ("manoeuvre_robot", "manoeuvre_target", "manoeuvre_obstacle", "agility_target",
                 "manoeuvre_adaptation", "manoeuvre_level_min", "manoeuvre_level_max",
-                "noise_adaptation", "noise_level_max", "innovation_memory")),
+                "noise_adaptation", "noise_level_max", "innovation_memory",
+                "shared_noise_deadzone")),
     *(M(k, "E4 visibility estimate, " + _FIXED)
       for k in ("fov_edge", "visibility_memory", "weight_floor")),
     *(M(k, "numerical safeguard of the filter, " + _FIXED)

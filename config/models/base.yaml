@@ -47,8 +47,8 @@ interconnections:
   - {name: vel, constraint: direct.robot_velocity, estimators: [robot], channels: [vel], noise: sigma_vel}
   - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, adapt_noise: true}
   - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi, adapt_noise: true}
-  - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot}
-  - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot, floor: floor_phi_dot}
+  - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot, noise_like: theta}
+  - {name: R4, constraint: r4_visual_divergence.visual_divergence, estimators: [robot, target], channels: [target/phi_dot], noise: sigma_phi_dot, floor: floor_phi_dot, noise_like: phi}
 
 # g = sum of weight * term. w_distance_error = w_distance_variance gives the exact
 # E[(d - d*)^2] (paper Eq. 8); distance_std is the thesis's sigma_d term.
@@ -75,7 +75,7 @@ params:
   sigma_phi_dot: 0.002
   floor_theta_dot: 0.002
   floor_phi_dot: 0.001
-  q_robot: [0.5, 0.5, 0.5]       # process noise density per sqrt(s)
+  q_robot: [1.0, 1.0, 0.5]       # process noise density per sqrt(s); covers 0.3 m/s + 10 % actuation noise
   q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.000001]
   manoeuvre_target: [0.05, 1.0, 0.6, 0.6, 0.1, 0.12]  # one jump: bearing, distance, velocity, size
   agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
@@ -91,7 +91,8 @@ params:
   manoeuvre_level_max: 1.0       # highest
   noise_adaptation: 0.05         # rate of the sensor noise level (log variance per tick)
   noise_level_max: 100.0         # largest variance multiple over the reported noise
+  shared_noise_deadzone: 1.5     # log level a rate channel's sensor must exceed before the rate shares it
   innovation_memory: 0.1         # averaging rate of the innovation sign statistics
-  cov_floor: 1.0e-9              # jitter added to every covariance diagonal (keeps P > 0)
+  cov_floor: 1.0e-11             # jitter added to every covariance diagonal (keeps P > 0); 1e-9 was a random walk on r (docs/design.md)
   measurement_bound: 1.0e6       # |z| at or above: channel invalid
   state_bound: 1.0e4             # |mean| or std at or above: estimator reset to its prior

@@ -21,6 +21,9 @@ estimators:
   - obstacle1
   - obstacle2
 params:
+  # a differential drive cannot sidestep: with e6's 0.7 m it stalls behind obstacles (40 seeds:
+  # task error 0.82 m, one seed 5.6 m); 0.6 m keeps it on task (3 of 40 seeds still collide)
+  d_safety: 0.6
   wheel_separation: 0.5
   wheel_speed_max: 8.0
   gain: [2.0, 2.0]

@@ -9,6 +9,16 @@ extends: base
 name: e4_fov
 description: restricted field of view, visibility estimate weighting the visual interconnections
 
+# The look-ahead spans 5 ticks (0.25 s): a one-tick look-ahead sees the bearing's drift
+# towards the FOV edge only once the target sits on the soft edge, too late to turn back
+# (e4_e5 lost the target in 3 of 10 seeds; docs/design.md "Core").
+action:
+  horizon: 5
+  labels: [vx, vy, wz]
+  limits:
+    - {indices: [0, 1], param: v_max}      # xy speed norm
+    - {indices: [2], param: omega_max}     # |yaw rate|
+
 channel_sizes:
   target/visible: 1
 

@@ -38,7 +38,7 @@ goals:
   - distance_std
   - {name: "obstacle{i}/safety", foreach: {var: i, values: [0, 1, 2]}, fn: safety_margin, weight: w_safety, args: {estimator: "obstacle{i}", label: d, reference: d_safety, radius_index: 4}}
 params:
-  d_safety: 0.6             # m from the obstacle surface (radius_index 4 = r): robot 0.3 + 0.3 slack
+  d_safety: 0.7             # m from the obstacle surface (radius_index 4 = r): robot 0.3 + 0.4 slack (0.6: 1 of 20 seeds collided; 0.7: 0 of 100)
   w_safety: 250.0           # large: an obstacle still uncertain at the start repels (20-seed sweep over d_safety, w_safety)
   # Obstacles: the target's 5-state model without a size rate (obstacles keep their size).
   q_obstacle: [0.0001, 0.001, 0.05, 0.05, 0.001]
