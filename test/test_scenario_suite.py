@@ -13,13 +13,10 @@ from aicon_ros.experiments import scenarios as S
 
 SEEDS = 10  # NEES over fewer seeds is too noisy to judge (base: 0.14 at 3 seeds, 0.7 at 20)
 KNOWN_MISSES = {  # 10-seed figures; the 20-seed ones are in README's scenario table
-    "d_star_near": "issue 9: under-confident (NEES 0.24): error 9 mm, sigma_d ~2x that",
     "disturbance_kicks": "issue 9: task error 0.51 m (kicks displace the robot; estimate 0.11 m)",
-    "disturbance_noise": "issue 9: 9 % of steps outside 3 sigma (unreported noise in R3/R4)",
-    "e3_target_vel": "issue 9: under-confident (NEES 0.24) without a robot velocity sensor",
-    "e4_e5": "issue 9: task error 0.8 m: one seed loses the target out of view",
-    "scripted_target": "issue 9: NEES 3.2, 6 % outside 3 sigma (abrupt segment changes)",
-    "start_inside": "issue 9: under-confident at rest (NEES 0.09; error 3 cm)",
+    "disturbance_noise": "issue 9: passes at 10 seeds (4 % outside 3 sigma), 6.7 % at 20",
+    "e3_target_vel": "issue 9: under-confident (NEES 0.27) without a robot velocity sensor",
+    "scripted_target": "issue 9: NEES 3.3, 6 % outside 3 sigma (abrupt segment changes)",
 }
 
 
