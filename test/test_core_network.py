@@ -68,6 +68,9 @@ def test_step_traces_once_over_100_steps_with_changing_inputs_masks_and_params(b
 def test_masked_channel_skips_its_interconnection(base):
     params = base.default_params()
     state = base.init_state(params)
+    # the robot moves as commanded (a velocity far from the command is an outlier at first)
+    state = NetworkState(mean=state.mean, cov=state.cov, action=jnp.array([1.0, 2.0, 0.0]),
+                         adapt=state.adapt, blocks=base.blocks)
     meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
     mask = dict(ALL_VALID, **{"target/theta_dot": jnp.asarray(False)})
     post, pred, _, info = base.filter(state, meas, mask, params)

@@ -42,12 +42,15 @@ def test_the_trajectory_panel_gets_the_runs_margin_and_field_of_view(tmp_path):
     camera's half field of view; the recorder writes them into the bag for aicon-analyze."""
     import math
 
+    from aicon_ros.core import load_spec
+
+    margin = float(load_spec("e6_obstacles").params["d_safety"])
     p = plan("e6_obstacles", "--out", str(tmp_path / "a"))
-    assert (p.d_safety, p.half_fov) == (0.6, None)
+    assert (p.d_safety, p.half_fov) == (margin, None)
     assert p.record  # aicon-bag is installed next to the tests' interpreter
     rec = p.commands["recorder"]
     custom = [rec[i + 1] for i, a in enumerate(rec) if a == "--custom"]
-    assert {"d_safety=0.6", "half_fov=none", f"scenario_file={p.scenario_path}"} <= set(custom)
+    assert {f"d_safety={margin:g}", "half_fov=none", f"scenario_file={p.scenario_path}"} <= set(custom)
     assert plan("e6_obstacles", "--no-record", "--ros-args", "-p",
                 "model_params.d_safety:=0.9").d_safety == 0.9
     assert plan("e4_fov", "--no-record").half_fov == pytest.approx(math.radians(45.0))

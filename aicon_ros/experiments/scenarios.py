@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aicon_ros import coverage
+
 SAMPLE_PERIOD_S = 1.0  # how often the unobservability monitor samples (aicon_node's default)
 
 
@@ -49,7 +51,7 @@ def scenario_params(model, scenario, **overrides):
     scenario."""
     values = {"d_desired": scenario.desired_distance}
     if "half_fov" in model.spec.params:
-        values["half_fov"] = 0.5 * float(scenario.params.fov)
+        values["half_fov"] = coverage.half_fov(scenario)
     values.update(overrides)
     return model.default_params(**values)
 
