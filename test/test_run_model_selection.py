@@ -50,7 +50,8 @@ def test_the_trajectory_panel_gets_the_runs_margin_and_field_of_view(tmp_path):
     assert p.record  # aicon-bag is installed next to the tests' interpreter
     rec = p.commands["recorder"]
     custom = [rec[i + 1] for i, a in enumerate(rec) if a == "--custom"]
-    assert {f"d_safety={margin:g}", "half_fov=none", f"scenario_file={p.scenario_path}"} <= set(custom)
+    expected = {f"d_safety={margin:g}", "half_fov=none", f"scenario_file={p.scenario_path}"}
+    assert expected <= set(custom)
     assert plan("e6_obstacles", "--no-record", "--ros-args", "-p",
                 "model_params.d_safety:=0.9").d_safety == 0.9
     assert plan("e4_fov", "--no-record").half_fov == pytest.approx(math.radians(45.0))
