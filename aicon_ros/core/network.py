@@ -645,8 +645,11 @@ class CompiledModel:
         # a rate channel takes its sensor's level only beyond a dead zone: the level's
         # ordinary wander (log level up to ~0.7 on clean sensors) would cost the rates their
         # information exactly where a fleeing target needs it
-        shared = jnp.maximum(noise[self._noise_src] - params["shared_noise_deadzone"], 0.0)
-        used = jnp.where(self._noise_src == np.arange(len(self._noise_src)), noise, shared)
+        used = noise
+        own = self._noise_src == np.arange(len(self._noise_src))
+        if not np.all(own):
+            shared = jnp.maximum(noise[self._noise_src] - params["shared_noise_deadzone"], 0.0)
+            used = jnp.where(own, noise, shared)
         obs = Observed(obs.z, [std * jnp.exp(0.5 * used[k]) for k, std in enumerate(obs.std)])
         pm, pc = self._predict(mean, cov, state.action, params, level=level)
         mean, cov, applied, nis, beta, information, exceeded, sign = self._update(
