@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from aicon_ros.nodes.inputs import StampGate
 from aicon_ros.params import ParamSpec
 
 P = ParamSpec
@@ -310,24 +311,22 @@ class VisionFrontEnd:
         self.last = None  # (stamp_ns, result)
         self.counts = {"visible": 0, "lost": 0, "resent": 0, "out_of_order": 0,
                        "time_reset": 0}
-        self._older_in_a_row = 0
+        self._gate = StampGate(cfg["reset_after_out_of_order"])
 
     def process(self, stamp_ns: int, box):
-        if self.last is not None:
-            if stamp_ns == self.last[0]:
-                self.counts["resent"] += 1
-                return self.last[1]
-            if stamp_ns < self.last[0]:
-                self._older_in_a_row += 1
-                if self._older_in_a_row < self.cfg["reset_after_out_of_order"]:
-                    self.counts["out_of_order"] += 1
-                    return None
-                # Dropping for ever would starve the controller until the new clock passes
-                # the old one (seen with a restarted sim_node): start a new time base.
-                self.counts["time_reset"] += 1
-                for f in self._filters.values():
-                    f.reset()
-        self._older_in_a_row = 0
+        _, event = self._gate.check(stamp_ns, stamp_ns)  # aicon_node's stamp rule
+        if event == "duplicate":
+            self.counts["resent"] += 1
+            return self.last[1]
+        if event == "out_of_order":
+            self.counts["out_of_order"] += 1
+            return None
+        if event == "time_reset":
+            # Dropping for ever would starve the controller until the new clock passes the
+            # old one (seen with a restarted sim_node): start a new time base.
+            self.counts["time_reset"] += 1
+            for f in self._filters.values():
+                f.reset()
         c = self.cfg
         m = None if box is None else self.camera.measure(
             box, c["pixel_noise"], c["border_margin"], c["min_box_width"])
