@@ -19,6 +19,19 @@ KNOWN_MISSES = {  # 10-seed figures; the 20-seed ones are in README's scenario t
 }
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compile_ahead(request):
+    """While this module's tests run, COMPILE_WORKERS threads compile the runners of the
+    scenarios selected here, in test order: compilation is most of this module's time, and XLA
+    compiles without holding the GIL (one core each). Only here, where no ROS process runs."""
+    here = request.module.__name__
+    names = [item.callspec.params["name"] for item in request.session.items
+             if item.module.__name__ == here and hasattr(item, "callspec")
+             and "name" in item.callspec.params]
+    with S.prefetch([S.prepare(n) for n in dict.fromkeys(names)], SEEDS, S.COMPILE_WORKERS):
+        yield
+
+
 def _params():
     names = S.scenario_names()
     return [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_MISSES[n], strict=False))
