@@ -384,3 +384,57 @@ def test_step_compiled_at_llvm_o3_equals_the_tests_o0(base, moving_state):
         runs.append((np.asarray(st.mean), np.asarray(st.cov), np.array(actions)))
     for a, b in zip(*runs):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+
+
+def test_foreach_interconnections_run_as_one_scan_with_the_same_result(tmp_path):
+    """Interconnections that `foreach` generates over consecutive obstacles are applied as one
+    lax.scan (traced and compiled once per run, network._update_groups): the step's state,
+    action and diagnostics equal those of one update after the other."""
+    import jax.flatten_util
+
+    from aicon_ros.core import compile_model
+
+    from aicon_ros.core.models import _find
+
+    raw = tmp_path / "two_obstacles.yaml"  # E6 with two obstacles: small, quick to compile
+    raw.write_text(open(_find("e6_obstacles")).read().replace("[0, 1, 2]", "[0, 1]"))
+    spec = load_spec(str(raw))
+    grouped, single = compile_model(spec), compile_model(spec, group_updates=False)
+    # theta, phi, R3, R4 over obstacle0 and obstacle1 (the first five are base's)
+    assert [g[:2] for g in grouped._groups] == [(5, 2), (7, 2), (9, 2), (11, 2)]
+    assert single._groups == [] and load_model("base")._groups == []
+    params = grouped.default_params()
+    rng = np.random.default_rng(3)
+    meas, _ = grouped.empty_measurements()
+    mask = {ch: jnp.asarray(True) for ch in meas}
+    states = [grouped.init_state(params)._replace(action=jnp.array([2.0, -1.0, 0.2]))] * 2
+    for k in range(6):
+        z = {ch: jnp.asarray(rng.uniform(0.05, 0.3) if ch.endswith("phi")
+                             else rng.uniform(-0.5, 0.5) if ch.endswith("theta")
+                             else rng.normal(scale=0.02), dtype=np.float64)
+             for ch in meas if ch != "vel"}
+        z["vel"] = jnp.asarray([2.0, -1.0, 0.2]) + 0.01 * k
+        outs = [m.step(s, z, mask, params) for m, s in zip((grouped, single), states)]
+        flat = [jax.flatten_util.ravel_pytree(jax.tree.map(np.asarray, o))[0] for o in outs]
+        np.testing.assert_allclose(flat[0], flat[1], rtol=1e-9, atol=1e-12)
+        states = [o[0] for o in outs]
+    assert float(np.max(np.abs(np.asarray(states[0].cov)[9:14, 14:19]))) > 0.0  # coupled
+
+
+def test_update_runs_group_only_identical_interconnections():
+    """A run stops where the constraint, the manoeuvre scale or the estimator order differs."""
+    import dataclasses
+
+    from aicon_ros.core.network import _update_groups
+
+    spec = load_spec("e6_obstacles")
+    m = CompiledModel(spec)
+    assert [g[:2] for g in m._groups] == [(5, 3), (8, 3), (11, 3), (14, 3)]
+    est = list(spec.estimators)
+    est[3] = dataclasses.replace(est[3], manoeuvre="manoeuvre_target")  # obstacle1 differs
+    assert [g[:2] for g in _update_groups(dataclasses.replace(spec, estimators=tuple(est)),
+                                          m.slices)] == []
+    ics = list(spec.interconnections)
+    ics[6], ics[7] = ics[7], ics[6]  # theta of obstacle2 before that of obstacle1
+    assert [g[:2] for g in _update_groups(dataclasses.replace(spec, interconnections=tuple(ics)),
+                                          m.slices)] == [(8, 3), (11, 3), (14, 3)]

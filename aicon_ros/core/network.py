@@ -256,7 +256,7 @@ jax.tree_util.register_pytree_node_class(Observed)
 class CompiledModel:
     """A model compiled to jitted functions. See module docstring for the step order."""
 
-    def __init__(self, spec: ModelSpec):
+    def __init__(self, spec: ModelSpec, group_updates: bool = True):
         _validate_spec(spec)
         self.spec = spec
         self.name = spec.name
@@ -288,6 +288,9 @@ class CompiledModel:
         self._ic_weight = [None if ic.weight is None else
                            self.slices[ic.weight[0]][0] + self.labels[ic.weight[0]]
                            .index(ic.weight[1]) for ic in spec.interconnections]
+        # runs of same-shaped interconnections over consecutive estimators (foreach obstacles):
+        # each run is applied as one lax.scan, so it is traced and compiled once (_update)
+        self._groups = _update_groups(spec, self.slices) if group_updates else []
         names = [ic.name for ic in spec.interconnections]
         self._noise_src = np.asarray([j if ic.noise_like is None else names.index(ic.noise_like)
                                       for j, ic in enumerate(spec.interconnections)],
@@ -464,29 +467,53 @@ class CompiledModel:
         per interconnection, whether its previous innovation exceeded the gate (ekf.update).
         Returns (mean, cov, applied flags, nis, inflation, information, exceeded, signed
         normalised innovations)."""
-        applied, nis, beta, exceeded, signs = [], [], [], [], []
         information = jnp.zeros((self.n_state, self.n_state))
-        for k, ic in enumerate(self.spec.interconnections):
-            zk = obs.z[k]
-            gate = _chi2_gate(params["innovation_gate"], zk.shape[0]) if innovation else None
+
+        def one(k, mean, cov, z, std, on, persistent):
+            ic = self.spec.interconnections[k]
+            gate = _chi2_gate(params["innovation_gate"], z.shape[0]) if innovation else None
             mean, cov, ok, nis_k, beta_k, info_k, sign_k = ekf.update(
-                mean, cov, self._ic_index[k], ic.constraint, params, zk,
-                self._weighted(k, obs.std[k], mean, params), enabled[k], params["cov_floor"],
+                mean, cov, self._ic_index[k], ic.constraint, params, z,
+                self._weighted(k, std, mean, params), on, params["cov_floor"],
                 innovation=innovation, gate=gate, manoeuvre=self._manoeuvre(ic, params),
                 inflation_max=params["inflation_max"],
                 iterations=self.spec.iterations if innovation else 1,
-                persistent=None if outlier is None else outlier[k],
-                jump_gate=_chi2_gate(params["jump_gate"], zk.shape[0]) if innovation else None,
+                persistent=persistent,
+                jump_gate=_chi2_gate(params["jump_gate"], z.shape[0]) if innovation else None,
                 signed=True,
             )
-            signs.append(sign_k)
-            applied.append(ok)
-            nis.append(nis_k)
-            beta.append(beta_k)
-            exceeded.append(nis_k > gate if gate is not None else jnp.asarray(False))
-            information = information + info_k
-        return (mean, cov, jnp.stack(applied), jnp.stack(nis), jnp.stack(beta),
-                0.5 * (information + information.T), jnp.stack(exceeded), jnp.stack(signs))
+            exceeded = nis_k > gate if gate is not None else jnp.asarray(False)
+            return mean, cov, info_k, (ok, nis_k, beta_k, exceeded, sign_k)
+
+        per_ic, k, groups = [], 0, {g[0]: g for g in self._groups}
+        n_ic = len(self.spec.interconnections)
+        while k < n_ic:
+            if k not in groups:
+                mean, cov, info_k, out = one(k, mean, cov, obs.z[k], obs.std[k], enabled[k],
+                                             None if outlier is None else outlier[k])
+                information = information + info_k
+                per_ic.append(tuple(x[None] for x in out))
+                k += 1
+                continue
+            # Member j of the run sits at the first member's place after j rolls of the
+            # estimators' region by one block; K rolls restore the layout.
+            _, size, r0, r1, blk = groups[k]
+            roll = functools.partial(_roll_block, r0=r0, r1=r1, blk=blk)
+            members = slice(k, k + size)
+            xs = (jnp.stack(obs.z[members]), jnp.stack(obs.std[members]), enabled[members],
+                  None if outlier is None else outlier[members])
+
+            def body(carry, x, k=k, roll=roll):
+                mean, cov, info = carry
+                mean, cov, info_k, out = one(k, mean, cov, *x)
+                return (roll(mean), roll(cov), roll(info + info_k)), out
+
+            (mean, cov, information), out = jax.lax.scan(body, (mean, cov, information), xs)
+            per_ic.append(out)
+            k += size
+        applied, nis, beta, exceeded, signs = (jnp.concatenate(parts) for parts in zip(*per_ic))
+        return (mean, cov, applied, nis, beta, 0.5 * (information + information.T), exceeded,
+                signs)
 
     def _manoeuvre(self, ic, params):
         parts = []
@@ -745,6 +772,67 @@ class CompiledModel:
         return post._replace(action=new_action), new_action, Packed.pack(info)
 
 
+def _roll_block(x, r0, r1, blk):
+    """x with the states [r0, r1) rotated by one block of `blk` (block 1 first, block 0 last),
+    along every axis of size n: slices and a concatenation, which fuse."""
+    for axis in range(x.ndim):
+        parts = [jax.lax.slice_in_dim(x, a, b, axis=axis)
+                 for a, b in ((0, r0), (r0 + blk, r1), (r0, r0 + blk), (r1, x.shape[axis]))
+                 if b > a]
+        x = jnp.concatenate(parts, axis=axis)
+    return x
+
+
+def _update_groups(spec, slices):
+    """Runs (first index, length K >= 2, r0, r1, block size) of consecutive interconnections
+    that differ only in one estimator, which steps through K consecutive, equally sized
+    estimators stored in [r0, r1), with the same constraint, channel sizes, noise parameters
+    and manoeuvre scale (what `foreach` generates for obstacles), and no other estimator in
+    [r0, r1). Applying member j to the state rolled j blocks is then member 0's update."""
+    ics, est = spec.interconnections, {e.name: e for e in spec.estimators}
+    order = [e.name for e in spec.estimators]
+    chan = dict(spec.channels)
+
+    def key(ic):
+        return (ic.constraint, tuple(chan[c] for c in ic.channels), ic.noise, ic.floor,
+                ic.weight is None, ic.adapt_noise, len(ic.estimators))
+
+    def member(first, ic, j):
+        """Whether ic is member j of a run that starts with `first` (and where it varies)."""
+        if key(ic) != key(first) or first.weight is not None:
+            return None
+        diff = [p for p, (a, b) in enumerate(zip(first.estimators, ic.estimators)) if a != b]
+        if len(diff) != 1:
+            return None
+        p = diff[0]
+        a, b = est[first.estimators[p]], est[ic.estimators[p]]
+        if (order.index(b.name) != order.index(a.name) + j or len(b.labels) != len(a.labels)
+                or b.manoeuvre != a.manoeuvre):
+            return None
+        return p
+
+    groups, k = [], 0
+    while k < len(ics):
+        size, pos = 1, None
+        while k + size < len(ics):
+            p = member(ics[k], ics[k + size], size)
+            if p is None or (pos is not None and p != pos):
+                break
+            pos, size = p, size + 1
+        if size >= 2:
+            first = est[ics[k].estimators[pos]]
+            blk = len(first.labels)
+            r0 = slices[first.name][0]
+            r1 = r0 + size * blk
+            others = [slices[n] for q, n in enumerate(ics[k].estimators) if q != pos]
+            if all(s + n <= r0 or s >= r1 for s, n in others):
+                groups.append((k, size, r0, r1, blk))
+                k += size
+                continue
+        k += 1
+    return groups
+
+
 def _chi2_gate(gate_1d, m):
     """The NIS threshold for an m-dimensional innovation at the tail probability that `gate_1d`
     has in one dimension (Wilson-Hilferty for m > 1; exact for m = 1)."""
@@ -852,5 +940,5 @@ def _validate_spec(spec):
         raise ValueError(f"gain must have one entry per action ({n_a})")
 
 
-def compile_model(spec: ModelSpec) -> CompiledModel:
-    return CompiledModel(spec)
+def compile_model(spec: ModelSpec, group_updates: bool = True) -> CompiledModel:
+    return CompiledModel(spec, group_updates=group_updates)
