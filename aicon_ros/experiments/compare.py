@@ -56,7 +56,9 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
     import jax.numpy as jnp
 
     from aicon_ros.baselines import NAMES, make
+    from aicon_ros.core import load_model
     from aicon_ros.experiment import episode_batch
+    from aicon_ros.experiments import scenarios as S
 
     methods = list(methods or NAMES)
     scs = load_conditions()
@@ -76,10 +78,17 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
             shapes = (jax.tree.structure(args),
                       [(np.shape(x), str(getattr(x, "dtype", type(x))))
                        for x in jax.tree.leaves(args)])
-            if shapes != compiled_for:  # both conditions share one compile when shapes match
+            if name == "aicon":
+                # the scenario suite's runner of the same model, episode length and batch (the
+                # same program with more records): `make paper` compiles it once for A and C
+                compiled = S.compiled(S.Prepared(sc, load_model("base"), params), trials,
+                                      steps)[0]
+            elif shapes != compiled_for:  # both conditions share one compile when shapes match
                 compiled, compiled_for = run.lower(*args).compile(), shapes
             t1 = time.perf_counter()
             out = jax.block_until_ready(compiled(*args))
+            if name == "aicon":
+                out = out[0]
             t2 = time.perf_counter()
             t["compile_s"] += t1 - t0
             t["run_s"] += t2 - t1
