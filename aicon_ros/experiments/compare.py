@@ -51,7 +51,11 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
     """Run every method on every condition. Returns {"records": {method: {condition:
     {"d", "d_hat", "sigma_d"} (trials, steps) numpy}}, "d_star", "trials", "steps",
     "timing": {method: {"compile_s", "run_s"}}, "criteria": {condition: criterion}}.
+    The methods compile in COMPILE_WORKERS threads at once (XLA compiles without holding the
+    GIL), so `compile_s`, each compile's own duration, may add up to more than the wall time.
     `progress(method, condition)` is called before each batch."""
+    import concurrent.futures
+
     import jax
     import jax.numpy as jnp
 
@@ -64,36 +68,48 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
     scs = load_conditions()
     d_star = scs["stationary"].desired_distance
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(trials) + 1000 * seed)
+    made = {name: make(name, d_star=d_star) for name in methods}  # loads weights: one by one
+
+    def compile_for(name, sc):
+        """(executable, seconds, whether it returns the suite runner's (records, covs))."""
+        ctrl, params = made[name]
+        t0 = time.perf_counter()
+        if name == "aicon":
+            # the scenario suite's runner of the same model, episode length and batch (the
+            # same program with more records): `make paper` compiles it once for A and C
+            exe = S.compiled(S.Prepared(sc, load_model("base"), params), trials, steps)[0]
+        else:
+            exe = episode_batch(ctrl, steps).lower(keys, params, sc.params).compile()
+        return exe, time.perf_counter() - t0, name == "aicon"
+
+    def shapes(args):
+        return (jax.tree.structure(args), [(np.shape(x), str(getattr(x, "dtype", type(x))))
+                                           for x in jax.tree.leaves(args)])
+
+    first = next(iter(scs.values()))
     records, timing = {}, {}
-    for name in methods:
-        ctrl, params = make(name, d_star=d_star)
-        run = episode_batch(ctrl, steps)
-        records[name], t = {}, {"compile_s": 0.0, "run_s": 0.0}
-        compiled, compiled_for = None, None
-        for cond, sc in scs.items():
-            if progress is not None:
-                progress(name, cond)
-            args = (keys, params, sc.params)
-            t0 = time.perf_counter()
-            shapes = (jax.tree.structure(args),
-                      [(np.shape(x), str(getattr(x, "dtype", type(x))))
-                       for x in jax.tree.leaves(args)])
-            if name == "aicon":
-                # the scenario suite's runner of the same model, episode length and batch (the
-                # same program with more records): `make paper` compiles it once for A and C
-                compiled = S.compiled(S.Prepared(sc, load_model("base"), params), trials,
-                                      steps)[0]
-            elif shapes != compiled_for:  # both conditions share one compile when shapes match
-                compiled, compiled_for = run.lower(*args).compile(), shapes
-            t1 = time.perf_counter()
-            out = jax.block_until_ready(compiled(*args))
-            if name == "aicon":
-                out = out[0]
-            t2 = time.perf_counter()
-            t["compile_s"] += t1 - t0
-            t["run_s"] += t2 - t1
-            records[name][cond] = {k: np.asarray(out[k]) for k in ("d", "d_hat", "sigma_d")}
-        timing[name] = t
+    with concurrent.futures.ThreadPoolExecutor(S.COMPILE_WORKERS,
+                                               thread_name_prefix="compare") as pool:
+        ahead = {name: pool.submit(compile_for, name, first) for name in methods}
+        for name in methods:
+            params = made[name][1]
+            exe, compile_s, suite = ahead[name].result()
+            compiled_for = shapes((keys, params, first.params))
+            records[name], t = {}, {"compile_s": compile_s, "run_s": 0.0}
+            for cond, sc in scs.items():
+                if progress is not None:
+                    progress(name, cond)
+                args = (keys, params, sc.params)
+                if shapes(args) != compiled_for:  # conditions share a compile when shapes match
+                    exe, dt, suite = compile_for(name, sc)
+                    t["compile_s"] += dt
+                    compiled_for = shapes(args)
+                t1 = time.perf_counter()
+                out = jax.block_until_ready(exe(*args))
+                t["run_s"] += time.perf_counter() - t1
+                out = out[0] if suite else out
+                records[name][cond] = {k: np.asarray(out[k]) for k in ("d", "d_hat", "sigma_d")}
+            timing[name] = t
     return {"records": records, "d_star": d_star, "trials": trials, "steps": steps,
             "timing": timing, "criteria": {c: sc.criterion for c, sc in scs.items()}}
 

@@ -240,7 +240,8 @@ def document(command, vers, walls, a, b, c, fig_dir):
         comp = sum(t["compile_s"] for t in a["timing"].values())
         lines.append(f"- batched runner (part A, controller + world in one jitted scan): "
                      f"{a['trial_steps_per_s']:,.0f} trial-steps/s after compilation "
-                     f"({comp:.0f} s of compilation in part A)")
+                     f"({comp:.0f} s of compilation in part A, summed over compiles that run in "
+                     "parallel threads)")
     if c:
         lines.append(f"- part C, compilation included: {c['trial_steps_per_s']:,.0f} "
                      "trial-steps/s")
