@@ -176,6 +176,36 @@ def test_action_gradient_matches_central_finite_differences(base, moving_state):
     np.testing.assert_allclose(reverse, grad, rtol=1e-10, atol=1e-12)
 
 
+def test_batched_runners_trace_the_same_step(base, moving_state):
+    """A function jitted with `batched=True` (the suite, compare, bench) traces matrix products
+    as dots and the action gradient in reverse mode: vmapped over trials, its steps equal the
+    single step's (forward mode) to rounding, over 20 closed-loop ticks."""
+    from aicon_ros import core
+
+    state, _, _, params = moving_state
+    seq = [geometry_measurements(0.35 - 0.01 * k, 13.5 - 0.1 * k, [2.0, 3.0, 0.1])
+           for k in range(20)]
+    seq = {ch: jnp.stack([m[ch] for m in seq]) for ch in seq[0]}
+
+    def ticks(st, offset):
+        def tick(st, meas):
+            meas = {ch: z + offset for ch, z in meas.items()}
+            st, action, _ = base.step_fn(st, meas, ALL_VALID, params)
+            return st, action
+
+        st, actions = jax.lax.scan(tick, st, seq)
+        return st.mean, actions
+
+    offsets = jnp.asarray([0.0, 1e-3, -2e-3, 3e-3])
+    batched = core.jit(jax.vmap(ticks, (None, 0)), batched=True)(state, offsets)
+    single = core.jit(ticks)
+    for i, offset in enumerate(offsets):
+        mean, actions = single(state, offset)
+        assert np.abs(np.asarray(actions)).max() > 0.1  # the commands move
+        np.testing.assert_allclose(batched[0][i], mean, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(batched[1][i], actions, rtol=1e-9, atol=1e-9)
+
+
 def test_lookahead_equals_feeding_expected_measurements(base, moving_state):
     """Skipping the mean correction == feeding each interconnection the measurement it expects
     (one Newton step gives it exactly for our affine-in-z constraints)."""

@@ -24,6 +24,8 @@ dict may carry a per-channel variance under "<channel>:var" (same shape as the c
 the message reports), used where finite and > 0, else the configured value.
 """
 
+import contextlib
+import contextvars
 import functools
 from dataclasses import dataclass, field
 from typing import Callable
@@ -48,16 +50,36 @@ VAR_SUFFIX = ":var"  # measurement key suffix of a channel's per-step noise vari
 COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
+# Whether the action gradient is traced in reverse mode (set by `batched_tracing`).
+_REVERSE_GRADIENT = contextvars.ContextVar("aicon_reverse_gradient", default=False)
+
+
+@contextlib.contextmanager
+def batched_tracing():
+    """Trace for a function that vmaps the step over many trials: matrix products as XLA dots
+    (`ekf.dot_products`) and the action gradient in reverse mode (one backward pass instead of
+    a tangent per action component; vmapped over 100 trials: base 0.9 -> 0.7 s, e1_accel
+    15 -> 9 s, e6 7.7 -> 4.9 s per 300 steps; a single step is faster in forward mode,
+    docs/design.md "Performance"). ContextVars: threads tracing other functions meanwhile are
+    not affected."""
+    token = _REVERSE_GRADIENT.set(True)
+    try:
+        with ekf.dot_products():
+            yield
+    finally:
+        _REVERSE_GRADIENT.reset(token)
+
+
 def jit(fn, *, batched=False, **kwargs):
     """jax.jit with COMPILER_OPTIONS. `batched=True` for a function that vmaps the step over
-    many trials: it is traced with `ekf.dot_products()` (matrix products as XLA dots, about
-    twice as fast there; a single step is faster without)."""
+    many trials: it is traced inside `batched_tracing()` (XLA dots, reverse-mode action
+    gradient; faster there, while a single step is faster without)."""
     if batched:
         inner = fn
 
         @functools.wraps(inner)
         def fn(*args, **kw):
-            with ekf.dot_products():
+            with batched_tracing():
                 return inner(*args, **kw)
 
     return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
@@ -664,6 +686,8 @@ class CompiledModel:
         def f(a):
             return self._lookahead_goal(a, state, obs, enabled, params)
 
+        if _REVERSE_GRADIENT.get():  # batched runners (batched_tracing)
+            return jax.value_and_grad(f, has_aux=True)(action)
         # Forward mode: ONE linearisation (primal computed once), the tangents of all action
         # components batched through it. Each XLA kernel costs ~0.7 us here whatever its size,
         # so one batched tangent program beats one per component (docs/design.md, "Performance").
