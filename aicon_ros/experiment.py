@@ -69,25 +69,14 @@ def episode(controller, steps: int):
     `seen` the target's bearing (or E5 edges) valid, `collided` any collision so far.
     """
     ctrl = as_controller(controller)
+    one = episode_tick(ctrl)
 
     def run(key, params, wp):
         ws = W.init_world(key, wp)
         meas, mask = W.observe(ws, wp)
 
         def body(carry, _):
-            ws, st, meas, mask = carry
-            st, action, rec = ctrl.step_fn(st, meas, mask, params)
-            out = {
-                "d": W.truth(ws)["target_distance"],
-                "d_hat": rec["d_hat"],
-                "sigma_d": rec["sigma_d"],
-                "action": action,
-                "reset": rec["reset"],
-                "seen": mask.get("target/theta", False) | mask.get("target/edges", False),
-                "collided": jnp.any(ws.ever_collided),
-            }
-            ws, meas, mask = W.world_step(ws, action, wp)
-            return (ws, st, meas, mask), out
+            return one(*carry, params, wp)
 
         init = (ws, ctrl.init_state(params), meas, mask)
         return jax.lax.scan(body, init, None, length=steps)[1]
@@ -95,10 +84,48 @@ def episode(controller, steps: int):
     return run
 
 
+def episode_tick(ctrl):
+    """One tick of `episode`: f(ws, st, meas, mask, params, wp) -> ((ws, st, meas, mask),
+    record)."""
+
+    def tick(ws, st, meas, mask, params, wp):
+        st, action, rec = ctrl.step_fn(st, meas, mask, params)
+        out = {
+            "d": W.truth(ws)["target_distance"],
+            "d_hat": rec["d_hat"],
+            "sigma_d": rec["sigma_d"],
+            "action": action,
+            "reset": rec["reset"],
+            "seen": mask.get("target/theta", False) | mask.get("target/edges", False),
+            "collided": jnp.any(ws.ever_collided),
+        }
+        ws, meas, mask = W.world_step(ws, action, wp)
+        return (ws, st, meas, mask), out
+
+    return tick
+
+
 def episode_batch(controller, steps: int):
-    """Jitted f(keys, params, world_params): `episode` vmapped over PRNG keys (one per seed).
-    Params and world params are arguments, so other values reuse the compiled loop."""
-    return core.jit(jax.vmap(episode(controller, steps), (0, None, None)), batched=True)
+    """Jitted f(keys, params, world_params): `episode` for each PRNG key (one per seed), records
+    (seeds, steps, ...). Params and world params are arguments, so other values reuse the
+    compiled loop. The tick is vmapped inside the scan, not the episode around it: JAX's scan
+    batching rule traces a batched body twice (docs/design.md, "The paper's experiments")."""
+    ctrl = as_controller(controller)
+    one = episode_tick(ctrl)
+
+    def run(keys, params, wp):
+        ws = jax.vmap(W.init_world, (0, None))(keys, wp)
+        meas, mask = jax.vmap(W.observe, (0, None))(ws, wp)
+        st = jax.vmap(lambda _: ctrl.init_state(params))(keys)
+        tick = jax.vmap(lambda ws, st, meas, mask: one(ws, st, meas, mask, params, wp))
+
+        def body(carry, _):
+            return tick(*carry)
+
+        out = jax.lax.scan(body, (ws, st, meas, mask), None, length=steps)[1]
+        return jax.tree.map(lambda x: jnp.moveaxis(x, 0, 1), out)
+
+    return core.jit(run, batched=True)
 
 
 def task_error(out, d_star, start=100):

@@ -117,3 +117,10 @@ def test_prefetch_threads_share_one_compile_per_runner():
     assert len(got) == 3 and all(exe is got[0] for exe in got)
     out, _ = S.run(preps[1], seeds)
     assert out["d"].shape == (seeds, preps[1].scenario.episode_steps)
+
+
+def test_compile_cost_puts_the_obstacle_models_first():
+    """Biggest-first prefetch (make paper, the suite command) relies on compile_cost ranking
+    the runners as their measured compile times do: E6 models, then E4, then base."""
+    cost = {n: S.compile_cost(S.prepare(n)) for n in ("base", "e4_fov", "e6_obstacles", "e2_e6")}
+    assert min(cost["e6_obstacles"], cost["e2_e6"]) > cost["e4_fov"] > cost["base"]

@@ -150,7 +150,7 @@ def cmd_scenarios(args) -> int:
     bar = tqdm(list(zip(names, preps, mine_of)), unit="scenario", file=sys.stderr,
                disable=None)
     print(_header())
-    with S.prefetch(preps, args.seeds, S.COMPILE_WORKERS):
+    with S.prefetch(preps, args.seeds, S.COMPILE_WORKERS, biggest_first=True):
         for name, prep, mine in bar:
             bar.set_description(name)
             t = time.perf_counter()

@@ -218,9 +218,11 @@ def _claims_md(claims):
     return lines
 
 
-def document(command, vers, walls, a, b, c, fig_dir):
-    """The results document (markdown) from the three parts' summaries."""
-    total = sum(walls.values())
+def document(command, vers, walls, a, b, c, fig_dir, total=None):
+    """The results document (markdown) from the three parts' summaries. `total`: the whole
+    run's wall time (default: the sum of the parts')."""
+    if total is None:
+        total = sum(walls.values())
     lines = [
         "# Results: the paper's experiments, reproduced",
         "",
@@ -231,10 +233,11 @@ def document(command, vers, walls, a, b, c, fig_dir):
         f"{os.cpu_count()} CPUs, {platform.machine()}, load average at the end "
         f"{os.getloadavg()[0]:.1f}",
         "- versions: " + ", ".join(f"{k} {v}" for k, v in vers.items() if v),
-        f"- wall time: {total:.0f} s in all — " + ", ".join(
+        f"- wall time: {total:.0f} s in all, from the start of the run to this document — "
+        + ", ".join(
             f"{k} {v:.0f} s" for k, v in walls.items())
         + (" (B's closed-loop and C's runners compile in background threads from the start, "
-           "so C's figure is mostly its runs)" if c else ""),
+           "beside A and B)" if c else ""),
     ]
     if a:
         comp = sum(t["compile_s"] for t in a["timing"].values())
@@ -320,6 +323,7 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
     """Run the parts, write their outputs and the document; returns (summaries, walls)."""
     from aicon_ros.experiments import scenarios as S
 
+    t_start = time.perf_counter()
     out, doc = Path(out), Path(doc)
     out.mkdir(parents=True, exist_ok=True)
     doc.parent.mkdir(parents=True, exist_ok=True)
@@ -338,7 +342,7 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
                 trials, 1, steps=steps))
         if "C" in parts:
             background.enter_context(S.prefetch([S.prepare(n) for n in names],
-                                                suite_trials or trials, 1))
+                                                suite_trials or trials, 1, biggest_first=True))
         if "A" in parts:
             a = part_compare(out, trials, steps)
             walls["A compare"] = a["wall_s"]
@@ -358,6 +362,10 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
                   flush=True)
     fig_dir = os.path.relpath(out, doc.parent)
     command = shlex.join(["aicon-experiment"] + list(argv))  # --cache-dir "" stays visible
-    doc.write_text(document(command, vers, walls, a, b, c, fig_dir))
-    print(f"paper: {sum(walls.values()):.0f} s in all; wrote {doc} and {out}/", flush=True)
+    # the whole run (loading scenarios and models, starting the background compiles, the
+    # parts, this document), not only the parts; the interpreter's own start is not in it
+    total = time.perf_counter() - t_start
+    doc.write_text(document(command, vers, walls, a, b, c, fig_dir, total=total))
+    print(f"paper: {total:.0f} s in all (parts {sum(walls.values()):.0f} s); wrote {doc} and "
+          f"{out}/", flush=True)
     return {"A": a, "B": b, "C": c}, walls

@@ -282,21 +282,37 @@ def judge(res, crit):
     return not why, "; ".join(why) or "ok"
 
 
+def compile_cost(prep: Prepared):
+    """Relative cost of compiling a scenario's runner, for ordering compiles: measurement rows
+    of all interconnections times joint states (the size of the update Jacobians; the XLA
+    program grows with both). Compiled one beside another: base (7 x 9) ~14 s, e4_fov (8 x 10)
+    ~25 s, e6_obstacles (19 x 21) ~28 s, e2_e6 ~35 s."""
+    m = prep.model
+    rows = sum(m.channels[ch] for ic in m.spec.interconnections for ch in ic.channels)
+    return rows * m.n_state
+
+
 @contextlib.contextmanager
-def prefetch(preps, seeds, workers=1, compiler_options=None, steps=None):
+def prefetch(preps, seeds, workers=1, compiler_options=None, steps=None, biggest_first=False):
     """Within the block, `workers` threads compile the runners of `preps` (each distinct one
-    once, in order) for `run(prep, seeds, steps, compiler_options)` while the caller runs the
-    earlier ones: XLA compiles without holding the GIL, and most of a cold suite's time is
-    compilation. workers=0: nothing in advance."""
+    once, in order, or by `compile_cost` descending with biggest_first) for `run(prep, seeds,
+    steps, compiler_options)` while the caller runs the earlier ones: XLA compiles without
+    holding the GIL, and most of a cold suite's time is compilation. Biggest first packs the
+    compiles onto the cores better when the caller does not need them in order (the longest
+    last would run alone). workers=0: nothing in advance."""
     pool = None
     if workers > 0:
         pool = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="compile")
-        seen = set()
+        seen, distinct = set(), []
         for prep in preps:
             key = _runner_key(prep, steps)
             if key not in seen:
                 seen.add(key)
-                pool.submit(compiled, prep, seeds, steps, compiler_options)
+                distinct.append(prep)
+        if biggest_first:  # stable: equal costs keep their order
+            distinct.sort(key=compile_cost, reverse=True)
+        for prep in distinct:
+            pool.submit(compiled, prep, seeds, steps, compiler_options)
     try:
         yield
     finally:
@@ -311,7 +327,8 @@ def run_suite(names=None, seeds=20, model=None, allow_mismatch=False, progress=N
 
     workers = 0: one after the other, `progress(i, n, name)` called before each. workers > 0:
     that many threads compile and run scenarios at once (XLA compiles and executes without the
-    GIL; one batched run keeps one core busy), the first scenario of each model first;
+    GIL; one batched run keeps one core busy), the first scenario of each model first
+    (biggest `compile_cost` first);
     `progress(i, n, name)` is called as each finishes."""
     names = list(names or scenario_names())
     preps = [prepare(name, model=model, allow_mismatch=allow_mismatch) for name in names]
@@ -336,6 +353,7 @@ def run_suite(names=None, seeds=20, model=None, allow_mismatch=False, progress=N
         key = _runner_key(prep)
         (rest if key in seen else firsts).append(i)
         seen.add(key)
+    firsts.sort(key=lambda i: compile_cost(preps[i]), reverse=True)  # biggest compile first
     results = [None] * len(names)
     with concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="suite") as pool:
         futures = {pool.submit(one, i): i for i in firsts + rest}
