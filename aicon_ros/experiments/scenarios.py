@@ -286,7 +286,7 @@ def compile_cost(prep: Prepared):
     """Relative cost of compiling a scenario's runner, for ordering compiles: measurement rows
     of all interconnections times joint states (the size of the update Jacobians; the XLA
     program grows with both). Compiled one beside another: base (7 x 9) ~14 s, e4_fov (8 x 10)
-    ~25 s, e6_obstacles (19 x 21) ~28 s, e2_e6 ~35 s."""
+    ~25 s, e6_obstacles (19 x 24) ~28 s, e2_e6 (19 x 24) ~35 s."""
     m = prep.model
     rows = sum(m.channels[ch] for ic in m.spec.interconnections for ch in ic.channels)
     return rows * m.n_state
