@@ -52,6 +52,9 @@ COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 # Whether the action gradient is traced in reverse mode (set by `batched_tracing`).
 _REVERSE_GRADIENT = contextvars.ContextVar("aicon_reverse_gradient", default=False)
+# What `batched_tracing` sets it to; False traces batched runners in forward mode too (the
+# A/B of benchmarks/bench_runners.py --forward-gradient).
+BATCHED_REVERSE_GRADIENT = True
 
 
 @contextlib.contextmanager
@@ -62,7 +65,7 @@ def batched_tracing():
     15 -> 9 s, e6 7.7 -> 4.9 s per 300 steps; a single step is faster in forward mode,
     docs/design.md "Performance"). ContextVars: threads tracing other functions meanwhile are
     not affected."""
-    token = _REVERSE_GRADIENT.set(True)
+    token = _REVERSE_GRADIENT.set(BATCHED_REVERSE_GRADIENT)
     try:
         with ekf.dot_products():
             yield
