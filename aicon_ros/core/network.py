@@ -61,10 +61,10 @@ BATCHED_REVERSE_GRADIENT = True
 def batched_tracing():
     """Trace for a function that vmaps the step over many trials: matrix products as XLA dots
     (`ekf.dot_products`) and the action gradient in reverse mode (one backward pass instead of
-    a tangent per action component; vmapped over 100 trials: base 0.9 -> 0.7 s, e1_accel
-    15 -> 9 s, e6 7.7 -> 4.9 s per 300 steps; a single step is faster in forward mode,
-    docs/design.md "Performance"). ContextVars: threads tracing other functions meanwhile are
-    not affected."""
+    a tangent per action component: about 30 % shorter runs at the same compile time,
+    benchmarks/bench_runners.py; a single step is faster in forward mode, docs/design.md
+    "Performance"). ContextVars: threads tracing other functions meanwhile are not
+    affected."""
     token = _REVERSE_GRADIENT.set(BATCHED_REVERSE_GRADIENT)
     try:
         with ekf.dot_products():
