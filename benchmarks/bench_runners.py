@@ -59,18 +59,16 @@ def main():
             prep = S.Prepared(prep.scenario, model, prep.params)
         sc = prep.scenario
         steps = int(sc.episode_steps)
-        every = max(1, int(round(S.SAMPLE_PERIOD_S / float(sc.params.dt))))
-        keys = jax.vmap(jax.random.PRNGKey)(np.arange(args.trials) + 1000 * sc.seed)
-        fn = S._make_runner(prep.model, steps, every)
+        fn, run_args = S.runner_and_args(prep, args.trials)
         t0 = time.perf_counter()
-        lowered = fn.lower(keys, prep.params, sc.params)
+        lowered = fn.lower(*run_args)
         t1 = time.perf_counter()
         exe = lowered.compile()
         t2 = time.perf_counter()
         runs = []
         for _ in range(args.repeats):
             r0 = time.perf_counter()
-            out, _ = jax.block_until_ready(exe(keys, prep.params, sc.params))
+            out, _ = jax.block_until_ready(exe(*run_args))
             runs.append(time.perf_counter() - r0)
         run = float(np.median(runs))
         a, b = sc.criterion["window"]

@@ -100,10 +100,11 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
                 if progress is not None:
                     progress(name, cond)
                 args = (keys, params, sc.params)
-                if shapes(args) != compiled_for:  # conditions share a compile when shapes match
+                now = shapes(args)
+                if now != compiled_for:  # conditions share a compile when shapes match
                     exe, dt, suite = compile_for(name, sc)
                     t["compile_s"] += dt
-                    compiled_for = shapes(args)
+                    compiled_for = now
                 t1 = time.perf_counter()
                 out = jax.block_until_ready(exe(*args))
                 t["run_s"] += time.perf_counter() - t1

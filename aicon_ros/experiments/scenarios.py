@@ -159,18 +159,25 @@ def _runner_key(prep: Prepared, steps=None):
             float(prep.scenario.params.dt))
 
 
+def runner_and_args(prep: Prepared, seeds=20, steps=None):
+    """(jitted runner, its arguments) for `seeds` episodes of `prep`: the scenario's own
+    episode length unless `steps`; the seeds' PRNG keys come from the scenario's seed."""
+    import jax
+
+    sc = prep.scenario
+    steps = int(steps or sc.episode_steps)
+    every = max(1, int(round(SAMPLE_PERIOD_S / float(sc.params.dt))))
+    keys = jax.vmap(jax.random.PRNGKey)(np.arange(seeds) + 1000 * sc.seed)
+    return _runner(prep.model, steps, every), (keys, prep.params, sc.params)
+
+
 def compiled(prep: Prepared, seeds=20, steps=None, compiler_options=None):
     """(executable, args) of `run`: the runner lowered and compiled for these argument types,
     once per process (thread-safe: a second caller waits for the first one's compile, so
     `run_suite` can compile the next models in worker threads while one runs)."""
     import jax
 
-    sc, m = prep.scenario, prep.model
-    steps = int(steps or sc.episode_steps)
-    every = max(1, int(round(SAMPLE_PERIOD_S / float(sc.params.dt))))
-    keys = jax.vmap(jax.random.PRNGKey)(np.arange(seeds) + 1000 * sc.seed)
-    args = (keys, prep.params, sc.params)
-    fn = _runner(m, steps, every)
+    fn, args = runner_and_args(prep, seeds, steps)
     options = dict(compiler_options or {})
     signature = (id(fn), jax.tree.structure(args),
                  tuple(str(jax.typeof(x)) for x in jax.tree.leaves(args)),
