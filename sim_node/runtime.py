@@ -14,6 +14,42 @@ import numpy as np
 from sim_node import world as W
 
 
+class HostLayout:
+    """Moves a pytree of arrays to the host as ONE float64 buffer: a device-to-host copy costs
+    ~10-30 us per array, and a step's measurements, masks and ground truth are 51 of them
+    (SimCore.step 1.8-2.0 ms with a copy per array, 0.35 ms with one; the lock-step graph
+    waits for it every step). Booleans and integers below 2^53 (a step count) are exact in
+    float64."""
+
+    def __init__(self, shapes):
+        self.treedef = jax.tree.structure(shapes)
+        self.parts, start = [], 0
+        for leaf in jax.tree.leaves(shapes):
+            size = int(np.prod(leaf.shape, dtype=np.int64))
+            if not (np.issubdtype(leaf.dtype, np.floating) or np.issubdtype(leaf.dtype, np.integer)
+                    or leaf.dtype == np.bool_) or leaf.dtype.itemsize > 8:
+                raise TypeError(f"HostLayout: {leaf.dtype} does not round-trip through float64")
+            self.parts.append((start, start + size, tuple(leaf.shape), np.dtype(leaf.dtype)))
+            start += size
+
+    def packed(self, out):
+        """(state, tree) -> (state, the tree's leaves raveled into one float64 vector); inside
+        jit."""
+        import jax.numpy as jnp
+
+        state, tree = out
+        leaves = jax.tree.leaves(tree)
+        if jax.tree.structure(tree) != self.treedef:
+            raise ValueError("HostLayout: the output's structure changed")
+        return state, jnp.concatenate([jnp.ravel(x).astype(jnp.float64) for x in leaves])
+
+    def unpack(self, flat):
+        """The tree of numpy arrays (original shapes and dtypes) from one packed vector."""
+        flat = np.asarray(flat)
+        return jax.tree.unflatten(self.treedef, [flat[a:b].reshape(shape).astype(dtype)
+                                                 for a, b, shape, dtype in self.parts])
+
+
 class SimCore:
     """The world of one scenario with integer-nanosecond simulated time."""
 
@@ -30,14 +66,16 @@ class SimCore:
         def init_all(key):
             s = W.init_world(key, params)
             m, k = W.observe(s, params)
-            return s, m, k, W.truth(s, params)
+            return s, (m, k, W.truth(s, params))
 
         def step_all(s, c):
             s, m, k = W.world_step(s, c, params)
-            return s, m, k, W.truth(s, params)
+            return s, (m, k, W.truth(s, params))
 
-        self._init = jax.jit(init_all)
-        self._step = jax.jit(step_all)
+        shapes = jax.eval_shape(init_all, jax.random.PRNGKey(0))[1]
+        self._host = HostLayout(shapes)
+        self._init = jax.jit(lambda key: self._host.packed(init_all(key)))
+        self._step = jax.jit(lambda s, c: self._host.packed(step_all(s, c)))
         self.episode = -1
         self.k = 0
         self.base_ns = self.start_ns
@@ -59,15 +97,15 @@ class SimCore:
             self.base_ns = self.start_ns
         self.episode += 1
         self.k = 0
-        s, m, k, t = self._init(jax.random.PRNGKey(self.seed + self.episode))
+        s, flat = self._init(jax.random.PRNGKey(self.seed + self.episode))
         self.state = s
-        self.last = jax.device_get((m, k, t))
+        self.last = self._host.unpack(flat)
 
     def step(self, command):
-        s, m, k, t = self._step(self.state, np.asarray(command, dtype=np.float64))
+        s, flat = self._step(self.state, np.asarray(command, dtype=np.float64))
         self.state = s
         self.k += 1
-        self.last = jax.device_get((m, k, t))
+        self.last = self._host.unpack(flat)
 
     @property
     def now_ns(self) -> int:
