@@ -1,12 +1,12 @@
-"""Graph benchmarks over DDS (loopback): prints figures; targets from issue 5.
+"""Graph benchmarks over DDS (loopback): prints figures; targets from issues 5 and 11.
 
 1. lock-step episode: sim_node <-> aicon_node, 300 steps, wall time from the first ground-truth
    message to episode_end (target <= 1.5 s);
 2. real time at 20 Hz: latency from measurement stamp to command publish as the node measures it
    (its /diagnostics: stamp -> publish and receive of the completing message -> publish; targets
    median <= 2 ms, p99 <= 10 ms), and from stamp to command arrival at a subscriber in this
-   process (two DDS hops and this process's executor on top), for trigger=measurements
-   (default) and, for comparison, trigger=timer;
+   process (two DDS hops and this process's executor on top; targets median <= 2 ms, p99
+   <= 5 ms), for trigger=measurements (default) and, for comparison, trigger=timer;
 3. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
    (which the node seeds from the install-time cache of `make setup`, if there is one) and with
    a warm one (target <= 5 s).
@@ -200,7 +200,8 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
     print(f"real time 20 Hz, trigger={trigger}{extra}: {len(lat_ms)}/{len(sent)} commands; latency "
           f"stamp->command received median {np.median(lat_ms):.2f} ms, p99 "
           f"{np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms; core step median "
-          f"{np.median(st):.3f} ms")
+          f"{np.median(st):.3f} ms"
+          + ("  [targets median <= 2 ms, p99 <= 5 ms]" if trigger == "measurements" else ""))
     return lat_ms
 
 
