@@ -17,7 +17,7 @@ from sim_node import world as W
 class HostLayout:
     """Moves a pytree of arrays to the host as ONE float64 buffer: a device-to-host copy costs
     ~10-30 us per array, and a step's measurements, masks and ground truth are 51 of them
-    (SimCore.step 1.8-2.0 ms with a copy per array, 0.35 ms with one; the lock-step graph
+    (SimCore.step 1.8-2.0 ms with a copy per array, 0.2-0.45 ms with one; the lock-step graph
     waits for it every step). Booleans and integers below 2^53 (a step count) are exact in
     float64."""
 
