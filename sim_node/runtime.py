@@ -9,6 +9,7 @@ non-finite command (:meth:`SimCore.stop_command`) stops the robot.
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from sim_node import world as W
@@ -19,35 +20,43 @@ class HostLayout:
     ~10-30 us per array, and a step's measurements, masks and ground truth are 51 of them
     (SimCore.step 1.8-2.0 ms with a copy per array, 0.2-0.45 ms with one; the lock-step graph
     waits for it every step). Booleans and integers below 2^53 (a step count) are exact in
-    float64."""
+    float64. The layout is taken from the first traced call of `packed` (no extra trace);
+    every later one must have the same structure."""
 
-    def __init__(self, shapes):
-        self.treedef = jax.tree.structure(shapes)
-        self.parts, start = [], 0
-        for leaf in jax.tree.leaves(shapes):
+    def __init__(self):
+        self.treedef = None
+        self.parts = None
+
+    def _record(self, treedef, leaves):
+        parts, start = [], 0
+        for leaf in leaves:
+            dtype = np.dtype(leaf.dtype)
+            if not (np.issubdtype(dtype, np.floating) or np.issubdtype(dtype, np.integer)
+                    or dtype == np.bool_) or dtype.itemsize > 8:
+                raise TypeError(f"HostLayout: {dtype} does not round-trip through float64")
             size = int(np.prod(leaf.shape, dtype=np.int64))
-            if not (np.issubdtype(leaf.dtype, np.floating) or np.issubdtype(leaf.dtype, np.integer)
-                    or leaf.dtype == np.bool_) or leaf.dtype.itemsize > 8:
-                raise TypeError(f"HostLayout: {leaf.dtype} does not round-trip through float64")
-            self.parts.append((start, start + size, tuple(leaf.shape), np.dtype(leaf.dtype)))
+            parts.append((start, start + size, tuple(leaf.shape), dtype))
             start += size
+        self.treedef, self.parts = treedef, parts
 
     def packed(self, out):
         """(state, tree) -> (state, the tree's leaves raveled into one float64 vector); inside
         jit."""
-        import jax.numpy as jnp
-
         state, tree = out
-        leaves = jax.tree.leaves(tree)
-        if jax.tree.structure(tree) != self.treedef:
+        leaves, treedef = jax.tree.flatten(tree)
+        if self.treedef is None:
+            self._record(treedef, leaves)
+        elif treedef != self.treedef:
             raise ValueError("HostLayout: the output's structure changed")
         return state, jnp.concatenate([jnp.ravel(x).astype(jnp.float64) for x in leaves])
 
     def unpack(self, flat):
-        """The tree of numpy arrays (original shapes and dtypes) from one packed vector."""
+        """The tree of numpy arrays (original shapes and dtypes) from one packed vector; each a
+        writable copy (the vector itself is a read-only view of the device buffer)."""
         flat = np.asarray(flat)
-        return jax.tree.unflatten(self.treedef, [flat[a:b].reshape(shape).astype(dtype)
-                                                 for a, b, shape, dtype in self.parts])
+        return jax.tree.unflatten(self.treedef, [
+            flat[a:b].reshape(shape).astype(dtype)
+            for a, b, shape, dtype in self.parts])
 
 
 class SimCore:
@@ -72,8 +81,7 @@ class SimCore:
             s, m, k = W.world_step(s, c, params)
             return s, (m, k, W.truth(s, params))
 
-        shapes = jax.eval_shape(init_all, jax.random.PRNGKey(0))[1]
-        self._host = HostLayout(shapes)
+        self._host = HostLayout()  # its layout: from the first traced call
         self._init = jax.jit(lambda key: self._host.packed(init_all(key)))
         self._step = jax.jit(lambda s, c: self._host.packed(step_all(s, c)))
         self.episode = -1

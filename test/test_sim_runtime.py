@@ -48,7 +48,8 @@ def test_simcore_outputs_equal_a_copy_per_array(name):
 
 def test_host_layout_refuses_what_float64_cannot_carry():
     with pytest.raises(TypeError, match="complex128"):
-        HostLayout({"z": jax.ShapeDtypeStruct((2,), np.complex128)})
-    layout = HostLayout({"a": jax.ShapeDtypeStruct((2, 2), np.float64)})
+        HostLayout().packed((None, {"z": np.zeros(2, np.complex128)}))
+    layout = HostLayout()
+    layout.packed((None, {"a": np.zeros((2, 2))}))  # the first call fixes the layout
     with pytest.raises(ValueError, match="structure"):
         layout.packed((None, {"b": np.zeros((2, 2))}))
