@@ -116,6 +116,18 @@ def test_vec_env_steps_many_worlds_and_resets_them():
     assert not np.allclose(obs, np.stack([i["terminal_observation"] for i in infos]))
 
 
+def test_vec_env_draws_the_start_distance_per_episode():
+    """Training episodes start where part A's trials do (15-25 m), not only at the file's 20 m."""
+    from aicon_ros.baselines.env import JaxVecEnv
+
+    env = JaxVecEnv(n_envs=8, steps=3, seed=3, start_distance=(15.0, 25.0))
+    env.reset()
+    for _ in range(3):
+        _, _, _, infos = env.step(np.zeros((8, 3), np.float32))
+    offsets = np.array([i["task_error"] for i in infos])  # never moved: d0 - d*
+    assert np.all((offsets > 4.9) & (offsets < 15.1)) and np.ptp(offsets) > 2.0
+
+
 @pytest.fixture(scope="module")
 def learned():
     from aicon_ros.baselines.learned import LearnedBaseline
@@ -220,6 +232,11 @@ def test_short_training_run_improves_its_policy(tmp_path):
     log = json.loads((tmp_path / "ppo_train.json").read_text())
     assert log["timesteps"] >= 8192 and log["trainable_parameters"] == PARAMETERS["ppo"]
     assert log["wall_s"] > 0 and len(log["curve"]) >= 1
+    from aicon_ros.experiments.compare import START_DISTANCE
+
+    assert log["start_distance"] == list(START_DISTANCE)  # part A's stationary condition
+    with pytest.raises(SystemExit):
+        main(["ppo", "--start-distance", "25", "15", "--out", str(tmp_path)])
 
     from aicon_ros.baselines.env import JaxVecEnv
     from aicon_ros.baselines.train import make_model

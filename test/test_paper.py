@@ -18,11 +18,8 @@ from aicon_ros.experiments import paper as P
 
 TRIALS, STEPS = 6, 140  # window: steps 100-140
 KNOWN_MISSES = {
-    "stationary_converges:recurrent_ppo": "the shipped RecurrentPPO loses some starts",
-    "stationary_all_converge": "RecurrentPPO (above)",
     "moving_fixed_plateaus_higher": "Fixed-Strategy tracks the moving target about as well",
     "moving_parallax_diverges": "Parallax-Only lags at a steady offset within 300 steps",
-    "moving_rppo_closer": "the shipped RecurrentPPO loses moving targets",
 }
 A_CLAIMS = ([f"stationary_converges:{m}" for m in C.LABELS]
             + ["stationary_all_converge", "moving_aicon_low", "moving_fixed_plateaus_higher",

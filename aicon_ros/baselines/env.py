@@ -33,8 +33,12 @@ ERROR_FROM = 100  # task error: mean |d - d*| from this step on (paper)
 class Sim:
     """Pure functions of one world for the environments: reset, step (vmap-able)."""
 
-    def __init__(self, scenario="base", d_star=None, steps=None):
-        self.scenario = load_scenario(resolve_scenario_path(scenario))
+    def __init__(self, scenario="base", d_star=None, steps=None, start_distance=None):
+        # start_distance: [min, max] drawn per episode, replacing the scenario's (the paper's
+        # comparison trials randomise it; training on one distance left the recurrent policy
+        # slow from 25 m: 7 of 100 stationary trials 4-5 m off over steps 100-300)
+        over = {} if start_distance is None else {"start": {"distance": list(start_distance)}}
+        self.scenario = load_scenario(resolve_scenario_path(scenario), over)
         if self.scenario.params.static.actuation != "velocity":
             raise ValueError("the learned baselines drive velocity-controlled robots")
         self.wp = self.scenario.params
@@ -75,9 +79,9 @@ class AiconWorldEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, scenario="base", d_star=None, steps=None):
+    def __init__(self, scenario="base", d_star=None, steps=None, start_distance=None):
         super().__init__()
-        self.sim = Sim(scenario, d_star, steps)
+        self.sim = Sim(scenario, d_star, steps, start_distance)
         self.observation_space, self.action_space = _spaces()
         self._reset = core.jit(self.sim.reset)
         self._step = core.jit(self.sim.step)
@@ -103,8 +107,9 @@ class JaxVecEnv(VecEnv):
     the same call (SB3 convention: the returned obs is the new episode's first, the last one is
     in `info["terminal_observation"]`, `info["TimeLimit.truncated"]` is True)."""
 
-    def __init__(self, n_envs=32, scenario="base", d_star=None, steps=None, seed=0):
-        self.sim = Sim(scenario, d_star, steps)
+    def __init__(self, n_envs=32, scenario="base", d_star=None, steps=None, seed=0,
+                 start_distance=None):
+        self.sim = Sim(scenario, d_star, steps, start_distance)
         self.render_mode = None
         obs_space, act_space = _spaces()
         super().__init__(n_envs, obs_space, act_space)

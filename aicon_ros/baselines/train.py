@@ -1,6 +1,7 @@
 """aicon-train ppo|recurrent_ppo: train a learned baseline on the stationary target.
 
     aicon-train ppo [--seed 0] [--timesteps 2000000] [--out DIR] [--n-envs 32] [--threads 1]
+                    [--start-distance 15 25]
 
 Writes DIR/<algo>.zip (SB3 model, the file `learned.load` reads), DIR/<algo>_actor.npz (its
 actor's weights for loading without torch: `learned.load_actor`), DIR/<algo>_curve.png (episode
@@ -8,6 +9,10 @@ return and task error over training) and DIR/<algo>_train.json (wall time, steps
 figures, hyper-parameters, parameter count); prints the wall time. The shipped weights in
 aicon_ros/baselines/weights/ were made by `aicon-train ALGO --out aicon_ros/baselines/weights`
 with the defaults below (see their _train.json for the run).
+
+Training episodes are the stationary condition of the paper's comparison (`experiments.compare`):
+the base scenario with a random start bearing and the start distance drawn from
+`compare.START_DISTANCE` per episode, so the policies meet the starts they are evaluated on.
 
 Architectures (paper, "Baseline Controllers"): PPO `MlpPolicy` with net_arch [16, 16];
 RecurrentPPO `MlpLstmPolicy` with one LSTM layer of 8 units (separate actor and critic LSTMs,
@@ -124,8 +129,12 @@ def plot_curve(rows, path, title):
     plt.close(fig)
 
 
-def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base", quiet=False):
-    """Train, save <out>/<algo>.zip, curve PNG and JSON; return the JSON summary (dict)."""
+def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base", quiet=False,
+          start_distance=None):
+    """Train, save <out>/<algo>.zip, curve PNG and JSON; return the JSON summary (dict).
+    start_distance: [min, max] m per episode (default: the comparison's `START_DISTANCE`;
+    `()` keeps the scenario's own)."""
+    from aicon_ros.experiments.compare import START_DISTANCE
     import torch
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -135,7 +144,11 @@ def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base",
     torch.set_num_threads(threads)
     os.makedirs(out, exist_ok=True)
     n_envs = n_envs or DEFAULT_N_ENVS[algo]
-    env = VecMonitor(JaxVecEnv(n_envs=n_envs, scenario=scenario, seed=seed))
+    if start_distance is None:
+        start_distance = START_DISTANCE
+    start_distance = list(start_distance) or None
+    env = VecMonitor(JaxVecEnv(n_envs=n_envs, scenario=scenario, seed=seed,
+                               start_distance=start_distance))
     model = make_model(algo, env, seed)
     cb = _callback(timesteps, progress=not quiet)
     t0 = time.perf_counter()
@@ -149,7 +162,7 @@ def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base",
                f"{algo} on {scenario} (seed {seed})")
     last = rows[-max(1, len(rows) // 10):] if rows else []
     summary = {
-        "algo": algo, "scenario": scenario, "seed": seed, "timesteps": int(model.num_timesteps),
+        "algo": algo, "scenario": scenario, "start_distance": start_distance, "seed": seed, "timesteps": int(model.num_timesteps),
         "n_envs": n_envs, "torch_threads": threads, "wall_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1),
         "trainable_parameters": trainable_parameters(model),
@@ -184,12 +197,17 @@ def main(argv=None):
                     help=f"worlds stepped in one jitted call (default {DEFAULT_N_ENVS})")
     ap.add_argument("--threads", type=int, default=1, help="torch threads")
     ap.add_argument("--scenario", default="base", help="training scenario (stationary target)")
+    ap.add_argument("--start-distance", type=float, nargs=2, metavar=("MIN", "MAX"),
+                    default=None, help="start distance drawn per episode, m (default: the "
+                    "comparison's, experiments.compare.START_DISTANCE)")
     args = ap.parse_args(argv)
+    if args.start_distance is not None and not 0 < args.start_distance[0] <= args.start_distance[1]:
+        ap.error("--start-distance needs 0 < MIN <= MAX")
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     steps = args.timesteps or DEFAULT_TIMESTEPS[args.algo]
     out = args.out or os.path.join("results", f"train-{args.algo}")
     s = train(args.algo, steps, out, seed=args.seed, n_envs=args.n_envs, threads=args.threads,
-              scenario=args.scenario)
+              scenario=args.scenario, start_distance=args.start_distance)
     print(f"{args.algo}: {s['timesteps']} steps in {s['wall_s']:.1f} s wall "
           f"({s['steps_per_s']:.0f} steps/s), {s['trainable_parameters']} trainable parameters; "
           f"mean episode return {s['first_return']:.2f} -> {s['final_return']:.2f}, task error "

@@ -51,7 +51,8 @@ HYPOTHESES = {
     "explore-then-exploit rule; check Fixed-Strategy's gains against the current filter.",
     "moving_rppo_closer": "the shipped RecurrentPPO (8 LSTM units, 2 M steps on the stationary "
     "target only) loses a moving target in a share of trials (the mean is dominated by them, "
-    "see the median); the paper's RecurrentPPO had substantially more capacity.",
+    "see the median); what it learns about motion from stationary episodes varies between "
+    "training runs (`aicon-train recurrent_ppo --seed N`).",
     "ablation_no_r3_longitudinal": "with R3 removed, phi and R4 should only inform through "
     "approach; check the configuration's belief (velocity of the target uncertain?).",
     "ablation_no_r4_lateral": "with R4 removed, only parallax informs d; check the "
