@@ -124,3 +124,16 @@ def test_cli_rejects_too_few_trials_or_steps():
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2
+
+
+@pytest.mark.parametrize("nees, why, expected", [
+    (2.3, "5.9 % of steps outside 3 sigma (allowed 5 %)", "heavy tails"),
+    (5.0, "NEES 5.00 outside [0.3, 3]", "over-confident"),
+    (0.1, "NEES 0.10 outside [0.3, 3]", "under-confident"),
+])
+def test_scenario_hypothesis_reads_the_miss(nees, why, expected):
+    """A miss on the share outside 3 sigma with the mean NEES in band is not called
+    over-confidence (the mean says otherwise); a NEES outside the band is named by its side."""
+    row = {"why": why, "nees": nees, "task_error": 0.1, "estimate_error": 0.1,
+           "criterion": {"expect": "pass", "nees": [0.3, 3.0]}}
+    assert expected in P.scenario_hypothesis(row)

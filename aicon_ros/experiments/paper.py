@@ -87,11 +87,19 @@ def scenario_hypothesis(r):
         else:
             out.append(f"the distance estimate itself is off ({r['estimate_error']:.3f} m): the "
                        "model's noise or dynamics do not match this condition.")
+    lo, hi = r["criterion"].get("nees") or (0.0, float("inf"))
     if "NEES" in why or "outside 3 sigma" in why:
-        out.append("the filter is over-confident here (NEES above the band): process or "
-                   "measurement noise too small for this condition." if r["nees"] > 1.0 else
-                   "the filter is under-confident here (NEES below the band): its noise is "
-                   "larger than this condition needs.")
+        if lo <= r["nees"] <= hi:
+            out.append(f"the mean NEES ({r['nees']:.2f}) is inside the band, but the errors "
+                       "have heavy tails: in some phases or trials (a noise window, a "
+                       "manoeuvre, the first approach) the estimate is several sigma off, "
+                       "where a Gaussian belief is too narrow.")
+        elif r["nees"] > hi:
+            out.append("the filter is over-confident here (NEES above the band): process or "
+                       "measurement noise too small for this condition.")
+        else:
+            out.append("the filter is under-confident here (NEES below the band): its noise "
+                       "is larger than this condition needs.")
     if "collided" in why:
         out.append("the safety term does not keep every start clear of the obstacles.")
     if "unobservable" in why:
