@@ -162,7 +162,8 @@ def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base",
                f"{algo} on {scenario} (seed {seed})")
     last = rows[-max(1, len(rows) // 10):] if rows else []
     summary = {
-        "algo": algo, "scenario": scenario, "start_distance": start_distance, "seed": seed, "timesteps": int(model.num_timesteps),
+        "algo": algo, "scenario": scenario, "start_distance": start_distance, "seed": seed,
+        "timesteps": int(model.num_timesteps),
         "n_envs": n_envs, "torch_threads": threads, "wall_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall, 1),
         "trainable_parameters": trainable_parameters(model),
