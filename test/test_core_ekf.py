@@ -242,3 +242,40 @@ def test_static_index_helpers_equal_numpy_indexing(idx):
         expected = a.copy()
         expected[idx] = b
         np.testing.assert_array_equal(ekf.put(jnp.asarray(a), idx, jnp.asarray(b)), expected)
+
+
+def test_second_order_noise_counts_the_linearisation_error():
+    """`second_order=True` is a first-order EKF update whose noise is R + 1/2 tr(C P C P) (C the
+    residual's Hessian): for c = x0 * x1 - z, C = [[0, 1], [1, 0]], so the term is
+    P01^2 + P00 P11 (by hand). Without it, the plain EKF. For phi = 2 asin(r/d) the term
+    vanishes as the belief narrows."""
+    from aicon_ros.core.regularities import direct
+
+    def product(states, z, params):
+        return states[0][0:1] * states[0][1:2] - z
+
+    x = np.array([2.0, 3.0])
+    p = np.array([[0.5, 0.1], [0.1, 0.3]])
+    r, z = 0.2, 5.0
+
+    def by_hand(noise_var):
+        h = np.array([[x[1], x[0]]])
+        s = h @ p @ h.T + noise_var
+        k = p @ h.T / s
+        return x - (k * (x[0] * x[1] - z)).ravel(), (np.eye(2) - k @ h) @ p
+
+    for second, var in ((False, r**2), (True, r**2 + p[0, 1] ** 2 + p[0, 0] * p[1, 1])):
+        mean, cov, ok, _, _, _ = ekf.update(jnp.asarray(x), jnp.asarray(p), _idx(2), product,
+                                            PARAMS, jnp.asarray([z]), jnp.asarray([r]), True,
+                                            0.0, second_order=second)
+        want_mean, want_cov = by_hand(var)
+        assert bool(ok)
+        np.testing.assert_allclose(mean, want_mean, rtol=1e-9)
+        np.testing.assert_allclose(cov, want_cov, rtol=1e-9, atol=1e-12)
+
+    obj = jnp.asarray([0.0, 10.0, 0.0, 0.0, 1.0, 0.0])
+    for scale, big in ((1.0, True), (1e-6, False)):
+        cov6 = scale * jnp.diag(jnp.asarray([0.01, 4.0, 1.0, 1.0, 0.25, 1e-4]))
+        extra = ekf._linearisation_noise(direct.visual_angle, obj, cov6, np.arange(6), (6,),
+                                         jnp.asarray([0.2]), PARAMS)
+        assert (float(extra[0, 0]) > 1e-6) == big

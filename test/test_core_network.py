@@ -468,3 +468,24 @@ def test_update_runs_group_only_identical_interconnections():
     ics[6], ics[7] = ics[7], ics[6]  # theta of obstacle2 before that of obstacle1
     assert [g[:2] for g in _update_groups(dataclasses.replace(spec, interconnections=tuple(ics)),
                                           m.slices)] == [(8, 3), (11, 3), (14, 3)]
+
+
+def test_second_order_option_reaches_the_update(base):
+    """`second_order: true` on an interconnection of a model file (opt-in; docs/design.md)
+    widens the posterior of d after a phi update from the broad prior."""
+    raw = load_raw("base")
+    opt = dict(raw, interconnections=[dict(i, second_order=True) if i["name"] == "phi" else i
+                                      for i in raw["interconnections"]])
+    spec = spec_from_dict(opt)
+    assert [i.second_order for i in spec.interconnections] == [
+        i["name"] == "phi" for i in raw["interconnections"]]
+    model = CompiledModel(spec)
+    params = base.default_params()
+    meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
+    only_phi = {k: jnp.asarray(k == "target/phi") for k in CHANNELS}
+    sd = []
+    for m in (base, model):
+        state, _, _, _ = m.filter_fn(m.init_state(params), meas, only_phi, params)
+        sd.append(np.sqrt(np.diag(np.asarray(state.cov))))
+    d = base.state_labels.index("target.d")
+    assert sd[1][d] > 1.05 * sd[0][d]

@@ -11,6 +11,11 @@ few estimators; with H = dc/dx (zero outside its estimators), G = dc/dz and R = 
 This is the exact EKF update of the stacked state: every estimator correlated with the touched
 ones moves too, and information used once is never counted twice.
 
+With `second_order` (a model's interconnection option) the update also counts the
+constraint's linearisation error: G R G^T gets 1/2 tr(C_i P C_j P) added, C_i the Hessian of
+residual i over the connected states (the second-order EKF's term), in the real update only
+(the look-ahead, which only feeds the goal, stays first order).
+
 Innovation check (outliers and manoeuvres). The constant-velocity and constant-size
 assumptions of R1/R2 are wrong whenever a target manoeuvres, grows, or the robot is pushed.
 Such a break shows as an innovation far outside its predicted spread: normalised innovation
@@ -221,9 +226,27 @@ def _damped_step(mean, idx, sizes, constraint, params, z, k, r_lin, a, s_inv, b_
     return jnp.where(valid, mean + jax.lax.stop_gradient(t) * delta, mean)
 
 
+def _linearisation_noise(constraint, mean, cov, idx, sizes, z, params):
+    """1/2 tr(C_i P C_j P) over the connected states (C_i: Hessian of residual i; the
+    second-order EKF's term), m x m; zero where it is not finite."""
+
+    def c(xc):
+        parts, start = [], 0
+        for n in sizes:
+            parts.append(xc[start:start + n])
+            start += n
+        return jnp.atleast_1d(constraint(tuple(parts), z, params))
+
+    hess = jax.jacfwd(jax.jacrev(c))(take(mean, idx))  # m x nc x nc
+    cp = jnp.einsum("iab,bc->iac", hess, take(take(cov, idx, 0), idx, 1))
+    extra = 0.5 * jnp.einsum("iab,jba->ij", cp, cp)
+    extra = 0.5 * (extra + extra.T)
+    return jnp.where(jnp.all(jnp.isfinite(extra)), extra, 0.0)
+
+
 def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
            innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1,
-           persistent=None, jump_gate=None, signed=False):
+           persistent=None, jump_gate=None, signed=False, second_order=False):
     """One interconnection on the joint state.
 
     `index`: (joint indices of the connected estimators' states in the constraint's order,
@@ -246,6 +269,8 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     constraint at each new estimate; the covariance uses the last linearisation). A broad prior
     (the first seconds of an episode: distance known to +-10 m) linearised at its mean gives a
     wrong and over-confident posterior; relinearising removes most of that error.
+
+    second_order=True adds the linearisation error to the noise (module docstring).
 
     signed=True appends the signed normalised innovation sum_i c_i / sqrt(S_ii) / sqrt(m) (0 when
     not measured), whose correlation from tick to tick tells a sustained error (manoeuvre,
@@ -276,6 +301,10 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     a = 0.5 * (a + a.T)
     b = mm(g * noise_std**2, g.T)  # G R G^T
     b = 0.5 * (b + b.T)
+    extra = None
+    if innovation and second_order:
+        extra = _linearisation_noise(constraint, mean, cov, idx, sizes, z, params)
+        b = b + extra
     s = a + b
     # An innovation variance this small means a degenerate belief with no sensor noise: refuse.
     s_ok = jnp.all(jnp.isfinite(s)) & jnp.all(jnp.diagonal(s) > 1e-30)
@@ -330,6 +359,8 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         a_i = 0.5 * (a_i + a_i.T)
         b_i = mm(g_i * noise_std**2, g_i.T)
         b_i = 0.5 * (b_i + b_i.T)
+        if extra is not None:  # the second-order term of the prior's linearisation
+            b_i = b_i + extra
         s_i = a_i + b_i
         good = (valid & jnp.all(jnp.isfinite(r_lin)) & jnp.all(jnp.isfinite(s_i))
                 & jnp.all(jnp.diagonal(s_i) > 1e-30))

@@ -179,6 +179,7 @@ def spec_from_dict(raw):
                 floor=i.get("floor"),
                 adapt_noise=bool(i.get("adapt_noise", False)),
                 noise_like=i.get("noise_like"),
+                second_order=bool(i.get("second_order", False)),
             )
             for i in raw["interconnections"]
         )

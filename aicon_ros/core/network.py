@@ -122,6 +122,9 @@ class InterconnectionSpec:
     # name of an adapting interconnection whose noise level this one uses (a rate channel of
     # the same sensor: a noisier camera makes its rates noisier too). None: its own level.
     noise_like: str | None = None
+    # whether the update counts the constraint's linearisation error as noise (ekf.update's
+    # second_order: 1/2 tr(C P C P), C its Hessian); for a curved constraint such as phi
+    second_order: bool = False
 
 
 @dataclass(frozen=True)
@@ -505,7 +508,7 @@ class CompiledModel:
                 iterations=self.spec.iterations if innovation else 1,
                 persistent=persistent,
                 jump_gate=_chi2_gate(params["jump_gate"], z.shape[0]) if innovation else None,
-                signed=True,
+                signed=True, second_order=ic.second_order,
             )
             exceeded = nis_k > gate if gate is not None else jnp.asarray(False)
             return mean, cov, info_k, (ok, nis_k, beta_k, exceeded, sign_k)
@@ -822,7 +825,7 @@ def _update_groups(spec, slices):
 
     def key(ic):
         return (ic.constraint, tuple(chan[c] for c in ic.channels), ic.noise, ic.floor,
-                ic.weight is None, ic.adapt_noise, len(ic.estimators))
+                ic.weight is None, ic.adapt_noise, ic.second_order, len(ic.estimators))
 
     def member(first, ic, j):
         """Whether ic is member j of a run that starts with `first` (and where it varies)."""
