@@ -43,7 +43,9 @@ estimators:
 
 # Applied in this order at every tick (docs/design.md, "Step order"). floor: model-error std
 # added to the noise; adapt_noise: the sensor's noise level adapts when it is noisier than it
-# reports (docs/design.md "Core"; only for the visual one-to-one constraints).
+# reports (docs/design.md "Core"; only for the visual one-to-one constraints); second_order:
+# true (used by no shipped model) counts a curved constraint's linearisation error as noise
+# (docs/design.md, "Linearisation error as noise").
 interconnections:
   - {name: vel, constraint: direct.robot_velocity, estimators: [robot], channels: [vel], noise: sigma_vel}
   - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, adapt_noise: true}
