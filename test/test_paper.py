@@ -34,9 +34,13 @@ def _ids(ids):
 
 @pytest.fixture(scope="module")
 def compare(tmp_path_factory):
+    # through run_paper, as `make paper` runs part A (its compile levels included)
     out = tmp_path_factory.mktemp("compare")
-    summary = P.part_compare(out, TRIALS, STEPS)
-    return out, summary
+    summaries, walls = P.run_paper(["paper", "--trials", str(TRIALS)], out=out,
+                                   doc=out / "results.md", trials=TRIALS, steps=STEPS,
+                                   parts=("A",))
+    assert list(walls) == ["A compare"] and summaries["B"] is None
+    return out, summaries["A"]
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +65,9 @@ def test_compare_outputs_have_the_documented_structure(compare):
     for c in s["claims"]:
         assert isinstance(c["holds"], bool) and c["evidence"] and c["claim"]
     assert s["trial_steps_per_s"] > 0
+    doc = (out / "results.md").read_text()
+    assert "## A. Composition enables the task" in doc and "## C." not in doc
+    assert "compare.png)" in doc  # the figure, relative to the document
 
 
 def test_compare_claims_follow_the_numbers():

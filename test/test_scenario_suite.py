@@ -124,3 +124,23 @@ def test_compile_cost_puts_the_obstacle_models_first():
     the runners as their measured compile times do: E6 models, then E4, then base."""
     cost = {n: S.compile_cost(S.prepare(n)) for n in ("base", "e4_fov", "e6_obstacles", "e2_e6")}
     assert min(cost["e6_obstacles"], cost["e2_e6"]) > cost["e4_fov"] > cost["base"]
+
+
+def test_quick_compile_goes_to_the_runners_that_run_little():
+    """make paper compiles without LLVM optimisation only where compilation outweighs the run:
+    a cheap runner used once, not the base runner that a dozen scenarios run, nor the
+    obstacle or 20-step look-ahead models, nor a runner it was not told about."""
+    base, e2, e6, e1 = (S.prepare(n) for n in ("base", "e2_diffdrive", "e6_obstacles",
+                                                "e1_accel"))
+    small = S.prepare("small_target")  # the base model's runner too
+    options = S.quick_for([(base, None, 100)] * 12 + [(small, None, 100), (e2, None, 100),
+                                                      (e6, None, 100), (e1, None, 100)])
+    assert options(e2) == S.QUICK_COMPILE
+    assert options(base) is None and options(small) is None
+    assert options(e6) is None and options(e1) is None
+    assert options(S.prepare("e4_fov")) is None
+    # fewer seeds, shorter runs: compilation dominates, the obstacle model compiles quick; the
+    # runner's key includes the episode length
+    few = S.quick_for([(e6, None, 20), (base, 50, 100)])
+    assert few(e6) == S.QUICK_COMPILE
+    assert few(base, 50) == S.QUICK_COMPILE and few(base) is None

@@ -73,10 +73,11 @@ def batched_tracing():
         _REVERSE_GRADIENT.reset(token)
 
 
-def jit(fn, *, batched=False, **kwargs):
-    """jax.jit with COMPILER_OPTIONS. `batched=True` for a function that vmaps the step over
-    many trials: it is traced inside `batched_tracing()` (XLA dots, reverse-mode action
-    gradient; faster there, while a single step is faster without)."""
+def jit(fn, *, batched=False, compiler_options=None, **kwargs):
+    """jax.jit with COMPILER_OPTIONS (and `compiler_options` on top). `batched=True` for a
+    function that vmaps the step over many trials: it is traced inside `batched_tracing()`
+    (XLA dots, reverse-mode action gradient; faster there, while a single step is faster
+    without)."""
     if batched:
         inner = fn
 
@@ -85,7 +86,8 @@ def jit(fn, *, batched=False, **kwargs):
             with batched_tracing():
                 return inner(*args, **kw)
 
-    return jax.jit(fn, compiler_options=COMPILER_OPTIONS, **kwargs)
+    return jax.jit(fn, compiler_options={**COMPILER_OPTIONS, **(compiler_options or {})},
+                   **kwargs)
 
 
 @dataclass(frozen=True)

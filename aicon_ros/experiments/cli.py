@@ -150,11 +150,13 @@ def cmd_scenarios(args) -> int:
     bar = tqdm(list(zip(names, preps, mine_of)), unit="scenario", file=sys.stderr,
                disable=None)
     print(_header())
-    with S.prefetch(preps, args.seeds, S.COMPILE_WORKERS, biggest_first=True):
+    # runners that run little compile quick (mostly with few seeds), the rest optimised
+    options = S.quick_for([(p, None, args.seeds) for p in preps])
+    with S.prefetch(preps, args.seeds, S.COMPILE_WORKERS, options, biggest_first=True):
         for name, prep, mine in bar:
             bar.set_description(name)
             t = time.perf_counter()
-            rec, covs = S.run(prep, args.seeds)
+            rec, covs = S.run(prep, args.seeds, compiler_options=options)
             res = S.evaluate(prep, rec, covs, wall_s=time.perf_counter() - t)
             res["overrides"] = mine
             res["records"] = rec

@@ -36,6 +36,10 @@ ESTIMATORS = ("aicon", "parallax_only", "fixed_strategy")  # methods with an est
 CONVERGED = 0.05  # "converges": upper 99 % bound of the window's task error <= 0.05 d*
 DIVERGES = 1.5  # "diverges": error over the window's last quarter >= 1.5 x its first quarter
 PLATEAU = 1.25  # "plateaus": that ratio stays below 1.25 (not growing)
+# Trial-steps per batch up to which the baselines compile with scenarios.QUICK_COMPILE: at 100
+# x 300, Parallax-Only's compile 7.0 -> 2.2 s, its run 0.31 -> 0.95 s, PPO's 5.2 -> 1.2 s and
+# 0.07 -> 0.20 s.
+QUICK_TRIAL_STEPS = 100_000
 
 
 def load_conditions(start_distance=START_DISTANCE):
@@ -47,13 +51,16 @@ def load_conditions(start_distance=START_DISTANCE):
     return {c: load_scenario(resolve_scenario_path(n), over) for c, n in CONDITIONS.items()}
 
 
-def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
+def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0,
+                compiler_options=None):
     """Run every method on every condition. Returns {"records": {method: {condition:
     {"d", "d_hat", "sigma_d"} (trials, steps) numpy}}, "d_star", "trials", "steps",
     "timing": {method: {"compile_s", "run_s"}}, "criteria": {condition: criterion}}.
     The methods compile in COMPILE_WORKERS threads at once (XLA compiles without holding the
     GIL), so `compile_s`, each compile's own duration, may add up to more than the wall time.
-    `progress(method, condition)` is called before each batch."""
+    `progress(method, condition)` is called before each batch. `compiler_options`: AICON's
+    (the scenario suite's runner; default `scenarios.quick_for` its runs here); the baselines
+    compile quick up to QUICK_TRIAL_STEPS per batch."""
     import concurrent.futures
 
     import jax
@@ -69,6 +76,12 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
     d_star = scs["stationary"].desired_distance
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(trials) + 1000 * seed)
     made = {name: make(name, d_star=d_star) for name in methods}  # loads weights: one by one
+    base = load_model("base")
+    preps = {c: S.Prepared(sc, base, made["aicon"][1] if "aicon" in made else None)
+             for c, sc in scs.items()}
+    if compiler_options is None:
+        compiler_options = S.quick_for([(p, steps, trials) for p in preps.values()])
+    quick = S.QUICK_COMPILE if trials * steps <= QUICK_TRIAL_STEPS else None
 
     def compile_for(name, sc):
         """(executable, seconds, whether it returns the suite runner's (records, covs))."""
@@ -77,9 +90,9 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0):
         if name == "aicon":
             # the scenario suite's runner of the same model, episode length and batch (the
             # same program with more records): `make paper` compiles it once for A and C
-            exe = S.compiled(S.Prepared(sc, load_model("base"), params), trials, steps)[0]
+            exe = S.compiled(S.Prepared(sc, base, params), trials, steps, compiler_options)[0]
         else:
-            exe = episode_batch(ctrl, steps).lower(keys, params, sc.params).compile()
+            exe = episode_batch(ctrl, steps).lower(keys, params, sc.params).compile(quick)
         return exe, time.perf_counter() - t0, name == "aicon"
 
     def shapes(args):

@@ -87,8 +87,13 @@ def _value_and_grad(model):
             # core entry point cannot be nested in another jit or vmap (its compiler options).
             return model._lookahead_goal(a, beliefs, obs, enabled, params)[0]
 
+        from aicon_ros.experiments.scenarios import QUICK_COMPILE
+
+        # a grid of a few hundred look-aheads runs in milliseconds: compile quick (34 s -> 8 s
+        # for the part's landscapes)
         _FNS[model.name] = core.jit(jax.vmap(jax.value_and_grad(one),
-                                             (0, None, None, None, None)), batched=True)
+                                             (0, None, None, None, None)), batched=True,
+                                    compiler_options=QUICK_COMPILE)
     return _FNS[model.name]
 
 
@@ -135,16 +140,20 @@ def lateral_share(out):
     return lat2 / max(lat2 + lon2, 1e-12)
 
 
-def closed_loop(trials=100, steps=None, cases=CLOSED_LOOP, progress=None):
-    """[{scenario, model, lateral_share, task_error}] of closed-loop runs."""
+def closed_loop(trials=100, steps=None, cases=CLOSED_LOOP, progress=None,
+                compiler_options=None):
+    """[{scenario, model, lateral_share, task_error}] of closed-loop runs. `compiler_options`:
+    the scenario suite's (default `scenarios.quick_for` these runs)."""
     from aicon_ros.experiments import scenarios as S
 
     rows = []
-    for scenario, model in cases:
+    preps = [S.prepare(scenario, model=model, allow_mismatch=True) for scenario, model in cases]
+    if compiler_options is None:
+        compiler_options = S.quick_for([(p, steps, trials) for p in preps])
+    for (scenario, model), prep in zip(cases, preps):
         if progress is not None:
             progress(f"{scenario}/{model}")
-        prep = S.prepare(scenario, model=model, allow_mismatch=True)
-        out, _ = S.run(prep, trials, steps=steps)
+        out, _ = S.run(prep, trials, steps=steps, compiler_options=compiler_options)
         a, b = prep.scenario.criterion["window"]
         err = np.abs(out["d"][:, a:b] - prep.scenario.desired_distance)
         rows.append({"scenario": scenario, "model": model, "trials": trials,
@@ -154,9 +163,10 @@ def closed_loop(trials=100, steps=None, cases=CLOSED_LOOP, progress=None):
 
 
 def run_landscape(trials=100, steps=None, sizes=SIZES, progress=None,
-                  closed_loop_cases=CLOSED_LOOP):
+                  closed_loop_cases=CLOSED_LOOP, compiler_options=None):
     """Everything of the part: landscapes (for the figure), angles, closed-loop shares,
-    claims, timing. The JSON part is `summary(result)`."""
+    claims, timing. The JSON part is `summary(result)`; `compiler_options`: the closed
+    loop's (`closed_loop`)."""
     from aicon_ros.core import load_model
 
     t0 = time.perf_counter()
@@ -175,7 +185,8 @@ def run_landscape(trials=100, steps=None, sizes=SIZES, progress=None,
         size_maps[float(r)] = m
         sweep.append([float(r), m["angle_deg"]])
     t1 = time.perf_counter()
-    loop = closed_loop(trials, steps, closed_loop_cases, progress=progress)
+    loop = closed_loop(trials, steps, closed_loop_cases, progress=progress,
+                       compiler_options=compiler_options)
     t2 = time.perf_counter()
     res = {"maps": maps, "size_maps": size_maps, "ablation": ablation, "size_sweep": sweep,
            "closed_loop": loop, "timing": {"landscapes_s": t1 - t0, "closed_loop_s": t2 - t1}}

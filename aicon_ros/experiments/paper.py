@@ -135,7 +135,7 @@ def _bar(total, desc):
                 leave=False)
 
 
-def part_compare(out, trials, steps):
+def part_compare(out, trials, steps, compiler_options=None):
     from aicon_ros.baselines import NAMES
     from aicon_ros.experiments import compare as C
 
@@ -146,7 +146,7 @@ def part_compare(out, trials, steps):
         bar.set_postfix_str(f"{m}/{c}")
         bar.update(1)
 
-    res = C.run_compare(trials, steps, progress=progress)
+    res = C.run_compare(trials, steps, progress=progress, compiler_options=compiler_options)
     bar.close()
     summary = C.summarise(res)
     C.figure(res, out / "compare.png")
@@ -155,7 +155,7 @@ def part_compare(out, trials, steps):
     return summary
 
 
-def part_landscape(out, trials, steps):
+def part_landscape(out, trials, steps, compiler_options=None):
     from aicon_ros.experiments import landscape as L
 
     t0 = time.perf_counter()
@@ -165,7 +165,7 @@ def part_landscape(out, trials, steps):
         bar.set_postfix_str(what)
         bar.update(1)
 
-    res = L.run_landscape(trials, steps, progress=progress)
+    res = L.run_landscape(trials, steps, progress=progress, compiler_options=compiler_options)
     bar.close()
     L.figure(res, out / "landscape.png")
     summary = L.summary(res)
@@ -174,7 +174,7 @@ def part_landscape(out, trials, steps):
     return summary
 
 
-def part_generalisation(out, trials, names):
+def part_generalisation(out, trials, names, compiler_options=None):
     from aicon_ros.experiments import figures
     from aicon_ros.experiments import scenarios as S
 
@@ -186,7 +186,7 @@ def part_generalisation(out, trials, names):
         bar.update(1)
 
     results = S.run_suite(names, seeds=trials, progress=progress, keep_records=True,
-                          workers=S.COMPILE_WORKERS)
+                          workers=S.COMPILE_WORKERS, compiler_options=compiler_options)
     bar.close()
     scs = [S.prepare(name).scenario for name in names]
     figures.suite_grid(results, out / "generalisation.png", scs)
@@ -250,10 +250,15 @@ def document(command, vers, walls, a, b, c, fig_dir, total=None):
     ]
     if a:
         comp = sum(t["compile_s"] for t in a["timing"].values())
+        ai = a["timing"].get("aicon", {}).get("run_s")
+        per_method = a["trials"] * a["steps"] * len(a["conditions"])
         lines.append(f"- batched runner (part A, controller + world in one jitted scan): "
-                     f"{a['trial_steps_per_s']:,.0f} trial-steps/s after compilation "
-                     f"({comp:.0f} s of compilation in part A, summed over compiles that run in "
-                     "parallel threads)")
+                     f"{a['trial_steps_per_s']:,.0f} trial-steps/s after compilation, all five "
+                     "methods"
+                     + (f"; AICON alone {per_method / ai:,.0f}" if ai else "")
+                     + f" ({comp:.0f} s of compilation in part A, summed over compiles that run "
+                     "in parallel threads; runners that run little compile without LLVM "
+                     "optimisation, `scenarios.quick_for`)")
     if c:
         lines.append(f"- part C, compilation included: {c['trial_steps_per_s']:,.0f} "
                      "trial-steps/s")
@@ -340,31 +345,44 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
     walls, a = {}, None
     b = c = None
     names = list(S.scenario_names() if all_scenarios else PAPER_SCENARIOS)
+    closed = suite = []
+    uses = []  # every run of a scenario runner, for the compile level of each (quick_for)
+    if "A" in parts:
+        from aicon_ros.core import load_model
+        from aicon_ros.experiments import compare as C
+
+        uses += [(S.Prepared(sc, load_model("base"), None), steps, trials)
+                 for sc in C.load_conditions().values()]
+    if "B" in parts:
+        from aicon_ros.experiments import landscape as L
+
+        closed = [S.prepare(sc, model=m, allow_mismatch=True) for sc, m in L.CLOSED_LOOP]
+        uses += [(p, steps, trials) for p in closed]
+    if "C" in parts:
+        suite = [S.prepare(n) for n in names]
+        uses += [(p, None, suite_trials or trials) for p in suite]
+    options = S.quick_for(uses)
     with contextlib.ExitStack() as background:
         # B's closed-loop and C's runners compile in background threads from the start, on
         # the core that A's and B's own work leaves (compilation is most of a cold run)
-        if "B" in parts:
-            from aicon_ros.experiments import landscape as L
-
-            background.enter_context(S.prefetch(
-                [S.prepare(sc, model=m, allow_mismatch=True) for sc, m in L.CLOSED_LOOP],
-                trials, 1, steps=steps))
-        if "C" in parts:
-            background.enter_context(S.prefetch([S.prepare(n) for n in names],
-                                                suite_trials or trials, 1, biggest_first=True))
+        if closed:
+            background.enter_context(S.prefetch(closed, trials, 1, options, steps=steps))
+        if suite:
+            background.enter_context(S.prefetch(suite, suite_trials or trials, 1, options,
+                                                biggest_first=True))
         if "A" in parts:
-            a = part_compare(out, trials, steps)
+            a = part_compare(out, trials, steps, options)
             walls["A compare"] = a["wall_s"]
             print(f"A compare: {a['wall_s']:.0f} s, {a['trial_steps_per_s']:,.0f} trial-steps/s "
                   f"after compilation; claims hold: "
                   f"{sum(x['holds'] for x in a['claims'])}/{len(a['claims'])}", flush=True)
         if "B" in parts:
-            b = part_landscape(out, trials, steps)
+            b = part_landscape(out, trials, steps, options)
             walls["B landscape"] = b["wall_s"]
             print(f"B landscape: {b['wall_s']:.0f} s; claims hold: "
                   f"{sum(x['holds'] for x in b['claims'])}/{len(b['claims'])}", flush=True)
         if "C" in parts:
-            c = part_generalisation(out, suite_trials or trials, names)
+            c = part_generalisation(out, suite_trials or trials, names, options)
             walls["C generalisation"] = c["wall_s"]
             print(f"C generalisation: {c['wall_s']:.0f} s, {c['trial_steps_per_s']:,.0f} "
                   f"trial-steps/s (compilation included); {c['claims'][0]['evidence']}",

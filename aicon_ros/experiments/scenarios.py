@@ -152,6 +152,43 @@ def _make_runner(model, steps, sample_every):
 
 _COMPILED: dict = {}
 
+# LLVM without its optimisation passes: a runner compiles in 40-50 % of the time and runs 3-4x
+# slower (base: 11.2 s -> 4.6 s, run of 100 x 300 steps 0.84 s -> 2.8 s; results equal to
+# 1e-12). It pays where compilation dominates: a runner that runs little. `quick_for` decides.
+QUICK_COMPILE = {"xla_backend_optimization_level": 0}
+# The run work up to which a runner compiles quick: summed over its runs, trial-steps / 30,000
+# x look-ahead horizon x compile_cost (so a run of 100 seeds x 300 steps of base is 63).
+# Measured with 100 seeds x 300 steps (default -> quick, compile + runs): e2_diffdrive (work
+# 63) 13.2 -> 8.6 s, e4_fov (400) 19.5 -> 18.6 s, e6_obstacles (456) 28.7 -> 35 s, base in
+# `make paper` (14 runs, 882) 23 -> 44 s, e1_accel (1260) 24 -> 43 s.
+QUICK_MAX_WORK = 300
+
+
+def quick_for(uses):
+    """compiler_options for `run`, `prefetch` and `run_suite`: a function (prep, steps) ->
+    options giving QUICK_COMPILE to the runners whose work over `uses` is at most
+    QUICK_MAX_WORK, and the default to the rest (and to runners not in `uses`). `uses`: one
+    (prep, steps, seeds) per intended run (steps None: the scenario's own)."""
+    work: dict = {}
+    for prep, steps, seeds in uses:
+        key = _runner_key(prep, steps)
+        trial_steps = seeds * key[1]
+        work[key] = work.get(key, 0.0) + (trial_steps / 30_000 * int(prep.model.spec.horizon)
+                                          * compile_cost(prep))
+    quick = {key for key, w in work.items() if w <= QUICK_MAX_WORK}
+
+    def options(prep, steps=None):
+        return dict(QUICK_COMPILE) if _runner_key(prep, steps) in quick else None
+
+    return options
+
+
+def _options(compiler_options, prep, steps=None):
+    """A dict (or None) as is; a function of the prep (`quick_for`) called."""
+    if callable(compiler_options):
+        return compiler_options(prep, steps)
+    return compiler_options
+
 
 def _runner_key(prep: Prepared, steps=None):
     """What decides which runner a scenario uses: its model, episode length and tick."""
@@ -178,7 +215,7 @@ def compiled(prep: Prepared, seeds=20, steps=None, compiler_options=None):
     import jax
 
     fn, args = runner_and_args(prep, seeds, steps)
-    options = dict(compiler_options or {})
+    options = dict(_options(compiler_options, prep, steps) or {})
     signature = (id(fn), jax.tree.structure(args),
                  tuple(str(jax.typeof(x)) for x in jax.tree.leaves(args)),
                  tuple(sorted(options.items())))
