@@ -54,8 +54,11 @@ def test_compare_outputs_have_the_documented_structure(compare):
     on_disk = json.loads((out / "compare.json").read_text())
     assert on_disk["claims"] == s["claims"]
     assert (out / "compare.png").stat().st_size > 10_000
-    assert set(s["methods"]) == set(C.LABELS)
-    for m, conds in s["methods"].items():
+    # the layout: {method: {condition: {task_error, ci99, trials}}, "claims": [...]}
+    assert set(on_disk) == set(C.LABELS) | {"claims", "run"}
+    assert on_disk["aicon"]["moving"]["task_error"] == s["aicon"]["moving"]["task_error"]
+    assert set(C.methods(on_disk)) == set(C.LABELS)
+    for m, conds in C.methods(on_disk).items():
         assert set(conds) == set(C.CONDITIONS)
         for v in conds.values():
             lo, hi = v["ci99"]
@@ -64,7 +67,7 @@ def test_compare_outputs_have_the_documented_structure(compare):
     assert [c["id"] for c in s["claims"]] == A_CLAIMS
     for c in s["claims"]:
         assert isinstance(c["holds"], bool) and c["evidence"] and c["claim"]
-    assert s["trial_steps_per_s"] > 0
+    assert s["run"]["trial_steps_per_s"] > 0 and s["run"]["trials"] == TRIALS
     doc = (out / "results.md").read_text()
     assert "## A. Composition enables the task" in doc and "## C." not in doc
     assert "compare.png)" in doc  # the figure, relative to the document

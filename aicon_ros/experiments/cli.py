@@ -195,7 +195,8 @@ def cmd_compare(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     s = paper.part_compare(out, args.trials, args.steps)
     _print_claims(s["claims"])
-    print(f"compare: {s['wall_s']:.0f} s, {s['trial_steps_per_s']:,.0f} trial-steps/s after "
+    print(f"compare: {s['run']['wall_s']:.0f} s, {s['run']['trial_steps_per_s']:,.0f} "
+          "trial-steps/s after "
           f"compilation; wrote {out}/compare.json, compare.png")
     return 0
 

@@ -219,20 +219,29 @@ def claims(table, d_star, criteria, window=WINDOW):
 
 
 def summarise(res):
-    """DIR/compare.json: {"methods": {method: {condition: figures}}, "claims": [...], ...}."""
+    """DIR/compare.json: {method: {condition: figures}, "claims": [...], "run": {trials,
+    steps, window, start_distance, d_star, conditions, timing, trial_steps_per_s}}; the
+    methods are the keys of LABELS (`methods(summary)`)."""
     table = {m: {c: stats(r, res["d_star"], res["steps"]) for c, r in conds.items()}
              for m, conds in res["records"].items()}
     run_s = sum(t["run_s"] for t in res["timing"].values())
     trial_steps = res["trials"] * res["steps"] * sum(len(c) for c in res["records"].values())
     return {
-        "methods": table,
+        **table,
         "claims": claims(table, res["d_star"], res["criteria"], _window(res["steps"])),
-        "trials": res["trials"], "steps": res["steps"], "window": list(_window(res["steps"])),
-        "start_distance": START_DISTANCE, "d_star": res["d_star"],
-        "conditions": CONDITIONS,
-        "timing": res["timing"],
-        "trial_steps_per_s": trial_steps / max(run_s, 1e-9),
+        "run": {
+            "trials": res["trials"], "steps": res["steps"], "window": list(_window(res["steps"])),
+            "start_distance": START_DISTANCE, "d_star": res["d_star"],
+            "conditions": CONDITIONS,
+            "timing": res["timing"],
+            "trial_steps_per_s": trial_steps / max(run_s, 1e-9),
+        },
     }
+
+
+def methods(summary):
+    """{method: {condition: figures}} of a summary (or a loaded compare.json)."""
+    return {m: summary[m] for m in LABELS if m in summary}
 
 
 def figure(res, path):

@@ -150,7 +150,7 @@ def part_compare(out, trials, steps, compiler_options=None):
     bar.close()
     summary = C.summarise(res)
     C.figure(res, out / "compare.png")
-    summary["wall_s"] = time.perf_counter() - t0
+    summary["run"]["wall_s"] = time.perf_counter() - t0
     (out / "compare.json").write_text(json.dumps(summary, indent=1) + "\n")
     return summary
 
@@ -249,11 +249,12 @@ def document(command, vers, walls, a, b, c, fig_dir, total=None):
            "beside A and B)" if c else ""),
     ]
     if a:
-        comp = sum(t["compile_s"] for t in a["timing"].values())
-        ai = a["timing"].get("aicon", {}).get("run_s")
-        per_method = a["trials"] * a["steps"] * len(a["conditions"])
+        run = a["run"]
+        comp = sum(t["compile_s"] for t in run["timing"].values())
+        ai = run["timing"].get("aicon", {}).get("run_s")
+        per_method = run["trials"] * run["steps"] * len(run["conditions"])
         lines.append(f"- batched runner (part A, controller + world in one jitted scan): "
-                     f"{a['trial_steps_per_s']:,.0f} trial-steps/s after compilation, all five "
+                     f"{run['trial_steps_per_s']:,.0f} trial-steps/s after compilation, all five "
                      "methods"
                      + (f"; AICON alone {per_method / ai:,.0f}" if ai else "")
                      + f" ({comp:.0f} s of compilation in part A, summed over compiles that run "
@@ -264,20 +265,22 @@ def document(command, vers, walls, a, b, c, fig_dir, total=None):
                      "trial-steps/s")
     if a:
         lines += ["", "## A. Composition enables the task (baseline comparison)", "",
-                  f"{a['trials']} trials × {a['steps']} steps per method and condition; random "
-                  f"start bearing and start distance (uniform {a['start_distance'][0]:g}–"
-                  f"{a['start_distance'][1]:g} m, d* = {a['d_star']:g} m); conditions "
+                  f"{run['trials']} trials × {run['steps']} steps per method and condition; "
+                  f"random start bearing and start distance (uniform "
+                  f"{run['start_distance'][0]:g}–{run['start_distance'][1]:g} m, d* = "
+                  f"{run['d_star']:g} m); conditions "
                   + ", ".join(f"{k} (`config/scenarios/{v}.yaml`)"
-                              for k, v in a["conditions"].items())
-                  + f". Task error: mean |d − d*| over steps {a['window'][0]}–{a['window'][1]},"
+                              for k, v in run["conditions"].items())
+                  + f". Task error: mean |d − d*| over steps {run['window'][0]}–"
+                  f"{run['window'][1]},"
                   " 99 % confidence interval over trials.", "",
                   f"![baseline comparison]({fig_dir}/compare.png)", "",
                   "| method | stationary [m] | 99 % CI | moving [m] | 99 % CI | moving: "
                   "median trial / worst trial [m] | estimation error stationary / moving [m] |",
                   "|---|---|---|---|---|---|---|"]
-        from aicon_ros.experiments.compare import LABELS
+        from aicon_ros.experiments.compare import LABELS, methods
 
-        for m, conds in a["methods"].items():
+        for m, conds in methods(a).items():
             s, v = conds["stationary"], conds["moving"]
             est = (f"{s['estimate_error']:.3f} / {v['estimate_error']:.3f}"
                    if "estimate_error" in s else "–")
@@ -372,8 +375,9 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
                                                 biggest_first=True))
         if "A" in parts:
             a = part_compare(out, trials, steps, options)
-            walls["A compare"] = a["wall_s"]
-            print(f"A compare: {a['wall_s']:.0f} s, {a['trial_steps_per_s']:,.0f} trial-steps/s "
+            walls["A compare"] = a["run"]["wall_s"]
+            print(f"A compare: {a['run']['wall_s']:.0f} s, "
+                  f"{a['run']['trial_steps_per_s']:,.0f} trial-steps/s "
                   f"after compilation; claims hold: "
                   f"{sum(x['holds'] for x in a['claims'])}/{len(a['claims'])}", flush=True)
         if "B" in parts:
