@@ -6,7 +6,8 @@
    (its /diagnostics: stamp -> publish and receive of the completing message -> publish; targets
    median <= 2 ms, p99 <= 10 ms), and from stamp to command arrival at a subscriber in this
    process (two DDS hops and this process's executor on top; targets median <= 2 ms, p99
-   <= 5 ms), for trigger=measurements (default) and, for comparison, trigger=timer;
+   <= 5 ms), also split at the subscriber's middleware receive timestamp (what the Python
+   executor adds), for trigger=measurements (default) and, for comparison, trigger=timer;
 3. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
    (which the node seeds from the install-time cache of `make setup`, if there is one) and with
    a warm one (target <= 5 s).
@@ -66,6 +67,7 @@ def spin_until(executor, pred, timeout, what):
 
 
 def make_probe(name):
+    # SingleThreadedExecutor: the EventsExecutor's spin_once raises SystemError in this rclpy
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -131,11 +133,17 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
     lat, step = [], []
     sent = set()
 
-    def on_cmd(m):
+    rmw_lat = []  # the same commands, at the subscriber's middleware (its receive timestamp)
+
+    def on_cmd(m, info):
         key = (m.header.stamp.sec, m.header.stamp.nanosec)
         if key in sent:  # only commands that answer a measurement set
             now = node.get_clock().now().nanoseconds
-            lat.append((now - (key[0] * 1_000_000_000 + key[1])) * 1e-9)
+            stamp_ns = key[0] * 1_000_000_000 + key[1]
+            lat.append((now - stamp_ns) * 1e-9)
+            received = info.get("received_timestamp", 0)  # system clock, as the stamps
+            if received > 0:
+                rmw_lat.append(((received - stamp_ns) * 1e-9, (now - received) * 1e-9))
 
     node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100)
     node.create_subscription(AiconStatus, f"{ns}/aicon/status",
@@ -202,6 +210,14 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
           f"{np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms; core step median "
           f"{np.median(st):.3f} ms"
           + ("  [targets median <= 2 ms, p99 <= 5 ms]" if trigger == "measurements" else ""))
+    if rmw_lat and trigger == "measurements":
+        # where the time goes: up to the subscriber process's DDS reader, the rest is this
+        # Python subscriber's executor waking and dispatching the callback
+        r, py = (np.asarray(x) * 1e3 for x in zip(*rmw_lat))
+        print(f"real time 20 Hz, trigger={trigger}: the same commands at the subscriber's "
+              f"middleware (rmw receive timestamp) median {np.median(r):.2f} ms, p99 "
+              f"{np.percentile(r, 99):.2f} ms; the Python subscriber's executor adds median "
+              f"{np.median(py):.2f} ms")
     return lat_ms
 
 
