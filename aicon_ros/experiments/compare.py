@@ -77,10 +77,9 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0,
     keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(trials) + 1000 * seed)
     made = {name: make(name, d_star=d_star) for name in methods}  # loads weights: one by one
     base = load_model("base")
-    preps = {c: S.Prepared(sc, base, made["aicon"][1] if "aicon" in made else None)
-             for c, sc in scs.items()}
-    if compiler_options is None:
-        compiler_options = S.quick_for([(p, steps, trials) for p in preps.values()])
+    if compiler_options is None:  # the compile level of AICON's runner, from its runs here
+        compiler_options = S.quick_for([(S.Prepared(sc, base, None), steps, trials)
+                                        for sc in scs.values()])
     quick = S.QUICK_COMPILE if trials * steps <= QUICK_TRIAL_STEPS else None
 
     def compile_for(name, sc):
