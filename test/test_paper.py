@@ -19,7 +19,8 @@ from aicon_ros.experiments import paper as P
 TRIALS, STEPS = 6, 140  # window: steps 100-140
 KNOWN_MISSES = {
     "moving_fixed_plateaus_higher": "Fixed-Strategy tracks the moving target about as well",
-    "moving_parallax_diverges": "Parallax-Only lags at a steady offset within 300 steps",
+    "moving_parallax_diverges": "Parallax-Only lags at a steady offset (v / its gain), also "
+                                "over 1200 steps",
 }
 A_CLAIMS = ([f"stationary_converges:{m}" for m in C.LABELS]
             + ["stationary_all_converge", "moving_aicon_low", "moving_fixed_plateaus_higher",

@@ -40,13 +40,17 @@ HYPOTHESES = {
     "moving_aicon_low": "the filter's retuning (issue 9) changed how the target-velocity states "
     "and the manoeuvre level follow a moving target.",
     "moving_fixed_plateaus_higher": "our Fixed-Strategy uses the same (current) filter, whose "
-    "target-velocity states track a moving target well, and its gains were swept "
-    "(benchmarks/sweep_hand_baselines.py); with an estimate that good, the explicit policy does "
-    "nearly as well as AICON. The paper's filter may have tracked motion less well.",
-    "moving_parallax_diverges": "the error is high but does not grow within 300 steps: our "
-    "Parallax-Only keeps its estimate (see its estimation error) and lags the target at a "
-    "steady offset; a longer episode or the paper's filter (without target-velocity states) "
-    "may be what makes it diverge.",
+    "target-velocity states track a moving target well, and its gains were swept on the "
+    "stationary target (benchmarks/sweep_hand_baselines.py): its law v_lon = k_lon (d - d*) / "
+    "(sigma_d + sigma_soft) with k_lon 8, sigma_soft 0.3 lags a target receding at 4 m/s by "
+    "about 4 x 0.35 / 8 = 0.17 m, within AICON's error. The paper's filter may have tracked "
+    "motion less well, or its gains were lower.",
+    "moving_parallax_diverges": "the error settles instead of growing (measured up to 1200 "
+    "steps: 2.2-2.3 m, estimation error not growing). Parallax-Only's law v_lon = k_lon (d - "
+    "d*) / (sigma_d + sigma_soft) with k_lon 2, sigma_soft 1 lags a target receding at 4 m/s "
+    "by about 4 x 1.05 / 2 = 2.1 m, the offset seen; its filter keeps the distance (target-"
+    "velocity states, and phi with the radius learned while exploring). The paper's divergence "
+    "suggests a filter that loses d once the lateral exploration stops.",
     "moving_ppo_no_better": "PPO's reactive policy follows the target better than the "
     "explore-then-exploit rule; check Fixed-Strategy's gains against the current filter.",
     "moving_rppo_closer": "the shipped RecurrentPPO (8 LSTM units, 2 M steps on the stationary "
