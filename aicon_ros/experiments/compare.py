@@ -51,6 +51,16 @@ def load_conditions(start_distance=START_DISTANCE):
     return {c: load_scenario(resolve_scenario_path(n), over) for c, n in CONDITIONS.items()}
 
 
+def aicon_uses(trials, steps, conditions=None):
+    """The AICON runner's runs in the comparison, as `scenarios.quick_for` takes them:
+    [(prep, steps, trials)] per condition (`conditions`: load_conditions() by default)."""
+    from aicon_ros.core import load_model
+    from aicon_ros.experiments import scenarios as S
+
+    scs = conditions or load_conditions()
+    return [(S.Prepared(sc, load_model("base"), None), steps, trials) for sc in scs.values()]
+
+
 def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0,
                 compiler_options=None):
     """Run every method on every condition. Returns {"records": {method: {condition:
@@ -78,8 +88,7 @@ def run_compare(trials=100, steps=300, methods=None, progress=None, seed=0,
     made = {name: make(name, d_star=d_star) for name in methods}  # loads weights: one by one
     base = load_model("base")
     if compiler_options is None:  # the compile level of AICON's runner, from its runs here
-        compiler_options = S.quick_for([(S.Prepared(sc, base, None), steps, trials)
-                                        for sc in scs.values()])
+        compiler_options = S.quick_for(aicon_uses(trials, steps, scs))
     quick = S.QUICK_COMPILE if trials * steps <= QUICK_TRIAL_STEPS else None
 
     def compile_for(name, sc):

@@ -140,6 +140,14 @@ def lateral_share(out):
     return lat2 / max(lat2 + lon2, 1e-12)
 
 
+def closed_loop_uses(trials, steps, cases=CLOSED_LOOP):
+    """The closed loop's runs, as `scenarios.quick_for` takes them: [(prep, steps, trials)]."""
+    from aicon_ros.experiments import scenarios as S
+
+    return [(S.prepare(scenario, model=model, allow_mismatch=True), steps, trials)
+            for scenario, model in cases]
+
+
 def closed_loop(trials=100, steps=None, cases=CLOSED_LOOP, progress=None,
                 compiler_options=None):
     """[{scenario, model, lateral_share, task_error}] of closed-loop runs. `compiler_options`:
@@ -147,10 +155,10 @@ def closed_loop(trials=100, steps=None, cases=CLOSED_LOOP, progress=None,
     from aicon_ros.experiments import scenarios as S
 
     rows = []
-    preps = [S.prepare(scenario, model=model, allow_mismatch=True) for scenario, model in cases]
+    uses = closed_loop_uses(trials, steps, cases)
     if compiler_options is None:
-        compiler_options = S.quick_for([(p, steps, trials) for p in preps])
-    for (scenario, model), prep in zip(cases, preps):
+        compiler_options = S.quick_for(uses)
+    for (scenario, model), (prep, _, _) in zip(cases, uses):
         if progress is not None:
             progress(f"{scenario}/{model}")
         out, _ = S.run(prep, trials, steps=steps, compiler_options=compiler_options)

@@ -352,19 +352,18 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
     walls, a = {}, None
     b = c = None
     names = list(S.scenario_names() if all_scenarios else PAPER_SCENARIOS)
-    closed = suite = []
+    closed, suite = [], []
     uses = []  # every run of a scenario runner, for the compile level of each (quick_for)
     if "A" in parts:
-        from aicon_ros.core import load_model
         from aicon_ros.experiments import compare as C
 
-        uses += [(S.Prepared(sc, load_model("base"), None), steps, trials)
-                 for sc in C.load_conditions().values()]
+        uses += C.aicon_uses(trials, steps)
     if "B" in parts:
         from aicon_ros.experiments import landscape as L
 
-        closed = [S.prepare(sc, model=m, allow_mismatch=True) for sc, m in L.CLOSED_LOOP]
-        uses += [(p, steps, trials) for p in closed]
+        closed_uses = L.closed_loop_uses(trials, steps)
+        closed = [p for p, _, _ in closed_uses]
+        uses += closed_uses
     if "C" in parts:
         suite = [S.prepare(n) for n in names]
         uses += [(p, None, suite_trials or trials) for p in suite]
