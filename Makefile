@@ -110,9 +110,13 @@ lint: $(STAMPS)/requirements
 # TEST_XLA_FLAGS: what test/rosenv.py sets for every test (LLVM -O0, half the compile time);
 # base precompiled with it too, so the tests' nodes start from the cache.
 TEST_XLA_FLAGS := --xla_backend_optimization_level=0
+# PYTEST_WORKERS: pytest-xdist worker processes (each file runs whole in one worker, so module
+# fixtures are built once; each worker has its own ROS_DOMAIN_ID). 0: one process.
+PYTEST_WORKERS ?= 2
+PYTEST_PARALLEL := $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 pytest: $(STAMPS)/precompiled
 	XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.nodes.precompile --add base
-	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q test/)
+	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) test/)
 
 test: lint pytest
 

@@ -38,6 +38,10 @@ def activated_run(tmp_path_factory):
 
 
 def pytest_sessionfinish(session, exitstatus):
+    # Under pytest-xdist only the controller cleans, after every worker has finished: a worker
+    # that cleaned while the other one's participants start could take a file not yet mapped.
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        return
     from aicon_ros.rosutil import clean_stale_shm
 
     clean_stale_shm(rosenv.SESSION_START)

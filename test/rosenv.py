@@ -26,11 +26,16 @@ from aicon_ros.rosutil import allocate_domain_id, start_process, stop_process_gr
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # The pytest process takes (and locks) a domain id; processes it starts that import rosenv
-# inherit it through AICON_TEST_DOMAIN_ID instead of taking another one.
+# inherit it through AICON_TEST_DOMAIN_ID instead of taking another one. Each pytest-xdist
+# worker is a pytest process of its own (its graphs must not see the other worker's): it
+# takes its own id, and what it starts inherits that one (AICON_TEST_DOMAIN_WORKER).
+_worker = os.environ.get("PYTEST_XDIST_WORKER", "")
 _inherited = os.environ.get("AICON_TEST_DOMAIN_ID")
-if _inherited is None or _inherited != os.environ.get("ROS_DOMAIN_ID"):
+if (_inherited is None or _inherited != os.environ.get("ROS_DOMAIN_ID")
+        or os.environ.get("AICON_TEST_DOMAIN_WORKER", "") != _worker):
     os.environ["ROS_DOMAIN_ID"] = str(allocate_domain_id())
     os.environ["AICON_TEST_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
+    os.environ["AICON_TEST_DOMAIN_WORKER"] = _worker
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 for _name in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
     os.environ.pop(_name, None)

@@ -232,6 +232,28 @@ def test_allocate_domain_id_gives_other_processes_other_ids():
     assert other != mine and DOMAIN_ID_MIN <= other <= DOMAIN_ID_MAX
 
 
+def test_test_processes_share_the_runs_domain_id_and_each_xdist_worker_has_its_own():
+    """What a test starts talks to that test's graph (same id); a second pytest-xdist worker
+    (another PYTEST_XDIST_WORKER) takes an id of its own, so two workers' graphs never meet."""
+    import os
+    import subprocess
+    import sys
+
+    test_dir = os.path.dirname(os.path.abspath(__file__))
+    code = "import os, rosenv; print(os.environ['ROS_DOMAIN_ID'])"
+
+    def domain_in_child(worker):
+        env = dict(os.environ)
+        env["PYTEST_XDIST_WORKER"] = worker
+        return subprocess.run([sys.executable, "-c", code], env=env, cwd=test_dir,
+                              capture_output=True, text=True, timeout=30,
+                              check=True).stdout.strip()
+
+    mine = os.environ["ROS_DOMAIN_ID"]
+    assert domain_in_child(os.environ.get("PYTEST_XDIST_WORKER", "")) == mine
+    assert domain_in_child("gw_other") != mine
+
+
 def test_clean_stale_shm_removes_only_unused_new_files(tmp_path):
     import os
     import time
