@@ -2,7 +2,8 @@
 
 Targets (issue 3): one control step (filter + action gradient + action) median <= 200 us;
 100 trials x 300 steps batched (vmap + scan) <= 1 s after compile; first compile <= 5 s.
-Also: the step with per-regularity contributions, the closed loop with the world, peak RSS.
+Also: the step as aicon_node calls it, back to back and after 10 / 50 ms idle, the step with
+per-regularity contributions, the closed loop with the world, peak RSS.
 
     python benchmarks/bench_core.py [--model base] [--calls 2000] [--trials 100] [--steps 300]
                                     [--pin CPU]
@@ -51,11 +52,13 @@ def measurements(theta, d, v):
     return meas, {k: jnp.asarray(True) for k in meas}
 
 
-def timed_calls(fn, args, n):
+def timed_calls(fn, args, n, pause=0.0):
     jax.block_until_ready(fn(*args))
     ts = np.empty(n)
     c0 = time.process_time()
     for i in range(n):
+        if pause:
+            time.sleep(pause)
         t0 = time.perf_counter()
         jax.block_until_ready(fn(*args))
         ts[i] = time.perf_counter() - t0
@@ -128,6 +131,12 @@ def main():
             f"{np.median(ts) * 1e6:.0f} us, p10 {np.percentile(ts, 10) * 1e6:.0f}, p90 "
             f"{np.percentile(ts, 90) * 1e6:.0f}, CPU {cpu * 1e6:.0f} us/call"
         )
+        # Between a node's ticks the CPU caches go cold (docs/design.md "Latency after idle").
+        idle = []
+        for pause in (0.01, 0.05):
+            ts, _ = timed_calls(tick, (state, z, var, valid, params), 100, pause=pause)
+            idle.append(f"{np.median(ts) * 1e6:.0f} us after {pause * 1e3:.0f} ms")
+        print(f"the same call after idle (median of 100): {', '.join(idle)}")
     ts, cpu = timed_calls(
         model.step_with_contributions, (state, meas, mask, params), max(200, args.calls // 4)
     )
