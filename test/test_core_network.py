@@ -489,3 +489,72 @@ def test_second_order_option_reaches_the_update(base):
         sd.append(np.sqrt(np.diag(np.asarray(state.cov))))
     d = base.state_labels.index("target.d")
     assert sd[1][d] > 1.05 * sd[0][d]
+
+
+def test_a_jump_soon_after_another_also_inflates_what_the_first_left_out():
+    """Departure from the paper (design.md "Core", jump memory): a first broken assumption
+    inflates the estimator by `manoeuvre`; one within about `jump_memory` s of the last uses
+    `manoeuvre_repeat`; the memory is 1 at a jump and decays by exp(-dt / jump_memory)."""
+    raw = load_raw("base")
+    params = dict(raw["params"])
+    params["manoeuvre_target"] = [0.05, 1.0, 0.6, 0.6, 0.1, 0.0]  # a first jump: no growth
+    params["manoeuvre_repeat_target"] = [0.05, 1.0, 0.6, 0.6, 0.1, 0.5]
+    params["jump_memory"] = 1.0
+    est = [dict(e, manoeuvre_repeat="manoeuvre_repeat_target") if e["name"] == "target" else e
+           for e in raw["estimators"]]
+    model = CompiledModel(spec_from_dict(dict(raw, params=params, estimators=est)))
+    p = model.default_params()
+    i_rdot = model.slices["target"][0] + 5
+    n_e, n_i = len(model.estimator_names), len(model.interconnection_names)
+    memory = slice(n_e + 5 * n_i, n_e + 5 * n_i + n_e)
+    k_target = model.estimator_names.index("target")
+    state = model.init_state(p)
+
+    def tick(state, theta):
+        meas = geometry_measurements(theta, 10.0, [0.0, 0.0, 0.0])
+        state, _, _, info = model.filter(state, meas, ALL_VALID, p)
+        return state, float(state.cov[i_rdot, i_rdot]), np.asarray(state.adapt)[memory]
+
+    for _ in range(60):
+        state, var0, mem = tick(state, 0.0)
+    assert mem[k_target] == 0.0
+    state, var1, mem = tick(state, 0.5)  # far beyond the jump gate: a jump at once
+    assert mem[k_target] == 1.0
+    assert var1 < 2.0 * var0 + 1e-10, (var0, var1)  # the first jump leaves the growth rate
+    for _ in range(4):
+        state, _, mem = tick(state, 0.5)
+    decay = np.exp(-float(p["dt"]) / 1.0)
+    assert mem[k_target] == pytest.approx(decay**4)
+    state, var2, mem = tick(state, 1.0)  # another jump 0.2 s later
+    assert var2 > 100.0 * var1 and var2 > 0.01 * 0.5**2, (var1, var2)
+    with pytest.raises(ValueError, match="manoeuvre_repeat needs manoeuvre"):
+        est = [dict(e, manoeuvre_repeat="manoeuvre_target") if e["name"] == "robot" else e
+               for e in raw["estimators"]]
+        CompiledModel(spec_from_dict(dict(raw, estimators=est)))
+
+
+def test_a_second_excess_breaks_the_assumption_only_with_the_same_sign(base):
+    """ekf.py, innovation check: after a first excess (rejected as an outlier) a second one of
+    the same sign is a broken assumption (inflation), one of the other sign another outlier,
+    as a noise burst gives (disturbance_noise: the 5x noisier camera's spikes were inflating
+    the target's radius)."""
+    params = base.default_params()
+    k_theta = base.interconnection_names.index("theta")
+
+    def inflations(offsets):
+        state, out = base.init_state(params), []
+        for k in range(60 + len(offsets)):
+            meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
+            if k >= 60:
+                meas["target/theta"] = jnp.asarray(offsets[k - 60], dtype=np.float64)
+            state, _, _, info = base.filter(state, meas, ALL_VALID, params)
+            if k >= 60:
+                out.append((float(info["inflation"][k_theta]), bool(info["applied"][k_theta])))
+        return out
+
+    # 5 sigma of the reported 0.02 rad: NIS 25, above the gate (9), below the jump gate (100)
+    flips = inflations([0.1, -0.1, 0.1, -0.1])
+    assert all(beta == 0.0 for beta, _ in flips), flips
+    assert flips[:2] == [(0.0, False), (0.0, False)], flips  # later the noise level has risen
+    same = inflations([0.1, 0.1])
+    assert same[0] == (0.0, False) and same[1][0] > 0.0 and same[1][1], same

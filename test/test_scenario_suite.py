@@ -13,9 +13,9 @@ from aicon_ros.experiments import scenarios as S
 
 SEEDS = 10  # NEES over fewer seeds is too noisy to judge (base: 0.14 at 3 seeds, 0.7 at 20)
 KNOWN_MISSES = {  # 10-seed figures; the 20-seed ones are in README's scenario table
-    "disturbance_kicks": "issue 9: task error 0.51 m (kicks displace the robot; estimate 0.11 m)",
-    "disturbance_noise": "issue 9: passes at 10 seeds (3.5 % outside 3 sigma), 5.2 % at 20",
-    "scripted_target": "issue 9: NEES 3.3, 6 % outside 3 sigma (abrupt segment changes)",
+    "disturbance_noise": "issue 9: 5.8 % of steps outside 3 sigma at 10 seeds (5.0 % at 20, "
+                         "5.9 % at 100): the window's first seconds, before the noise level "
+                         "has risen",
 }
 
 

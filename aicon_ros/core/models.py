@@ -165,6 +165,7 @@ def spec_from_dict(raw):
                 angles=tuple(e.get("angles", [])),
                 manoeuvre=e.get("manoeuvre"),
                 agility=e.get("agility"),
+                manoeuvre_repeat=e.get("manoeuvre_repeat"),
             )
             for e in raw["estimators"]
         )

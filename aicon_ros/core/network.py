@@ -103,6 +103,10 @@ class EstimatorSpec:
     manoeuvre: str | None = None  # params key: manoeuvre jump shape per state (ekf.update)
     agility: str | None = None  # params key: sustained manoeuvre noise density per state at
     #                             level 1 (the adapted manoeuvre level scales it)
+    # params key: the jump shape of a break that follows another within `jump_memory` s (what
+    # a first jump leaves out: a size change is first taken for a velocity change, and is
+    # only one when the constraints stay broken); None: every jump uses `manoeuvre`
+    manoeuvre_repeat: str | None = None
 
 
 @dataclass(frozen=True)
@@ -383,7 +387,7 @@ class CompiledModel:
         positive = ["dt", "cov_floor", "measurement_bound", "state_bound", "innovation_gate"]
         positive += ["manoeuvre_level_min", "manoeuvre_level_max", "jump_gate"]
         positive += ["noise_level_max"]
-        positive += [k for k in ["shared_noise_deadzone"] if k in params]
+        positive += [k for k in ["shared_noise_deadzone", "jump_memory"] if k in params]
         positive += [lim.param for lim in self.spec.limits]
         positive += [i.noise for i in self.spec.interconnections]
         positive += [e.prior_std for e in self.spec.estimators]
@@ -392,8 +396,8 @@ class CompiledModel:
                 raise ValueError(f"parameter {k!r} must be > 0, got {params[k]}")
         nonneg = [e.process_noise for e in self.spec.estimators]
         nonneg += ["inflation_max", "manoeuvre_adaptation", "noise_adaptation"]
-        nonneg += [p for e in self.spec.estimators for p in (e.manoeuvre, e.agility)
-                   if p is not None]
+        nonneg += [p for e in self.spec.estimators
+                   for p in (e.manoeuvre, e.agility, e.manoeuvre_repeat) if p is not None]
         nonneg += [i.floor for i in self.spec.interconnections if i.floor is not None]
         for k in nonneg:
             if np.any(np.asarray(params[k]) < 0):
@@ -425,8 +429,9 @@ class CompiledModel:
         the lowest manoeuvre levels (of `params`, default the model's)."""
         floor = float(np.log((params or self.spec.params)["manoeuvre_level_min"]))
         n_ic = len(self.interconnection_names)
-        adapt = np.concatenate([np.full(len(self.estimator_names), floor),
-                                np.zeros(4 * n_ic), np.ones(n_ic)])
+        n = len(self.estimator_names)
+        adapt = np.concatenate([np.full(n, floor), np.zeros(4 * n_ic), np.ones(n_ic),
+                                np.zeros(n)])
         return NetworkState({n: beliefs[n] for n in self.estimator_names}, action, adapt=adapt)
 
     def _lowest_levels(self, params):
@@ -435,14 +440,15 @@ class CompiledModel:
     def _initial_adapt(self, params):
         n_ic = len(self.interconnection_names)
         return jnp.concatenate([self._lowest_levels(params), jnp.zeros(4 * n_ic),
-                                jnp.ones(n_ic)])
+                                jnp.ones(n_ic), jnp.zeros(len(self.estimator_names))])
 
     def _split_adapt(self, adapt):
         """(log manoeuvre levels per estimator; per interconnection: outlier flags, log noise
-        levels, previous signed normalised innovation, its lag-1 product and square averages)."""
+        levels, previous signed normalised innovation, its lag-1 product and square averages;
+        per estimator the memory of its last jump, 1 at the jump, decaying with `jump_memory`)."""
         n, k = len(self.estimator_names), len(self.interconnection_names)
         parts = [adapt[n + i * k:n + (i + 1) * k] for i in range(5)]
-        return (adapt[:n], parts[0] > 0.5, *parts[1:])
+        return (adapt[:n], parts[0] > 0.5, *parts[1:], adapt[n + 5 * k:n + 5 * k + n])
 
     def empty_measurements(self):
         """Zero measurements and an all-False mask with the model's channel keys and shapes."""
@@ -475,7 +481,10 @@ class CompiledModel:
         for k, e in enumerate(self.spec.estimators):
             qe = jnp.asarray(params[e.process_noise]) ** 2
             if level is not None and e.agility is not None:
-                qe = qe + jnp.exp(level[k]) * jnp.asarray(params[e.agility]) ** 2
+                # at the resting level none: a leak there (r_dot's random walk integrates into r)
+                # made resting beliefs under-confident (design.md "Core", jump memory)
+                rest = params["manoeuvre_level_min"]
+                qe = qe + (jnp.exp(level[k]) - rest) * jnp.asarray(params[e.agility]) ** 2
             q.append(jnp.broadcast_to(qe, (len(e.labels),)))
         return ekf.predict(mean, cov, forward, jnp.concatenate(q) * params["dt"],
                            params["cov_floor"])
@@ -492,9 +501,11 @@ class CompiledModel:
         w = fm.clip(mean[self._ic_weight[k]], params["weight_floor"], 1.0)
         return std * fm.recip(fm.sqrt(w))
 
-    def _update(self, mean, cov, obs, enabled, params, innovation, outlier=None):
+    def _update(self, mean, cov, obs, enabled, params, innovation, outlier=None, memory=None):
         """Interconnections in configuration order (step 2, or the look-ahead's). `outlier`:
-        per interconnection, whether its previous innovation exceeded the gate (ekf.update).
+        per interconnection, its previous signed normalised innovation where that exceeded
+        the gate, else 0 (ekf.update's `persistent`);
+        `memory`: per estimator, the memory of its last jump (`_manoeuvre`).
         Returns (mean, cov, applied flags, nis, inflation, information, exceeded, signed
         normalised innovations)."""
         information = jnp.zeros((self.n_state, self.n_state))
@@ -505,7 +516,8 @@ class CompiledModel:
             mean, cov, ok, nis_k, beta_k, info_k, sign_k = ekf.update(
                 mean, cov, self._ic_index[k], ic.constraint, params, z,
                 self._weighted(k, std, mean, params), on, params["cov_floor"],
-                innovation=innovation, gate=gate, manoeuvre=self._manoeuvre(ic, params),
+                innovation=innovation, gate=gate,
+                manoeuvre=self._manoeuvre(ic, params, memory) if innovation else None,
                 inflation_max=params["inflation_max"],
                 iterations=self.spec.iterations if innovation else 1,
                 persistent=persistent,
@@ -545,14 +557,39 @@ class CompiledModel:
         return (mean, cov, applied, nis, beta, 0.5 * (information + information.T), exceeded,
                 signs)
 
-    def _manoeuvre(self, ic, params):
+    def _manoeuvre(self, ic, params, memory=None):
+        """Jump std per connected state: `manoeuvre`, blended towards `manoeuvre_repeat` (in
+        variance) by the estimator's jump memory, so a break soon after another may also be
+        what the first one left out."""
         parts = []
         for name in ic.estimators:
-            e = self.spec.estimators[self.estimator_names.index(name)]
+            k = self.estimator_names.index(name)
+            e = self.spec.estimators[k]
             n = len(e.labels)
-            parts.append(jnp.zeros(n) if e.manoeuvre is None
-                         else jnp.broadcast_to(jnp.asarray(params[e.manoeuvre]), (n,)))
+            if e.manoeuvre is None:
+                parts.append(jnp.zeros(n))
+                continue
+            first = jnp.broadcast_to(jnp.asarray(params[e.manoeuvre]), (n,))
+            if e.manoeuvre_repeat is None or memory is None:
+                parts.append(first)
+                continue
+            repeat = jnp.broadcast_to(jnp.asarray(params[e.manoeuvre_repeat]), (n,))
+            extra = jnp.maximum(repeat * repeat - first * first, 0.0)
+            parts.append(fm.sqrt(first * first + memory[k] * extra))
         return jnp.concatenate(parts)
+
+    def _jump_memory(self, memory, beta, reset, params):
+        """1 for an estimator that an interconnection inflated this tick, else the old memory
+        times exp(-dt / jump_memory); 0 after a reset."""
+        if not any(e.manoeuvre_repeat is not None for e in self.spec.estimators):
+            return memory
+        decay = jnp.exp(-params["dt"] * fm.recip(params["jump_memory"]))
+        out = []
+        for k, e in enumerate(self.spec.estimators):
+            hit = [j for j, ic in enumerate(self.spec.interconnections) if e.name in ic.estimators]
+            jumped = jnp.any(ekf.take(beta, np.asarray(hit)) > 0.0) if hit else False
+            out.append(jnp.where(jumped, 1.0, memory[k] * decay))
+        return jnp.where(reset, 0.0, jnp.stack(out))
 
     def _observe(self, meas, mask, params):
         """Channel validity, then per interconnection its measurement vector and noise std:
@@ -710,7 +747,7 @@ class CompiledModel:
         obs, enabled = self._observe(meas, mask, params)
         # A broken belief handed in is reset before it can spread through the joint update.
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
-        level, outlier, noise, prev, c_lag, c_sq = self._split_adapt(state.adapt)
+        level, outlier, noise, prev, c_lag, c_sq, memory = self._split_adapt(state.adapt)
         # the adapted noise level scales the variance used here and in the look-ahead
         # a rate channel takes its sensor's level only beyond a dead zone: the level's
         # ordinary wander (log level up to ~0.7 on clean sensors) would cost the rates their
@@ -724,7 +761,8 @@ class CompiledModel:
         obs = Observed(obs.z, [std * jnp.exp(0.5 * used[k]) for k, std in enumerate(obs.std)])
         pm, pc = self._predict(mean, cov, state.action, params, level=level)
         mean, cov, applied, nis, beta, information, exceeded, sign = self._update(
-            pm, pc, obs, enabled, params, innovation=True, outlier=outlier)
+            pm, pc, obs, enabled, params, innovation=True,
+            outlier=jnp.where(outlier, prev, 0.0), memory=memory)
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
         reset = reset | reset_in
@@ -732,8 +770,9 @@ class CompiledModel:
             noise, sign, prev, c_lag, c_sq, nis, applied | exceeded, params)
         level = self._adapt_manoeuvre(level, nis, applied | exceeded, params)
         level = jnp.where(reset, self._lowest_levels(params), level)
+        memory = self._jump_memory(memory, beta, reset, params)
         adapt = jnp.concatenate([level, exceeded.astype(jnp.float64), noise, prev, c_lag,
-                                 c_sq])
+                                 c_sq, memory])
         post = NetworkState(mean=mean, cov=cov, action=state.action, adapt=adapt,
                             blocks=self.blocks)
         pred = NetworkState(mean=pm, cov=pc, action=state.action, adapt=state.adapt,
@@ -839,7 +878,7 @@ def _update_groups(spec, slices):
         p = diff[0]
         a, b = est[first.estimators[p]], est[ic.estimators[p]]
         if (order.index(b.name) != order.index(a.name) + j or len(b.labels) != len(a.labels)
-                or b.manoeuvre != a.manoeuvre):
+                or b.manoeuvre != a.manoeuvre or a.manoeuvre_repeat or b.manoeuvre_repeat):
             return None
         return p
 
@@ -963,7 +1002,11 @@ def _validate_spec(spec):
         required.add("weight_floor")
     for e in spec.estimators:
         required |= {e.process_noise, e.prior_mean, e.prior_std}
-        required |= {p for p in (e.manoeuvre, e.agility) if p is not None}
+        required |= {p for p in (e.manoeuvre, e.agility, e.manoeuvre_repeat) if p is not None}
+        if e.manoeuvre_repeat is not None:
+            if e.manoeuvre is None:
+                raise ValueError(f"estimator {e.name!r}: manoeuvre_repeat needs manoeuvre")
+            required.add("jump_memory")
     missing = required - set(spec.params)
     if missing:
         raise ValueError(f"model {spec.name!r}: missing parameter defaults {sorted(missing)}")

@@ -157,7 +157,7 @@ MODEL_PARAMS = (
                 "prior_std_visibility")),
     *(M(k, "manoeuvre model of an estimator (jumps, sustained agility), " + _FIXED)
       for k in ("manoeuvre_robot", "manoeuvre_target", "manoeuvre_obstacle", "agility_robot",
-                "agility_target",
+                "agility_target", "manoeuvre_repeat_target", "jump_memory",
                 "manoeuvre_adaptation", "manoeuvre_level_min", "manoeuvre_level_max",
                 "noise_adaptation", "noise_level_max", "innovation_memory",
                 "shared_noise_deadzone")),

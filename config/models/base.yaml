@@ -38,6 +38,7 @@ estimators:
     angles: [theta]
     process_noise: q_target
     manoeuvre: manoeuvre_target   # innovation check: what can change at once (ekf.py)
+    manoeuvre_repeat: manoeuvre_repeat_target  # ... and at a break soon after another one
     agility: agility_target       # what keeps changing while innovations stay large
     prior: {mean: prior_mean_target, std: prior_std_target}
 
@@ -80,9 +81,11 @@ params:
   floor_phi_dot: 0.001
   q_robot: [0.6, 0.6, 0.3]       # process noise density per sqrt(s) of the commanded velocity
   agility_robot: [1.0, 1.0, 0.5] # at the highest manoeuvre level: covers 0.3 m/s + 10 % actuation noise
-  q_target: [0.0001, 0.0001, 0.01, 0.01, 0.0001, 0.000001]
-  manoeuvre_target: [0.05, 1.0, 0.6, 0.6, 0.1, 0.12]  # one jump: bearing, distance, velocity, size
-  agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.0]
+  q_target: [0.0001, 0.0001, 0.014142, 0.014142, 0.0001, 0.000001]  # velocity: sqrt(2) x 0.01, the resting noise it had when the resting level still added agility
+  manoeuvre_target: [0.05, 1.0, 0.6, 0.6, 0.01, 0.12]  # one jump: bearing, distance, velocity, size
+  manoeuvre_repeat_target: [0.05, 1.0, 0.6, 0.6, 0.1, 0.12]  # within jump_memory of the last: the size too
+  jump_memory: 1.0               # s; how long a jump makes the next one a repeat (decay time)
+  agility_target: [0.0, 0.0, 1.0, 1.0, 0.0, 0.03]  # velocity and growth rate keep changing
   prior_mean_robot: [0.0, 0.0, 0.0]
   prior_std_robot: [0.5, 0.5, 0.5]
   prior_mean_target: [0.0, 15.0, 0.0, 0.0, 1.0, 0.0]
