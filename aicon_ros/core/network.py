@@ -482,7 +482,7 @@ class CompiledModel:
             qe = jnp.asarray(params[e.process_noise]) ** 2
             if level is not None and e.agility is not None:
                 # at the resting level none: a leak there (r_dot's random walk integrates into r)
-                # made resting beliefs under-confident (design.md "Core", jump memory)
+                # made resting beliefs under-confident (design.md, "A break soon after another")
                 rest = params["manoeuvre_level_min"]
                 qe = qe + (jnp.exp(level[k]) - rest) * jnp.asarray(params[e.agility]) ** 2
             q.append(jnp.broadcast_to(qe, (len(e.labels),)))
