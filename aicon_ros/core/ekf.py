@@ -253,13 +253,12 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
 
     `index`: (joint indices of the connected estimators' states in the constraint's order,
     sizes per estimator), static. `manoeuvre`: per connected state, the manoeuvre noise std
-    (innovation check above; None or gate None: no check). `persistent`: whether this
-    interconnection's previous innovation exceeded the gate too (bool), or the previous
-    innovation's signed statistic where it did and 0 where not (float: then only an excess of
-    the same sign persists); a first excess below `jump_gate` is taken for an outlier and the
-    measurement is rejected (not applied), a second one in a row, or one above `jump_gate` (far
-    beyond what sensor noise produces: a kick), for a manoeuvre (None: every excess is a
-    manoeuvre). Returns
+    (innovation check above; None or gate None: no check). `persistent`: this
+    interconnection's previous signed innovation statistic (below) where it exceeded the gate
+    too, 0 where not; a first excess below `jump_gate` is taken for an outlier and the
+    measurement is rejected (not applied), a second one in a row with the same sign, or one
+    above `jump_gate` (far beyond what sensor noise produces: a kick), for a manoeuvre (None:
+    every excess is a manoeuvre). Returns
     (mean, cov, applied, nis, beta, information) with `information` = H^T (G R G^T)^-1 H, the
     Fisher information this measurement carries about the joint state (zero when skipped and
     in the look-ahead), which aicon_ros.diagnosis accumulates to find unseen directions.
@@ -331,10 +330,8 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     beta = zero
     measured = valid  # the NIS is reported even for a rejected measurement
     if gate is not None and persistent is not None:
-        if jnp.issubdtype(jnp.asarray(persistent).dtype, jnp.floating):
-            # the previous excess's signed innovation: a break persists with the same sign,
-            # noise flips it (a second excess of the other sign is another outlier)
-            persistent = persistent * sign_stat > 0.0
+        # a break persists with the same sign, noise flips it (then it is another outlier)
+        persistent = persistent * sign_stat > 0.0
         # outlier: a first excess is not applied
         valid = valid & ~((nis > gate) & (nis < jump_gate) & ~persistent)
     if gate is not None and manoeuvre is not None:
