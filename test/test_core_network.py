@@ -558,3 +558,29 @@ def test_a_second_excess_breaks_the_assumption_only_with_the_same_sign(base):
     assert flips[:2] == [(0.0, False), (0.0, False)], flips  # later the noise level has risen
     same = inflations([0.1, 0.1])
     assert same[0] == (0.0, False) and same[1][0] > 0.0 and same[1][1], same
+
+
+def test_an_excess_after_one_of_the_other_sign_raises_the_noise_level_at_once(base):
+    """Departure from the paper (design.md "Sensor noise larger than reported"): an excess
+    right after one of the other sign is the sign rule's evidence of a noisier sensor, so the
+    camera's noise level rises by `noise_jump` at once instead of by the averaged rate alone
+    (a camera 5x noisier than reported let its first same-sign pairs pass as breaks that
+    inflated the target's scale). A same-sign pair (a break) gets no such jump."""
+    params = base.default_params()
+    jump = float(params["noise_jump"])
+    assert jump > 0.0
+    k_theta = base.interconnection_names.index("theta")
+
+    def level_after(offsets, params=params):
+        state = base.init_state(params)
+        for k in range(60 + len(offsets)):
+            meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
+            if k >= 60:
+                meas["target/theta"] = jnp.asarray(offsets[k - 60], dtype=np.float64)
+            state, _, _, info = base.filter(state, meas, ALL_VALID, params)
+        return float(info["noise_level"][k_theta])
+
+    flip, same = level_after([0.1, -0.1]), level_after([0.1, 0.1])
+    assert flip >= jump and flip - same >= jump, (flip, same)
+    without = level_after([0.1, -0.1], dict(params, noise_jump=0.0))
+    assert without < jump and flip - without == pytest.approx(jump), (flip, without)

@@ -12,11 +12,7 @@ import pytest
 from aicon_ros.experiments import scenarios as S
 
 SEEDS = 10  # NEES over fewer seeds is too noisy to judge (base: 0.14 at 3 seeds, 0.7 at 20)
-KNOWN_MISSES = {  # 10-seed figures; the 20-seed ones are in README's scenario table
-    "disturbance_noise": "issue 9: 5.8 % of steps outside 3 sigma at 10 seeds (5.0 % at 20, "
-                         "5.9 % at 100): the window's first seconds, before the noise level "
-                         "has risen",
-}
+KNOWN_MISSES: dict[str, str] = {}  # name -> reason with its 10-seed figures (none left)
 
 
 @pytest.fixture(scope="module", autouse=True)

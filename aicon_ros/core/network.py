@@ -395,7 +395,7 @@ class CompiledModel:
             if np.any(np.asarray(params[k]) <= 0):
                 raise ValueError(f"parameter {k!r} must be > 0, got {params[k]}")
         nonneg = [e.process_noise for e in self.spec.estimators]
-        nonneg += ["inflation_max", "manoeuvre_adaptation", "noise_adaptation"]
+        nonneg += ["inflation_max", "manoeuvre_adaptation", "noise_adaptation", "noise_jump"]
         nonneg += [p for e in self.spec.estimators
                    for p in (e.manoeuvre, e.agility, e.manoeuvre_repeat) if p is not None]
         nonneg += [i.floor for i in self.spec.interconnections if i.floor is not None]
@@ -633,7 +633,7 @@ class CompiledModel:
                              for ic in self.spec.interconnections])
         return Observed(z_ic, std_ic), enabled
 
-    def _adapt_noise(self, noise, sign, prev, c_lag, c_sq, nis, measured, params):
+    def _adapt_noise(self, noise, sign, prev, c_lag, c_sq, nis, measured, flipped, params):
         """Sensor noise larger than reported (e.g. a noisier camera) against a broken motion
         assumption: both raise the NIS, only the latter makes successive innovations agree in
         sign. Per interconnection, averages (rate `innovation_memory`) of s_t s_(t-1) and s_t^2
@@ -641,8 +641,11 @@ class CompiledModel:
         0, 1); the uncorrelated share (1 - rho) of the excess (NIS/m - 1, NIS capped at the
         gate) moves the log noise level by `noise_adaptation`, within [0, log
         noise_level_max]: the measurement variance used is the reported one times
-        exp(level), never less. Only interconnections with `adapt_noise` adapt.
-        Returns (noise, prev, c_lag, c_sq, rho)."""
+        exp(level), never less. `flipped`: an excess right after one of the other sign (the
+        update's sign rule took it for another outlier, not a break); each adds `noise_jump`
+        at once, since waiting for the averages let the first such ticks pass as breaks.
+        Only interconnections with `adapt_noise` adapt. Returns (noise, prev, c_lag, c_sq,
+        rho)."""
         mem = params["innovation_memory"]
         both = measured & (prev != 0.0)
         c_lag = jnp.where(both, (1.0 - mem) * c_lag + mem * sign * prev, c_lag)
@@ -652,8 +655,9 @@ class CompiledModel:
         gates = jnp.stack([jnp.asarray(_chi2_gate(params["innovation_gate"], m), jnp.float64)
                            for m in dims])
         excess = jnp.minimum(nis, gates) / jnp.asarray(dims, jnp.float64) - 1.0
-        new = jnp.clip(noise + params["noise_adaptation"] * (1.0 - rho) * excess, 0.0,
-                       jnp.log(params["noise_level_max"]))
+        step = params["noise_adaptation"] * (1.0 - rho) * excess
+        step = step + jnp.where(flipped, params["noise_jump"], 0.0)
+        new = jnp.clip(noise + step, 0.0, jnp.log(params["noise_level_max"]))
         # Only interconnections marked adapt_noise: the excess of R3/R4 (rates of a moving
         # target) is model error, and that of the robot's velocity sensor is as often actuation
         # noise (process noise, as white as sensor noise: innovations cannot tell them apart).
@@ -766,8 +770,9 @@ class CompiledModel:
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
         reset = reset | reset_in
+        flipped = exceeded & outlier & (sign * prev < 0.0)
         noise, prev, c_lag, c_sq, rho = self._adapt_noise(
-            noise, sign, prev, c_lag, c_sq, nis, applied | exceeded, params)
+            noise, sign, prev, c_lag, c_sq, nis, applied | exceeded, flipped, params)
         level = self._adapt_manoeuvre(level, nis, applied | exceeded, params)
         level = jnp.where(reset, self._lowest_levels(params), level)
         memory = self._jump_memory(memory, beta, reset, params)
@@ -989,7 +994,7 @@ def _validate_spec(spec):
                 raise ValueError(f"interconnection {ic.name!r}: weight {est}.{lab} is no state")
     required = {"dt", "leak", "gain", "saturation_knee", "cov_floor", "measurement_bound"}
     required |= {"state_bound", "innovation_gate", "jump_gate", "inflation_max"}
-    required |= {"manoeuvre_adaptation", "noise_adaptation", "noise_level_max",
+    required |= {"manoeuvre_adaptation", "noise_adaptation", "noise_jump", "noise_level_max",
                  "innovation_memory"}
     required |= {"manoeuvre_level_min", "manoeuvre_level_max"}
     required |= {lim.param for lim in spec.limits}

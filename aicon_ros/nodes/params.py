@@ -159,7 +159,7 @@ MODEL_PARAMS = (
       for k in ("manoeuvre_robot", "manoeuvre_target", "manoeuvre_obstacle", "agility_robot",
                 "agility_target", "manoeuvre_repeat_target", "jump_memory",
                 "manoeuvre_adaptation", "manoeuvre_level_min", "manoeuvre_level_max",
-                "noise_adaptation", "noise_level_max", "innovation_memory",
+                "noise_adaptation", "noise_jump", "noise_level_max", "innovation_memory",
                 "shared_noise_deadzone")),
     *(M(k, "E4 visibility estimate, " + _FIXED)
       for k in ("fov_edge", "visibility_memory", "weight_floor")),

@@ -98,7 +98,8 @@ params:
   manoeuvre_level_max: 1.0       # highest
   noise_adaptation: 0.05         # rate of the sensor noise level (log variance per tick)
   noise_level_max: 100.0         # largest variance multiple over the reported noise
-  shared_noise_deadzone: 1.5     # log level a rate channel's sensor must exceed before the rate shares it
+  noise_jump: 1.0                # log level added at once by an excess right after one of the other sign
+  shared_noise_deadzone: 0.75    # log level a rate channel's sensor must exceed before the rate shares it
   innovation_memory: 0.1         # averaging rate of the innovation sign statistics
   cov_floor: 1.0e-11             # jitter added to every covariance diagonal (keeps P > 0); 1e-9 was a random walk on r (docs/design.md)
   measurement_bound: 1.0e6       # |z| at or above: channel invalid
