@@ -580,12 +580,16 @@ class CompiledModel:
 
     def _jump_memory(self, memory, beta, reset, params):
         """1 for an estimator that an interconnection inflated this tick, else the old memory
-        times exp(-dt / jump_memory); 0 after a reset."""
+        times exp(-dt / jump_memory); 0 after a reset. Only estimators with `manoeuvre_repeat`
+        read it (`_manoeuvre`), so only theirs is kept (the others stay 0)."""
         if not any(e.manoeuvre_repeat is not None for e in self.spec.estimators):
             return memory
         decay = jnp.exp(-params["dt"] * fm.recip(params["jump_memory"]))
         out = []
         for k, e in enumerate(self.spec.estimators):
+            if e.manoeuvre_repeat is None:
+                out.append(memory[k])
+                continue
             hit = [j for j, ic in enumerate(self.spec.interconnections) if e.name in ic.estimators]
             jumped = jnp.any(ekf.take(beta, np.asarray(hit)) > 0.0) if hit else False
             out.append(jnp.where(jumped, 1.0, memory[k] * decay))
@@ -641,9 +645,10 @@ class CompiledModel:
         0, 1); the uncorrelated share (1 - rho) of the excess (NIS/m - 1, NIS capped at the
         gate) moves the log noise level by `noise_adaptation`, within [0, log
         noise_level_max]: the measurement variance used is the reported one times
-        exp(level), never less. `flipped`: an excess right after one of the other sign (the
-        update's sign rule took it for another outlier, not a break); each adds `noise_jump`
-        at once, since waiting for the averages let the first such ticks pass as breaks.
+        exp(level), never less. `flipped`: an excess right after one of the other sign (below
+        `jump_gate` the update's sign rule took it for another outlier, not a break; above it,
+        a kick, it counts too); each adds `noise_jump` at once, since waiting for the averages
+        let the first such ticks pass as breaks.
         Only interconnections with `adapt_noise` adapt. Returns (noise, prev, c_lag, c_sq,
         rho)."""
         mem = params["innovation_memory"]
