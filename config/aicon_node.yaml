@@ -58,6 +58,10 @@
     publish_markers: true
     # compute per-regularity gradient contributions (slower step) for aicon/status. (read-only)
     contributions: false
+    # threads of XLA's CPU pool for the step, set before JAX's CPU backend starts (0: one per
+    # CPU); the environment's PJRT_NPROC or NPROC wins. One is fastest for the step's chain of
+    # tiny kernels. Range [0, 256]. (read-only)
+    xla_threads: 1
     # JAX persistent compilation cache directory; '' disables it. (read-only)
     jax_cache_dir: "~/.cache/aicon_ros/jax"
     # s on the node clock between /diagnostics messages. Range [0.05, 3600]. (read-only)

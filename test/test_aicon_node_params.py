@@ -121,3 +121,45 @@ def test_yaml_has_every_key_commented_with_the_declared_default():
     for key, value in values["model_params"].items():
         assert key in model.default_params()
         assert validate_model_param(model, model.default_params(), key, value)[1] is None
+
+
+_POOL_PROBE = """
+import collections, os, sys
+sys.path.insert(0, sys.argv[1])
+from aicon_ros.nodes.runtime import configure_jax
+before = sys.argv[2] == "after_start"
+if before:
+    import jax.numpy as jnp
+    (jnp.ones(2) + 1).block_until_ready()
+line = configure_jax(int(sys.argv[3]))
+import jax.numpy as jnp
+(jnp.ones(2) + 1).block_until_ready()
+names = collections.Counter(open(f"/proc/self/task/{t}/comm").read().strip()
+                            for t in os.listdir("/proc/self/task"))
+print(line)
+print(sum(n for name, n in names.items() if "XLAEigen" in name))
+"""
+
+
+@pytest.mark.parametrize("env,when,threads,line,pool", [
+    ({}, "before_start", 1, "XLA CPU threads: 1", 1),
+    ({"PJRT_NPROC": "2"}, "before_start", 1, "PJRT_NPROC=2 from the environment", 2),
+    ({}, "after_start", 1, "has no effect", None),
+])
+def test_xla_threads_sizes_the_cpu_pool_before_the_backend_starts(env, when, threads, line,
+                                                                   pool):
+    """xla_threads reaches XLA's CPU pool only before the backend starts; the environment's
+    own setting wins; too late is said, not silently ignored."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    clean = {k: v for k, v in os.environ.items() if k not in ("PJRT_NPROC", "NPROC")}
+    out = subprocess.run(
+        [sys.executable, "-c", _POOL_PROBE, str(Path(__file__).resolve().parents[1]), when,
+         str(threads)], env={**clean, **env, "JAX_PLATFORMS": "cpu"}, check=True,
+        capture_output=True, text=True, timeout=120).stdout.splitlines()
+    assert line in out[-2]
+    if pool is not None:
+        assert int(out[-1]) == pool

@@ -66,6 +66,10 @@ NODE_PARAMS = (
       "frame_id: target estimate, its 2-sigma ellipse, the d* circle, the command) every tick"),
     P("contributions", False, "compute per-regularity gradient contributions (slower step) for "
       "aicon/status", read_only=True),
+    P("xla_threads", 1, "threads of XLA's CPU pool for the step, set before JAX's CPU backend "
+      "starts (0: one per CPU); the environment's PJRT_NPROC or NPROC wins. One is fastest "
+      "for the step's chain of tiny kernels (docs/design.md, 'Latency after idle')", 0, 256,
+      read_only=True),
     P("jax_cache_dir", "~/.cache/aicon_ros/jax", "JAX persistent compilation cache directory; "
       "'' disables it", read_only=True),
     P("diagnostics_period", 1.0, "s on the node clock between /diagnostics messages", 0.05, 3600.0,

@@ -36,16 +36,42 @@ import numpy as np
 from aicon_ros.nodes.inputs import safe_command
 
 
-def configure_jax() -> None:
-    """Process-wide JAX settings for a latency-bound node, unless the user set them.
+XLA_THREAD_VARS = ("PJRT_NPROC", "NPROC")  # what XLA's CPU client reads for its pool size
+
+
+def configure_jax(xla_threads: int = 1) -> str:
+    """Process-wide JAX settings for a latency-bound node, unless the user set them. Returns
+    a line for the start-up log.
 
     The node always waits for the step's result at once, so CPU async dispatch only adds a
-    thread hand-off (and a wake-up) per tick.
+    thread hand-off (and a wake-up) per tick. `xla_threads` sizes XLA's CPU intra-op pool
+    (through ``PJRT_NPROC``, read when JAX's CPU backend starts; 0: XLA's default, one thread
+    per CPU). The step is a chain of tiny kernels: a second pool thread only adds hand-offs,
+    which after the idle time between ticks cost more than they give (docs/design.md,
+    "Latency after idle"). An environment that sets ``PJRT_NPROC`` or ``NPROC`` wins.
     """
     import jax
 
     if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
         jax.config.update("jax_cpu_enable_async_dispatch", False)
+    for var in XLA_THREAD_VARS:
+        if var in os.environ:
+            return f"XLA CPU threads: {var}={os.environ[var]} from the environment"
+    if xla_threads == 0:
+        return "XLA CPU threads: XLA's default (one per CPU)"
+    if _cpu_backend_started():
+        return (f"XLA CPU threads: xla_threads={xla_threads} has no effect, JAX's CPU backend "
+                "already started in this process")
+    os.environ["PJRT_NPROC"] = str(int(xla_threads))
+    return f"XLA CPU threads: {int(xla_threads)}"
+
+
+def _cpu_backend_started() -> bool:
+    try:
+        from jax._src import xla_bridge
+    except ImportError:  # a JAX without this module: assume it started (nothing is changed)
+        return True
+    return bool(getattr(xla_bridge, "_backends", {"unknown": None}))
 
 
 def enable_compilation_cache(path: str, seed: bool = True) -> str | None:
