@@ -6,7 +6,7 @@ Also: the step as aicon_node calls it, back to back and after 10 / 50 ms idle, t
 per-regularity contributions, the closed loop with the world, peak RSS.
 
     python benchmarks/bench_core.py [--model base] [--calls 2000] [--trials 100] [--steps 300]
-                                    [--pin CPU]
+                                    [--pin CPU] [--xla-threads N]
 
 --pin runs the whole process on one core (os.sched_setaffinity), as a deployed controller may:
 on a loaded 2-core box XLA's worker thread otherwise competes with other processes.
@@ -74,11 +74,16 @@ def main():
     ap.add_argument("--steps", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--pin", type=int, default=None, help="run on this CPU only")
+    ap.add_argument("--xla-threads", type=int, default=0,
+                    help="XLA CPU pool threads (aicon_node's xla_threads, default 1 there); 0: "
+                    "XLA's default, one per CPU, which the batched runs use")
     ap.add_argument("--async-dispatch", action="store_true",
                     help="keep JAX's asynchronous CPU dispatch (aicon_node turns it off: a "
                     "controller waits for every result, and the hand-off to XLA's thread costs "
                     "more than the step on 2 cores)")
     args = ap.parse_args()
+    if args.xla_threads:  # before JAX's CPU backend starts (the first array)
+        os.environ["PJRT_NPROC"] = str(args.xla_threads)
     if not args.async_dispatch:
         jax.config.update("jax_cpu_enable_async_dispatch", False)
     if args.pin is not None:
@@ -87,7 +92,8 @@ def main():
     print(
         f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs (using "
         f"{sorted(os.sched_getaffinity(0))}), load average {os.getloadavg()[0]:.2f}, "
-        f"model {args.model!r}, CPU dispatch {'async' if args.async_dispatch else 'sync'}"
+        f"model {args.model!r}, CPU dispatch {'async' if args.async_dispatch else 'sync'}, "
+        f"XLA CPU threads {os.environ.get('PJRT_NPROC', 'default')}"
     )
     model = core.load_model(args.model)
     params = model.default_params()

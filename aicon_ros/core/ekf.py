@@ -6,7 +6,7 @@ for the base model, 23 with three obstacles). An interconnection c(x_1..x_M, z) 
 few estimators; with H = dc/dx (zero outside its estimators), G = dc/dz and R = diag(std^2):
 
     S = H P H^T + G R G^T,   K = P H^T S^-1,   x <- x - K c,
-    P <- (I - K H) P (I - K H)^T + K G R G^T K^T                         (Joseph form)
+    P <- P - K (P H^T)^T      (= P - K S K^T; the Joseph form's value for this gain)
 
 This is the exact EKF update of the stacked state: every estimator correlated with the touched
 ones moves too, and information used once is never counted twice.
@@ -336,16 +336,22 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         valid = valid & ~((nis > gate) & (nis < jump_gate) & ~persistent)
     if gate is not None and manoeuvre is not None:
         qm = jnp.asarray(manoeuvre) ** 2
-        c = mm(h * qm[None, :], h.T)  # H Q_m H^T
-        tc, ts = jnp.trace(c), jnp.trace(s)
-        # S + beta C has the gated NIS when C is proportional to S (exact for m = 1).
-        wanted = (nis / gate - 1.0) * ts / jnp.where(tc > 1e-300, tc, 1.0)
-        beta = jnp.where(valid & (nis > gate) & (tc > 1e-300),
-                         jnp.clip(wanted, 0.0, inflation_max), 0.0)
-        cov = cov + jnp.diag(embed(beta * qm, idx, n))
-        u = mm(take(cov, idx, 1), h.T)
-        s = jnp.where(valid, s + beta * c, jnp.eye(m))
-        s_inv = inv_spd(s)
+
+        def inflate(ops):
+            cov, u, s, s_inv = ops
+            c = mm(h * qm[None, :], h.T)  # H Q_m H^T
+            tc, ts = jnp.trace(c), jnp.trace(s)
+            # S + beta C has the gated NIS when C is proportional to S (exact for m = 1).
+            wanted = (nis / gate - 1.0) * ts / jnp.where(tc > 1e-300, tc, 1.0)
+            beta = jnp.where(tc > 1e-300, jnp.clip(wanted, 0.0, inflation_max), 0.0)
+            cov = cov + jnp.diag(embed(beta * qm, idx, n))
+            s = s + beta * c
+            return beta, cov, mm(take(cov, idx, 1), h.T), s, inv_spd(s)
+
+        # Most ticks have no excess: as a conditional their step skips the inflation's kernels
+        # (under vmap both branches run; the result is the same).
+        beta, cov, u, s, s_inv = jax.lax.cond(
+            valid & (nis > gate), inflate, lambda ops: (zero,) + ops, (cov, u, s, s_inv))
     k = mm(u, s_inv)  # P H^T S^-1
     b_safe = jnp.where(valid, b, jnp.eye(m))
     b_inv = inv_spd(b_safe)
@@ -378,12 +384,13 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         good = good & jnp.all(jnp.isfinite(cand))
         new_mean = jnp.where(good, cand, new_mean)
         h = jnp.where(good, h_i, h)
+        u = jnp.where(good, u_i, u)
         k = jnp.where(good, k_i, k)
-        b = jnp.where(good, b_i, b)
         b_inv = jnp.where(good, b_i_inv, b_inv)
     h_full = embed(h, idx, n, axis=1)
-    i_kh = jnp.eye(n) - mm(k, h_full)
-    p = condition(sandwich(i_kh, cov) + sandwich(k, b), floor)
+    # P - K S K^T = P - K U^T with K = U S^-1 of the last linearisation: the Joseph form's
+    # value for this (optimal) gain, in one product instead of four (condition symmetrises it)
+    p = condition(cov - mm(k, u.T), floor)
     ok = valid & jnp.all(jnp.isfinite(new_mean))
     information = jnp.where(ok, mm(h_full.T, mm(b_inv, h_full)), 0.0)
     out = (jnp.where(ok, new_mean, mean), jnp.where(ok, p, cov), ok,

@@ -29,7 +29,7 @@ def symmetrize(cov):
 
 def condition(cov, floor):
     """Symmetrise and add a small diagonal floor so the covariance stays positive definite
-    in float64 after many Joseph-form updates that drive some variances towards zero."""
+    in float64 after many updates that drive some variances towards zero."""
     return symmetrize(cov) + floor * jnp.eye(cov.shape[0], dtype=cov.dtype)
 
 
