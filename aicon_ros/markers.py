@@ -9,7 +9,8 @@ replaces the previous one (action ADD, lifetime 0).
   are robot-relative): namespace ``estimate``: the target at its estimated position
   ``(d cos θ, d sin θ)`` (cylinder of the estimated radius), its **2-σ covariance ellipse**
   (flat cylinder: the (θ, d) covariance mapped to x/y with the Jacobian of that position),
-  the **d* circle** around the estimate (line strip: where the robot should be), and the
+  the **d* circle** around the estimate (line strip at the estimate's position, its points
+  relative to it: where the robot should be), and the
   **commanded velocity** (arrow from the robot along ``(vx, vy)`` × 1 s).
 * **sim_node** (:func:`truth_markers`, frame = ``world``, the frame of ``ground_truth/*``):
   namespace ``ground_truth``: the robot (disc of its collision radius, arrow along its heading),
@@ -62,8 +63,9 @@ def circle(cx: float, cy: float, radius: float, n: int = CIRCLE_POINTS):
 
 def fill_marker(m, point_cls, stamp_ns: int, frame: str, ns: str, mid: int, mtype: int,
                 xy=(0.0, 0.0), yaw: float = 0.0, scale=(1.0, 1.0, 1.0),
-                rgba=(1.0, 1.0, 1.0, 1.0), points=()) -> None:
-    """One Marker, planar (z = 0): pose at ``xy`` turned by ``yaw``, ``points`` (x, y)."""
+                rgba=(1.0, 1.0, 1.0, 1.0), points=(), point_objs=None) -> None:
+    """One Marker, planar (z = 0): pose at ``xy`` turned by ``yaw``, ``points`` (x, y) in the
+    marker's frame, or ``point_objs``: ready point messages, used as they are."""
     m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     m.header.frame_id = frame
     m.ns, m.id, m.type, m.action = ns, int(mid), int(mtype), ADD
@@ -73,25 +75,48 @@ def fill_marker(m, point_cls, stamp_ns: int, frame: str, ns: str, mid: int, mtyp
     p.orientation.z, p.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
     m.scale.x, m.scale.y, m.scale.z = (float(v) for v in scale)
     m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in rgba)
+    if point_objs is not None:
+        m.points = point_objs
+        return
+    m.points = make_points(point_cls, points)
+
+
+def make_points(point_cls, points) -> list:
+    """Point messages (z = 0) of (x, y) pairs."""
     pts = []
     for x, y in points:
         pt = point_cls()
         pt.x, pt.y, pt.z = float(x), float(y), 0.0
         pts.append(pt)
-    m.points = pts
+    return pts
 
 
 def belief_markers(arr, marker_cls, point_cls, stamp_ns: int, frame: str, target, d_star: float,
-                   command) -> None:
+                   command, reuse: dict | None = None) -> None:
     """aicon_node's markers into ``arr.markers``. ``target``: (mean, cov, labels) of the target
     estimator (labels with ``theta``, ``d`` and optionally ``r``) or None (no estimator: only
-    the arrow); ``command``: the published [vx, vy, wz] or None (other actuations)."""
+    the arrow); ``command``: the published [vx, vy, wz] or None (other actuations).
+
+    ``reuse``: a dict the caller keeps between calls; the marker messages and the d* circle's
+    points are made once and refilled (building them was most of a node tick's Python time).
+    Only for publishers that serialise at once (rclpy's publish), since the messages change."""
     out = []
 
-    def add(*args, **kw):
-        m = marker_cls()
-        fill_marker(m, point_cls, stamp_ns, frame, "estimate", *args, **kw)
+    def add(mid, *args, **kw):
+        m = marker_cls() if reuse is None else reuse.get(mid)
+        if m is None:
+            m = reuse[mid] = marker_cls()
+        fill_marker(m, point_cls, stamp_ns, frame, "estimate", mid, *args, **kw)
         out.append(m)
+
+    def circle_points():
+        # around the marker's own origin: the pose moves it, so it changes only with d*
+        cached = None if reuse is None else reuse.get("circle")
+        if cached is None or cached[0] != d_star:
+            cached = (d_star, make_points(point_cls, circle(0.0, 0.0, d_star)))
+            if reuse is not None:
+                reuse["circle"] = cached
+        return cached[1]
 
     if target is not None:
         mean, cov, labels = target
@@ -107,8 +132,8 @@ def belief_markers(arr, marker_cls, point_cls, stamp_ns: int, frame: str, target
             add(0, CYLINDER, (x, y), scale=(diam, diam, DISC_HEIGHT), rgba=(0.2, 0.5, 1.0, 0.8))
             add(1, CYLINDER, (x, y), yaw, scale=(max(major, 1e-3), max(minor, 1e-3), 0.02),
                 rgba=(0.2, 0.5, 1.0, 0.35))
-            add(2, LINE_STRIP, scale=(0.05, 0.0, 0.0), rgba=(0.1, 0.8, 0.3, 1.0),
-                points=circle(x, y, d_star))
+            add(2, LINE_STRIP, (x, y), scale=(0.05, 0.0, 0.0), rgba=(0.1, 0.8, 0.3, 1.0),
+                point_objs=circle_points())
     if command is not None and len(command) >= 2:
         vx, vy = float(command[0]), float(command[1])
         add(3, ARROW, scale=(0.1, 0.2, 0.3), rgba=(1.0, 0.6, 0.0, 1.0),

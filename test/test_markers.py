@@ -55,7 +55,10 @@ def test_belief_markers_place_target_ellipse_circle_and_arrow():
     assert target.scale.x == pytest.approx(2.4)
     # (theta, d) std (0.1 rad, 0.2 m) at 6 m: 2 sigma = 1.2 m across, 0.4 m along the ray
     assert (ellipse.scale.x, ellipse.scale.y) == pytest.approx((4 * 0.6, 4 * 0.2))
-    pts = np.array([(p.x, p.y) for p in circle.points])
+    # a line strip's points are in the marker's frame: moved by its pose (no turn here)
+    assert (circle.pose.position.x, circle.pose.position.y) == pytest.approx((x, y))
+    assert (circle.pose.orientation.z, circle.pose.orientation.w) == (0.0, 1.0)
+    pts = np.array([(p.x + x, p.y + y) for p in circle.points])
     np.testing.assert_allclose(np.hypot(pts[:, 0] - x, pts[:, 1] - y), 10.0)
     assert [(p.x, p.y) for p in arrow.points] == [(0.0, 0.0), (0.3, -0.1)]
     # a non-finite belief draws no estimate (never a NaN marker), the arrow stays
@@ -63,6 +66,30 @@ def test_belief_markers_place_target_ellipse_circle_and_arrow():
     markers.belief_markers(arr2, _Obj, _Obj, 0, "base_link",
                            (mean * np.nan, cov, labels), 10.0, [0.3, -0.1, 0.0])
     assert [m.type for m in arr2.markers] == [markers.ARROW]
+
+
+def _fields(m):
+    return (m.header.stamp.sec, m.header.stamp.nanosec, m.id, m.type, m.pose.position.x,
+            m.pose.position.y, m.pose.orientation.z, m.pose.orientation.w, m.scale.x, m.scale.y,
+            m.color.a, [(p.x, p.y) for p in m.points])
+
+
+def test_reused_markers_equal_fresh_ones_tick_after_tick():
+    """aicon_node refills its marker messages (reuse); what it publishes must not differ from
+    newly built markers, also when d* changes, the target moves or its estimate goes bad."""
+    labels = ["theta", "d", "vx", "vy", "r", "r_dot"]
+    cov = np.diag([0.01, 0.04, 1, 1, 0.1, 0.1])
+    reuse = {}
+    for k, (theta, d_star, bad) in enumerate([(0.5, 10.0, False), (0.7, 10.0, False),
+                                              (0.7, 6.0, False), (0.2, 6.0, True),
+                                              (-0.3, 6.0, False)]):
+        mean = np.array([theta, 6.0 + k, 0.0, 0.0, 1.2, 0.0]) * (np.nan if bad else 1.0)
+        args = (_Obj, _Obj, 10**9 * k, "base_link", (mean, cov, labels), d_star,
+                [0.3 * k, -0.1, 0.0])
+        fresh, again = _Obj(), _Obj()
+        markers.belief_markers(fresh, *args)
+        markers.belief_markers(again, *args, reuse=reuse)
+        assert [_fields(m) for m in again.markers] == [_fields(m) for m in fresh.markers], k
 
 
 def _read(bag_dir):

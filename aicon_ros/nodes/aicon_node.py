@@ -185,6 +185,7 @@ class AiconNode(Node):
             types[msgs.VELOCITY] = Odometry
             callbacks[msgs.VELOCITY] = self._on_odometry
         self._odom_frame_checked = False
+        self._markers = {}  # marker messages refilled every tick (markers.belief_markers)
         self.subs = [self.create_subscription(types[t], t, callbacks[t], qos)
                      for t in msgs.TOPICS if t in wanted]
 
@@ -376,7 +377,7 @@ class AiconNode(Node):
         arr = MarkerArray()
         markers.belief_markers(arr, Marker, Point, ns, self.p["frame_id"], target,
                                float(self.runtime.values.get("d_desired", np.nan)),
-                               cmd if self.kind == "velocity" else None)
+                               cmd if self.kind == "velocity" else None, reuse=self._markers)
         self.markers_pub.publish(arr)
 
     def _on_diag(self):
