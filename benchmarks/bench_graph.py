@@ -196,13 +196,14 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
     st = np.asarray(step[20:]) * 1e3
     if "stamp_to_publish_median_ms" in node_side:
         d = node_side
-        # the difference of the two medians: this script's publish calls, DDS, the node's
-        # executor and its callback of the set's first message, up to the completing one
-        before = d["stamp_to_publish_median_ms"] - d.get("receive_to_publish_median_ms", 0.0)
-        rx = (f"; receive->publish median {d['receive_to_publish_median_ms']:.2f} ms, p99 "
-              f"{d['receive_to_publish_p99_ms']:.2f} ms (stamp->the node's callback of the "
-              f"completing message ~{before:.2f} ms)"
-              if "receive_to_publish_median_ms" in d else "")
+        rx = ""
+        if "receive_to_publish_median_ms" in d:
+            # the difference of the two medians: this script's publish calls, DDS, the node's
+            # executor and its callback of the set's first message, up to the completing one
+            before = d["stamp_to_publish_median_ms"] - d["receive_to_publish_median_ms"]
+            rx = (f"; receive->publish median {d['receive_to_publish_median_ms']:.2f} ms, p99 "
+                  f"{d['receive_to_publish_p99_ms']:.2f} ms (stamp->the node's callback of the "
+                  f"completing message ~{before:.2f} ms)")
         print(f"real time 20 Hz, trigger={trigger}: in the node (last {min(len(lat_ms), 200)} "
               f"ticks) stamp->publish median {d['stamp_to_publish_median_ms']:.2f} ms, p99 "
               f"{d['stamp_to_publish_p99_ms']:.2f} ms, max {d['stamp_to_publish_max_ms']:.2f} ms"

@@ -127,11 +127,10 @@ _POOL_PROBE = """
 import collections, os, sys
 sys.path.insert(0, sys.argv[1])
 from aicon_ros.nodes.runtime import configure_jax
-before = sys.argv[2] == "after_start"
-if before:
+if sys.argv[2] == "after_start":  # the backend starts first
     import jax.numpy as jnp
     (jnp.ones(2) + 1).block_until_ready()
-line = configure_jax(int(sys.argv[3]))
+line, _ = configure_jax(int(sys.argv[3]))
 import jax.numpy as jnp
 (jnp.ones(2) + 1).block_until_ready()
 names = collections.Counter(open(f"/proc/self/task/{t}/comm").read().strip()

@@ -58,8 +58,8 @@ def test_belief_markers_place_target_ellipse_circle_and_arrow():
     # a line strip's points are in the marker's frame: moved by its pose (no turn here)
     assert (circle.pose.position.x, circle.pose.position.y) == pytest.approx((x, y))
     assert (circle.pose.orientation.z, circle.pose.orientation.w) == (0.0, 1.0)
-    pts = np.array([(p.x + x, p.y + y) for p in circle.points])
-    np.testing.assert_allclose(np.hypot(pts[:, 0] - x, pts[:, 1] - y), 10.0)
+    pts = np.array([(p.x, p.y) for p in circle.points])
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), 10.0)
     assert [(p.x, p.y) for p in arrow.points] == [(0.0, 0.0), (0.3, -0.1)]
     # a non-finite belief draws no estimate (never a NaN marker), the arrow stays
     arr2 = _Obj()

@@ -101,8 +101,8 @@ class AiconNode(Node):
             raise ValueError(reason)
 
         # ---- model, its params and the compiled tick (before any subscription or timer) -
-        threads = configure_jax(self.p["xla_threads"])
-        (self.get_logger().warning if "no effect" in threads else self.get_logger().info)(threads)
+        threads, late = configure_jax(self.p["xla_threads"])
+        (self.get_logger().warning if late else self.get_logger().info)(threads)
         self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
         self.controller = self.p["controller"]
         baseline = self.controller != "aicon"

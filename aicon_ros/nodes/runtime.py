@@ -39,9 +39,9 @@ from aicon_ros.nodes.inputs import safe_command
 XLA_THREAD_VARS = ("PJRT_NPROC", "NPROC")  # what XLA's CPU client reads for its pool size
 
 
-def configure_jax(xla_threads: int = 1) -> str:
+def configure_jax(xla_threads: int = 1) -> tuple[str, bool]:
     """Process-wide JAX settings for a latency-bound node, unless the user set them. Returns
-    a line for the start-up log.
+    a line for the start-up log and whether it is a warning (the pool size came too late).
 
     The node always waits for the step's result at once, so CPU async dispatch only adds a
     thread hand-off (and a wake-up) per tick. `xla_threads` sizes XLA's CPU intra-op pool
@@ -56,20 +56,22 @@ def configure_jax(xla_threads: int = 1) -> str:
         jax.config.update("jax_cpu_enable_async_dispatch", False)
     for var in XLA_THREAD_VARS:
         if var in os.environ:
-            return f"XLA CPU threads: {var}={os.environ[var]} from the environment"
+            return f"XLA CPU threads: {var}={os.environ[var]} from the environment", False
     if xla_threads == 0:
-        return "XLA CPU threads: XLA's default (one per CPU)"
+        return "XLA CPU threads: XLA's default (one per CPU)", False
     if _cpu_backend_started():
         return (f"XLA CPU threads: xla_threads={xla_threads} has no effect, JAX's CPU backend "
-                "already started in this process")
+                "already started in this process", True)
     os.environ["PJRT_NPROC"] = str(int(xla_threads))
-    return f"XLA CPU threads: {int(xla_threads)}"
+    return f"XLA CPU threads: {int(xla_threads)}", False
 
 
 def _cpu_backend_started() -> bool:
+    # JAX has no public query for a started backend; its registry is private, so a JAX
+    # without it counts as started (nothing is changed then)
     try:
         from jax._src import xla_bridge
-    except ImportError:  # a JAX without this module: assume it started (nothing is changed)
+    except ImportError:
         return True
     return bool(getattr(xla_bridge, "_backends", {"unknown": None}))
 
