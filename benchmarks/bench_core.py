@@ -30,6 +30,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import aicon_ros.core as core  # noqa: E402
+from aicon_ros.nodes.runtime import configure_jax  # noqa: E402
 
 jax.config.update("jax_enable_compilation_cache", False)
 
@@ -76,16 +77,18 @@ def main():
     ap.add_argument("--pin", type=int, default=None, help="run on this CPU only")
     ap.add_argument("--xla-threads", type=int, default=0,
                     help="XLA CPU pool threads (aicon_node's xla_threads, default 1 there); 0: "
-                    "XLA's default, one per CPU, which the batched runs use")
+                    "XLA's default, one per CPU, which the batched runs use; an environment's "
+                    "PJRT_NPROC or NPROC wins, as in the node")
     ap.add_argument("--async-dispatch", action="store_true",
                     help="keep JAX's asynchronous CPU dispatch (aicon_node turns it off: a "
                     "controller waits for every result, and the hand-off to XLA's thread costs "
                     "more than the step on 2 cores)")
     args = ap.parse_args()
-    if args.xla_threads:  # before JAX's CPU backend starts (the first array)
-        os.environ["PJRT_NPROC"] = str(args.xla_threads)
-    if not args.async_dispatch:
-        jax.config.update("jax_cpu_enable_async_dispatch", False)
+    # the node's own settings (before JAX's CPU backend starts: the first array); an
+    # environment's PJRT_NPROC / NPROC wins there as here
+    threads, _ = configure_jax(args.xla_threads)
+    if args.async_dispatch:
+        jax.config.update("jax_cpu_enable_async_dispatch", True)
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
 
@@ -93,7 +96,7 @@ def main():
         f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs (using "
         f"{sorted(os.sched_getaffinity(0))}), load average {os.getloadavg()[0]:.2f}, "
         f"model {args.model!r}, CPU dispatch {'async' if args.async_dispatch else 'sync'}, "
-        f"XLA CPU threads {os.environ.get('PJRT_NPROC', 'default')}"
+        f"{threads}"
     )
     model = core.load_model(args.model)
     params = model.default_params()
