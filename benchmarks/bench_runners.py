@@ -9,9 +9,9 @@ phase, trial-steps per second and the mean task error over steps 100-300.
                                        [--forward-gradient] [--no-group-updates]
 
 --forward-gradient traces the action gradient in forward mode, as a single step does (the
-default for batched runners is reverse mode, network.batched_tracing); --no-group-updates
+default for batched runners is reverse mode, tracing.batched_tracing); --no-group-updates
 applies `foreach` interconnections one by one instead of one lax.scan per run
-(network._update_groups). Run the variants one beside the other: the machine's speed varies
+(groups.update_groups). Run the variants one beside the other: the machine's speed varies
 by +-30 % from hour to hour. Default scenarios: base, e1_accel, e6_obstacles.
 """
 
@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aicon_ros.core import compile_model, load_spec, network  # noqa: E402
+from aicon_ros.core import compile_model, load_spec, tracing  # noqa: E402
 from aicon_ros.experiments import scenarios as S  # noqa: E402
 
 jax.config.update("jax_enable_compilation_cache", False)
@@ -45,7 +45,7 @@ def main():
     args = ap.parse_args()
     if args.trials < 1 or args.repeats < 1:
         ap.error("--trials and --repeats must be >= 1")
-    network.BATCHED_REVERSE_GRADIENT = not args.forward_gradient
+    tracing.BATCHED_REVERSE_GRADIENT = not args.forward_gradient
     print(f"jax {jax.__version__}, {os.cpu_count()} CPUs, load average "
           f"{os.getloadavg()[0]:.2f}; {args.trials} trials; action gradient "
           f"{'forward' if args.forward_gradient else 'reverse'} mode; foreach updates "

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 from aicon_ros.core import ekf, load_model, load_spec
 from aicon_ros.core.models import spec_from_dict, load_raw
-from aicon_ros.core.network import CompiledModel, NetworkState
+from aicon_ros.core import CompiledModel, NetworkState
 
 CHANNELS = ["vel", "target/theta", "target/phi", "target/theta_dot", "target/phi_dot"]
 
@@ -418,7 +418,7 @@ def test_step_compiled_at_llvm_o3_equals_the_tests_o0(base, moving_state):
 
 def test_foreach_interconnections_run_as_one_scan_with_the_same_result(tmp_path):
     """Interconnections that `foreach` generates over consecutive obstacles are applied as one
-    lax.scan (traced and compiled once per run, network._update_groups): the step's state,
+    lax.scan (traced and compiled once per run, groups.update_groups): the step's state,
     action and diagnostics equal those of one update after the other."""
     import jax.flatten_util
 
@@ -455,18 +455,18 @@ def test_update_runs_group_only_identical_interconnections():
     """A run stops where the constraint, the manoeuvre scale or the estimator order differs."""
     import dataclasses
 
-    from aicon_ros.core.network import _update_groups
+    from aicon_ros.core.groups import update_groups
 
     spec = load_spec("e6_obstacles")
     m = CompiledModel(spec)
     assert [g[:2] for g in m._groups] == [(5, 3), (8, 3), (11, 3), (14, 3)]
     est = list(spec.estimators)
     est[3] = dataclasses.replace(est[3], manoeuvre="manoeuvre_target")  # obstacle1 differs
-    assert [g[:2] for g in _update_groups(dataclasses.replace(spec, estimators=tuple(est)),
+    assert [g[:2] for g in update_groups(dataclasses.replace(spec, estimators=tuple(est)),
                                           m.slices)] == []
     ics = list(spec.interconnections)
     ics[6], ics[7] = ics[7], ics[6]  # theta of obstacle2 before that of obstacle1
-    assert [g[:2] for g in _update_groups(dataclasses.replace(spec, interconnections=tuple(ics)),
+    assert [g[:2] for g in update_groups(dataclasses.replace(spec, interconnections=tuple(ics)),
                                           m.slices)] == [(8, 3), (11, 3), (14, 3)]
 
 

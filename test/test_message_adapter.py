@@ -88,7 +88,7 @@ def test_channel_table_covers_every_value_field_of_the_items():
 
 def test_var_suffix_is_the_core_and_world_one():
     require("jax")
-    from aicon_ros.core.network import VAR_SUFFIX as CORE
+    from aicon_ros.core.measurements import VAR_SUFFIX as CORE
     from sim_node.world import VAR_SUFFIX as WORLD
 
     assert msgs.VAR_SUFFIX == CORE == WORLD

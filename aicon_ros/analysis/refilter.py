@@ -104,7 +104,7 @@ def refilter(bag: str | os.PathLike[str], model_name: str = 'base', *, namespace
     import jax.numpy as jnp
 
     from aicon_ros.core import load_model
-    from aicon_ros.core.network import jit
+    from aicon_ros.core.tracing import jit
 
     model = load_model(model_name)
     params = model.default_params(**(params_overrides or {}))

@@ -16,18 +16,16 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from aicon_ros.core.gaussian import Belief, wrap_angle  # noqa: E402
-from aicon_ros.core.network import (  # noqa: E402
-    COMPILER_OPTIONS,
-    CompiledModel,
+from aicon_ros.core.network import CompiledModel, compile_model  # noqa: E402
+from aicon_ros.core.spec import (  # noqa: E402
     EstimatorSpec,
     GoalSpec,
     InterconnectionSpec,
     LimitSpec,
     ModelSpec,
-    NetworkState,
-    compile_model,
-    jit,
 )
+from aicon_ros.core.state import NetworkState  # noqa: E402
+from aicon_ros.core.tracing import COMPILER_OPTIONS, jit  # noqa: E402
 from aicon_ros.core.models import load_model, load_spec, model_names  # noqa: E402
 
 __all__ = [

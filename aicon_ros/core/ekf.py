@@ -52,7 +52,7 @@ _DOTS = contextvars.ContextVar("aicon_dot_products", default=False)
 @contextlib.contextmanager
 def dot_products():
     """While tracing inside this context, `mm` emits XLA dots. For functions that run vmapped
-    over many trials (network.jit(fn, batched=True) sets it): there a dot is one vectorised
+    over many trials (tracing.jit(fn, batched=True) sets it): there a dot is one vectorised
     kernel over the batch, while multiply-reduce loops over it element by element (base, 100
     trials x 300 steps with the world: 2.5 s -> 1.3 s). A ContextVar, so threads compiling
     other functions at the same time are not affected."""
@@ -277,7 +277,7 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
 
     signed=True appends the signed normalised innovation sum_i c_i / sqrt(S_ii) / sqrt(m) (0 when
     not measured), whose correlation from tick to tick tells a sustained error (manoeuvre,
-    bias: same sign) from sensor noise (no correlation); see network.py, noise adaptation.
+    bias: same sign) from sensor noise (no correlation); see adapt.py, noise adaptation.
 
     The gain is stop-gradient'ed in the mean correction: differentiating K through c would let
     gradient descent pick actions that merely make the filter *believe* it is closer to the goal

@@ -21,14 +21,8 @@ from functools import lru_cache
 import yaml
 
 from aicon_ros.config import config_names, find_config
-from aicon_ros.core.network import (
-    CompiledModel,
-    EstimatorSpec,
-    GoalSpec,
-    InterconnectionSpec,
-    LimitSpec,
-    ModelSpec,
-)
+from aicon_ros.core.network import CompiledModel
+from aicon_ros.core.spec import EstimatorSpec, GoalSpec, InterconnectionSpec, LimitSpec, ModelSpec
 
 _LIST_KEYS = ("estimators", "interconnections", "goals")
 

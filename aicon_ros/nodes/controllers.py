@@ -59,7 +59,7 @@ class BaselineTick:
     def __init__(self, name: str, model, impl):
         """``impl``: the :class:`~aicon_ros.baselines.hand.HandBaseline` or
         :class:`~aicon_ros.baselines.learned.LearnedBaseline`."""
-        from aicon_ros.core.network import jit
+        from aicon_ros.core.tracing import jit
 
         self.name, self.model, self.impl = name, model, impl
         self.hand = name in HAND
@@ -141,11 +141,10 @@ class BaselineRuntime:
         v = self.values
         if self.name in HAND:
             from aicon_ros.baselines.hand import HandParams
-            from aicon_ros.nodes.runtime import prior_state
 
             self.params = HandParams(self.model.pack_params(v), self._policy_params)
             # = HandBaseline.init_state, built with numpy (no eager JAX compiles at start-up)
-            first = prior_state(self.model, v)
+            first = self.model.init_state(v, xp=np)
         else:
             from aicon_ros.baselines.learned import LearnedParams
 

@@ -4,13 +4,13 @@ Three tables, the single source of every parameter the node declares:
 
 * node parameters (:data:`NODE_PARAMS`): typed, described, range-checked; ``read_only`` ones are
   fixed at start-up (they change the node's structure: model, topics, QoS, publisher types);
-* model parameters ``model_params.<key>`` (:data:`MODEL_PARAMS`): one per entry of the selected
-  model's params (config/models/<model>.yaml), declared with the model file's value. Because
-  every number of the core lives there, changing one never recompiles the step. Each key says
-  whether it may change at runtime (``read_only=False``: desired distance, goal weights, gains,
-  leak, limits) and the range the node enforces on top of the core's own rules
-  (``model.check_params``); the rest (dt, noise, priors) are read-only so that filter and world
-  cannot drift apart. A key the table does not list (a user's own model) is read-only.
+* model parameters ``model_params.<key>`` (:data:`MODEL_PARAMS`, derived from the core's one
+  table ``aicon_ros.core.spec.PARAMS``): one per entry of the selected model's params
+  (config/models/<model>.yaml), declared with the model file's value. Because every number of
+  the core lives there, changing one never recompiles the step. The table says whether a key
+  may change at runtime (desired distance, goal weights, gains, leak, limits) and its range;
+  the rest (dt, noise, priors) are read-only so that filter and world cannot drift apart. A key
+  the table does not list (a user's own model) gets its role's rule, else it is read-only.
 * policy parameters ``policy_params.<name>`` (:data:`POLICY_PARAMS`): the hand baselines' gains
   and thresholds, declared only with ``controller`` parallax_only / fixed_strategy, with that
   baseline's defaults (``baselines.hand.DEFAULT_POLICY``); read-only.
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aicon_ros.core import spec as core_spec
 from aicon_ros.params import ParamSpec, check_specs
 
 
@@ -125,60 +126,30 @@ def validate_node_set(values: dict) -> str | None:
 
 # ---- model parameters ---------------------------------------------------------------------
 
-def _model_param(name, description, lo=None, hi=None, *, runtime=False, lo_open=False):
-    """A model param's entry: default=None (the model file gives it); ``runtime``: may change
-    while the node runs; ``lo``/``hi``: the node's range on top of the core's own rules."""
-    return ParamSpec(name, None, description, lo, hi, read_only=not runtime,
-                     min_exclusive=lo_open)
-
-
-M = _model_param
 # Runtime-changeable only where the model limits its action with them (safe_model_keys).
 ACTION_LIMITS = ("v_max", "omega_max", "accel_max", "yaw_accel_max", "wheel_speed_max")
-_FIXED = "read-only: filter and world must agree"
-# Every parameter key of the models in config/models/ (a test checks that none is missing).
-MODEL_PARAMS = (
-    M("d_desired", "m: desired distance to the target (goal)", 0.0, runtime=True,
-      lo_open=True),
-    M("gain", "gradient-step gain k per action component", 0.0, runtime=True),
-    M("leak", "leak lambda of the previous action", 0.0, 1.0, runtime=True),
-    M("saturation_knee", "fraction of a limit where the look-ahead's soft limit starts",
-      runtime=True),
-    *(M(k, "action limit (norm of its components)", 0.0, runtime=True, lo_open=True)
-      for k in ACTION_LIMITS),
-    *(M(k, "goal weight", 0.0, runtime=True)
-      for k in ("w_distance_error", "w_distance_variance", "w_distance_std", "w_safety")),
-    *(M(k, "constant of the robot and its world, " + _FIXED)
-      for k in ("dt", "d_safety", "half_fov", "wheel_separation")),
-    *(M(k, "measurement noise std where a message reports none, " + _FIXED)
-      for k in ("sigma_vel", "sigma_theta", "sigma_phi", "sigma_theta_dot", "sigma_phi_dot",
-                "sigma_target_vel", "sigma_edges", "sigma_edges_dot", "sigma_visible",
-                "floor_theta_dot", "floor_phi_dot", "floor_edges_dot")),
-    *(M(k, "process noise or prior of an estimator, " + _FIXED)
-      for k in ("q_robot", "q_target", "q_obstacle", "q_visibility", "prior_mean_robot",
-                "prior_std_robot", "prior_mean_target", "prior_std_target",
-                "prior_mean_obstacle", "prior_std_obstacle", "prior_mean_visibility",
-                "prior_std_visibility")),
-    *(M(k, "manoeuvre model of an estimator (jumps, sustained agility), " + _FIXED)
-      for k in ("manoeuvre_robot", "manoeuvre_target", "manoeuvre_obstacle", "agility_robot",
-                "agility_target", "manoeuvre_repeat_target", "jump_memory",
-                "manoeuvre_adaptation", "manoeuvre_level_min", "manoeuvre_level_max",
-                "noise_adaptation", "noise_jump", "noise_level_max", "innovation_memory",
-                "shared_noise_deadzone")),
-    *(M(k, "E4 visibility estimate, " + _FIXED)
-      for k in ("fov_edge", "visibility_memory", "weight_floor")),
-    *(M(k, "numerical safeguard of the filter, " + _FIXED)
-      for k in ("innovation_gate", "jump_gate", "inflation_max", "cov_floor",
-                "measurement_bound", "state_bound")),
-)
+
+
+def _model_param(rule) -> ParamSpec:
+    """A model param's node entry from the core's table (aicon_ros.core.spec.PARAMS): default
+    None (the model file gives it), range and runtime flag as the table says."""
+    return ParamSpec(rule.key, None, f"{rule.unit}: {rule.description}", rule.lo, rule.hi,
+                     read_only=not rule.runtime, min_exclusive=rule.lo_open)
+
+
+MODEL_PARAMS = tuple(_model_param(rule) for rule in core_spec.PARAMS)
 MODEL_PARAM_BY_NAME = {p.name: p for p in MODEL_PARAMS}
 
 
-def model_param_spec(key: str) -> ParamSpec:
-    """The table's entry for a model param; a key it does not know is read-only."""
+def model_param_spec(key: str, model=None) -> ParamSpec:
+    """The node entry of a model param: the core table's, else (with `model`) the rule of the
+    role the model's spec gives the key; a key neither knows is read-only."""
     spec = MODEL_PARAM_BY_NAME.get(key)
-    return spec if spec is not None else M(key, "model parameter not in the node's table, "
-                                           + _FIXED)
+    if spec is None and model is not None:
+        rule = core_spec.param_rules(model.spec).get(key)
+        spec = None if rule is None else _model_param(rule)
+    return spec if spec is not None else ParamSpec(
+        key, None, "model parameter not in the core's table, read-only", read_only=True)
 
 
 def safe_model_keys(model) -> set[str]:
@@ -186,7 +157,7 @@ def safe_model_keys(model) -> set[str]:
     limits only where this model's action limits use them (elsewhere, e.g. ``omega_max`` in the
     differential-drive forward model, they are constants of the robot)."""
     limits = {lim.param for lim in model.spec.limits}
-    return {k for k in model.spec.params if not model_param_spec(k).read_only
+    return {k for k in model.spec.params if not model_param_spec(k, model).read_only
             and (k not in ACTION_LIMITS or k in limits)}
 
 
@@ -227,7 +198,7 @@ def validate_model_param(model, params: dict, key: str, value) -> tuple[object, 
     arr = arr.reshape(old.shape)
     if not np.all(np.isfinite(arr)):
         return None, f"{MODEL_PREFIX}{key} must be finite"
-    reason = _range_reason(model_param_spec(key), arr)
+    reason = _range_reason(model_param_spec(key, model), arr)
     if reason:
         return None, reason
     candidate = dict(params)

@@ -11,7 +11,8 @@ compiled tick and the process-wide JAX settings.
   the state, a clipped one the clipped action.
 * **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
   data; :attr:`ControllerRuntime.recompiled` tells whether it was traced again afterwards.
-  The prior is built with numpy: eager JAX ops would each compile at start-up.
+  The prior is built on the host (``model.init_state(values, xp=np)``): eager JAX ops
+  would each compile at start-up (about 15 of them, 0.3-0.6 s with an empty cache).
 * **JAX settings** (:func:`configure_jax`, :func:`enable_compilation_cache`) must run before the
   first compile.
 * **Install-time export** (:func:`export_tick`, run by :mod:`aicon_ros.nodes.precompile`): the
@@ -115,28 +116,11 @@ def host_defaults(model) -> dict[str, np.ndarray]:
     return {k: np.asarray(v, dtype=np.float64) for k, v in model.spec.params.items()}
 
 
-def prior_state(model, values):
-    """The model's initial NetworkState (prior beliefs, zero action) built with numpy.
-
-    Same values as ``model.init_state`` but without eager JAX ops: each of those is a small XLA
-    compile at start-up (about 15 of them, 0.3-0.6 s with an empty compilation cache).
-    """
-    from aicon_ros.core.gaussian import Belief
-
-    beliefs = {
-        e.name: Belief(np.array(values[e.prior_mean], dtype=np.float64),
-                       np.diag(np.asarray(values[e.prior_std], dtype=np.float64) ** 2))
-        for e in model.spec.estimators
-    }
-    return model.state_from_beliefs(beliefs, np.zeros(len(model.action_labels)), values)
-
-
-
 def channel_dicts(channels, z, var, valid):
     """The core's measurement and mask dicts from the tick's flat buffers: values `z` and
     variances `var` laid out channel after channel (`channels`: (name, size) pairs), one
     validity flag per channel. Traced inside the compiled tick."""
-    from aicon_ros.core.network import VAR_SUFFIX
+    from aicon_ros.core.measurements import VAR_SUFFIX
 
     meas, mask, offset = {}, {}, 0
     for i, (ch, n) in enumerate(channels):
@@ -188,7 +172,7 @@ def export_tick(runtime: "ControllerRuntime", model_ref: str, directory: Path) -
         new_state, out = tick._tick(*jax.tree.unflatten(tree, lv))
         return tuple(jax.tree.leaves(new_state)) + (out,)
 
-    from aicon_ros.core.network import jit
+    from aicon_ros.core.tracing import jit
 
     exported = jax.export.export(jit(flat))(*leaves)
     directory.mkdir(parents=True, exist_ok=True)
@@ -220,7 +204,7 @@ class CompiledTick:
 
     def __init__(self, model, contributions: bool, model_ref: str | None = None,
                  export_from: Path | None = None):
-        from aicon_ros.core.network import jit
+        from aicon_ros.core.tracing import jit
 
         self.model = model
         self.contributions = contributions
@@ -237,7 +221,7 @@ class CompiledTick:
     def _load_export(self, model_ref, directory):
         import jax
 
-        from aicon_ros.core.network import jit
+        from aicon_ros.core.tracing import jit
 
         try:
             blob, layout = _export_paths(directory, export_key(model_ref, self.contributions))
@@ -328,7 +312,8 @@ class ControllerRuntime:
         # tick compile again (5 s, measured with the export)
         import jax
 
-        self.prior = jax.device_put(prior_state(self.model, self.values), jax.devices()[0])
+        self.prior = jax.device_put(self.model.init_state(self.values, xp=np),
+                                    jax.devices()[0])
 
     def set_values(self, changed: dict) -> None:
         """Replace validated host values (same shapes: the compiled step is reused)."""
