@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from bagutil import beliefs, header, odometry, status, twist_stamped
 
+from aicon_ros import core
 from aicon_ros.bag.typestore import build_typestore
 from aicon_ros.bag.writer import write_messages
 
-core = pytest.importorskip('aicon_ros.core')
 
 DT = 0.05
 N = 40

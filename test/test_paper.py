@@ -3,8 +3,9 @@ structure and the qualitative claims of the baseline comparison (A) and the unce
 landscapes (B). The generalisation part (C) is the scenario suite, tested per scenario in
 test_scenario_suite.py. No ROS.
 
-Claims that do not hold with the current core are listed in KNOWN_MISSES (non-strict xfail,
-so a fix shows as XPASS); docs/results.md has the full figures and a hypothesis for each.
+Claims that do not hold with the current core are listed in KNOWN_MISSES (strict xfails: a
+fix fails the test until the entry is removed); docs/results.md has the full figures and
+a hypothesis for each.
 """
 
 import json
@@ -29,7 +30,7 @@ B_CLAIMS = ["ablation_no_r3_longitudinal", "ablation_no_r4_lateral", "size_sweep
 
 
 def _ids(ids):
-    return [pytest.param(i, marks=pytest.mark.xfail(reason=KNOWN_MISSES[i], strict=False))
+    return [pytest.param(i, marks=pytest.mark.xfail(reason=KNOWN_MISSES[i], strict=True))
             if i in KNOWN_MISSES else i for i in ids]
 
 

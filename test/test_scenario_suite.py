@@ -3,7 +3,8 @@ judged by the criterion its file declares (the same code as `aicon-experiment sc
 which reports the full 20-seed figures). No ROS.
 
 Scenarios listed in KNOWN_MISSES do not meet their criterion yet (issue 9; the 20-seed figures
-are in README's scenario table): they run as non-strict xfails, so a fix shows as XPASS.
+are in README's scenario table): they run as strict xfails, so a fix fails the test until
+its entry is removed.
 """
 
 import numpy as np
@@ -30,7 +31,7 @@ def _compile_ahead(request):
 
 def _params():
     names = S.scenario_names()
-    return [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_MISSES[n], strict=False))
+    return [pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_MISSES[n], strict=True))
             if n in KNOWN_MISSES else n for n in names]
 
 

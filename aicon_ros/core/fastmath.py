@@ -12,17 +12,22 @@ import jax
 import jax.numpy as jnp
 
 
-@jax.custom_jvp
-def recip(x):
-    """1 / x;  d(1/x) = -dx (1/x)²."""
-    return 1.0 / x
+def _own_derivative(fn, tangent, doc):
+    """fn as a custom_jvp whose tangent is tangent(value, *primals, *tangents): the rule
+    receives fn's own output, so it needs no division of its own."""
+    f = jax.custom_jvp(fn)
+
+    @f.defjvp
+    def _jvp(primals, tangents):
+        value = f(*primals)
+        return value, tangent(value, *primals, *tangents)
+
+    f.__doc__ = doc
+    return f
 
 
-@recip.defjvp
-def _recip_jvp(primals, tangents):
-    (x,), (dx,) = primals, tangents
-    r = recip(x)
-    return r, -dx * r * r
+recip = _own_derivative(lambda x: 1.0 / x, lambda r, x, dx: -dx * r * r,
+                        "1 / x;  d(1/x) = -dx (1/x)².")
 
 
 def div(a, b):
@@ -30,41 +35,13 @@ def div(a, b):
     return a * recip(b)
 
 
-@jax.custom_jvp
-def sqrt(x):
-    """√x;  d√x = dx / (2 √x)."""
-    return jnp.sqrt(x)
-
-
-@sqrt.defjvp
-def _sqrt_jvp(primals, tangents):
-    (x,), (dx,) = primals, tangents
-    s = sqrt(x)
-    return s, 0.5 * dx * recip(s)
-
-
-@jax.custom_jvp
-def atan2(y, x):
-    """arctan2(y, x);  d = (x dy − y dx) / (x² + y²)."""
-    return jnp.arctan2(y, x)
-
-
-@atan2.defjvp
-def _atan2_jvp(primals, tangents):
-    (y, x), (dy, dx) = primals, tangents
-    return atan2(y, x), (x * dy - y * dx) * recip(x * x + y * y)
-
-
-@jax.custom_jvp
-def arcsin(u):
-    """arcsin(u);  d = du / √(1 − u²)."""
-    return jnp.arcsin(u)
-
-
-@arcsin.defjvp
-def _arcsin_jvp(primals, tangents):
-    (u,), (du,) = primals, tangents
-    return arcsin(u), du * recip(sqrt(1.0 - u * u))
+sqrt = _own_derivative(jnp.sqrt, lambda s, x, dx: 0.5 * dx * recip(s),
+                       "√x;  d√x = dx / (2 √x).")
+atan2 = _own_derivative(jnp.arctan2,
+                        lambda v, y, x, dy, dx: (x * dy - y * dx) * recip(x * x + y * y),
+                        "arctan2(y, x);  d = (x dy − y dx) / (x² + y²).")
+arcsin = _own_derivative(jnp.arcsin, lambda v, u, du: du * recip(sqrt(1.0 - u * u)),
+                         "arcsin(u);  d = du / √(1 − u²).")
 
 
 # jnp.maximum / minimum / clip differentiate through lax.max's tie rule, which divides by 1
