@@ -100,7 +100,7 @@ $(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs 
 # (≈ 2-3 min on 2 cores).
 PRECOMPILE_MODELS ?= base
 $(STAMPS)/precompiled: $(STAMPS)/package
-	$(PY) -m aicon_ros.nodes.precompile $(PRECOMPILE_MODELS)
+	$(PY) -m aicon_ros.tools.precompile $(PRECOMPILE_MODELS)
 	touch $@
 
 lint: $(STAMPS)/requirements
@@ -115,7 +115,7 @@ TEST_XLA_FLAGS := --xla_backend_optimization_level=0
 PYTEST_WORKERS ?= 2
 PYTEST_PARALLEL := $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 pytest: $(STAMPS)/precompiled
-	XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.nodes.precompile --add base
+	XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.tools.precompile --add base
 	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) test/)
 
 test: lint pytest
@@ -130,7 +130,7 @@ STRESS_TESTS ?= test/test_graph.py test/test_graph_diagnosis.py test/test_bag_gr
 	test/test_replay_determinism.py test/test_cli.py test/test_baseline_controllers.py \
 	test/test_setup_shell.py test/test_markers.py test/test_vision.py test/test_survival.py
 stress-test: $(STAMPS)/package
-	@XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.nodes.precompile --add base
+	@XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.tools.precompile --add base
 	@export AICON_REQUIRE_ROS=1; log=$$(mktemp -d)/stress; loads=(); \
 	for i in $$(seq $(STRESS_LOAD)); do $(PY) -c 'while True: pass' & loads+=($$!); done; \
 	trap 'kill $${loads[*]} 2>/dev/null || true' EXIT; \

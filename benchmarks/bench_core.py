@@ -30,7 +30,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import aicon_ros.core as core  # noqa: E402
-from aicon_ros.nodes.runtime import configure_jax  # noqa: E402
+from aicon_ros.jaxsetup import configure_jax  # noqa: E402
 
 jax.config.update("jax_enable_compilation_cache", False)
 

@@ -284,7 +284,7 @@ def main():
           f"{os.cpu_count()} CPUs, load average {load}")
     try:
         if not args.skip_cold:
-            from aicon_ros.nodes.precompile import install_cache_dir
+            from aicon_ros.jaxsetup import install_cache_dir
 
             seeded = install_cache_dir()
             n = len(list(seeded.iterdir())) if seeded.is_dir() else 0

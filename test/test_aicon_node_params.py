@@ -126,7 +126,7 @@ def test_yaml_has_every_key_commented_with_the_declared_default():
 _POOL_PROBE = """
 import collections, os, sys
 sys.path.insert(0, sys.argv[1])
-from aicon_ros.nodes.runtime import configure_jax
+from aicon_ros.jaxsetup import configure_jax
 if sys.argv[2] == "after_start":  # the backend starts first
     import jax.numpy as jnp
     (jnp.ones(2) + 1).block_until_ready()

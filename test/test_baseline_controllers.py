@@ -35,7 +35,7 @@ def within_limits(cmd) -> bool:
 
 @pytest.fixture(scope="module")
 def runtimes():
-    from aicon_ros.nodes.runtime import enable_compilation_cache
+    from aicon_ros.jaxsetup import enable_compilation_cache
 
     enable_compilation_cache(CACHE)  # what the node does; this process's later compiles too
     out = {}

@@ -21,12 +21,8 @@ def runtime():
     require_rclpy()
     from aicon_ros.core import load_model
     from aicon_ros.nodes.params import NODE_PARAM_BY_NAME
-    from aicon_ros.nodes.runtime import (
-        ControllerRuntime,
-        configure_jax,
-        enable_compilation_cache,
-        host_defaults,
-    )
+    from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache
+    from aicon_ros.nodes.runtime import ControllerRuntime, host_defaults
 
     configure_jax()
     # the node's own cache: warm wherever a node has run (the compile is most of this test)

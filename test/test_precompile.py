@@ -7,7 +7,8 @@ import sys
 
 import pytest
 
-from aicon_ros.nodes.precompile import seed_cache
+from aicon_ros.jaxsetup import seed_cache
+
 
 def test_seed_copies_only_missing_entries_and_never_raises(tmp_path):
     src, dst = tmp_path / "install", tmp_path / "user"
@@ -28,7 +29,7 @@ def test_cache_keys_do_not_name_the_cache_dir(tmp_path):
     """JAX's default puts a GPU autotune dir inside the cache dir into the compile options,
     hence into every key (measured for the node's step: one key per cache dir, so install-time
     entries were never hit). It must be off once the cache is on."""
-    code = ("import sys, jax; from aicon_ros.nodes.runtime import enable_compilation_cache; "
+    code = ("import sys, jax; from aicon_ros.jaxsetup import enable_compilation_cache; "
             "enable_compilation_cache(sys.argv[1], seed=False); "
             "print(jax.config.jax_persistent_cache_enable_xla_caches)")
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "c")], check=True,

@@ -178,7 +178,7 @@ def cmd_scenarios(args) -> int:
 
 def _cache(args):
     if args.cache_dir:
-        from aicon_ros.nodes.runtime import enable_compilation_cache
+        from aicon_ros.jaxsetup import enable_compilation_cache
 
         enable_compilation_cache(args.cache_dir)
 

@@ -55,6 +55,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from aicon_ros import markers
 from aicon_ros import messages as msgs
 from aicon_ros.core import load_model
+from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache
 from aicon_ros.nodes import inputs as inp
 from aicon_ros.nodes.controllers import BaselineRuntime, controller_model
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
@@ -71,13 +72,7 @@ from aicon_ros.nodes.params import (
     validate_model_param,
     validate_node_set,
 )
-from aicon_ros.nodes.runtime import (
-    ControllerRuntime,
-    configure_jax,
-    enable_compilation_cache,
-    host_defaults,
-    process_age_s,
-)
+from aicon_ros.nodes.runtime import ControllerRuntime, host_defaults, process_age_s
 from aicon_ros.params import declare_params
 
 # Message type per measurement topic and per command (actuation).

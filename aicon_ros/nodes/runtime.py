@@ -1,5 +1,5 @@
-"""aicon_node's runtime, free of ROS: the model, its parameters on the host, the prior, the
-compiled tick and the process-wide JAX settings.
+"""aicon_node's runtime, free of ROS: the model, its parameters on the host, the prior and the
+compiled tick (process-wide JAX settings: :mod:`aicon_ros.jaxsetup`, before the first compile).
 
 * **Parameters flow one way.** The runtime holds the model parameters as host values (a dict of
   numpy arrays, already validated by :mod:`aicon_ros.nodes.params`) and packs them ONCE into the
@@ -12,9 +12,7 @@ compiled tick and the process-wide JAX settings.
 * **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
   data; :attr:`ControllerRuntime.recompiled` tells whether it was traced again afterwards.
   The prior is built with numpy: eager JAX ops would each compile at start-up.
-* **JAX settings** (:func:`configure_jax`, :func:`enable_compilation_cache`) must run before the
-  first compile.
-* **Install-time export** (:func:`export_tick`, run by :mod:`aicon_ros.nodes.precompile`): the
+* **Install-time export** (:func:`export_tick`, run by :mod:`aicon_ros.tools.precompile`): the
   tick of each shipped model serialised with ``jax.export`` under :func:`export_dir`, keyed by
   :func:`export_key` (the model's merged YAML, the source of the core and of this module, the
   JAX/jaxlib versions). A node whose key matches loads it instead of tracing the step (the
@@ -34,70 +32,6 @@ from pathlib import Path
 import numpy as np
 
 from aicon_ros.nodes.inputs import safe_command
-
-
-XLA_THREAD_VARS = ("PJRT_NPROC", "NPROC")  # what XLA's CPU client reads for its pool size
-
-
-def configure_jax(xla_threads: int = 1) -> tuple[str, bool]:
-    """Process-wide JAX settings for a latency-bound node, unless the user set them. Returns
-    a line for the start-up log and whether it is a warning (the pool size came too late).
-
-    The node always waits for the step's result at once, so CPU async dispatch only adds a
-    thread hand-off (and a wake-up) per tick. `xla_threads` sizes XLA's CPU intra-op pool
-    (through ``PJRT_NPROC``, read when JAX's CPU backend starts; 0: XLA's default, one thread
-    per CPU). The step is a chain of tiny kernels: a second pool thread only adds hand-offs,
-    which after the idle time between ticks cost more than they give (docs/design.md,
-    "Latency after idle"). An environment that sets ``PJRT_NPROC`` or ``NPROC`` wins.
-    """
-    import jax
-
-    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
-        jax.config.update("jax_cpu_enable_async_dispatch", False)
-    for var in XLA_THREAD_VARS:
-        if var in os.environ:
-            return f"XLA CPU threads: {var}={os.environ[var]} from the environment", False
-    if xla_threads == 0:
-        return "XLA CPU threads: XLA's default (one per CPU)", False
-    if _cpu_backend_started():
-        return (f"XLA CPU threads: xla_threads={xla_threads} has no effect, JAX's CPU backend "
-                "already started in this process", True)
-    os.environ["PJRT_NPROC"] = str(int(xla_threads))
-    return f"XLA CPU threads: {int(xla_threads)}", False
-
-
-def _cpu_backend_started() -> bool:
-    # JAX has no public query for a started backend; its registry is private, so a JAX
-    # without it counts as started (nothing is changed then)
-    try:
-        from jax._src import xla_bridge
-    except ImportError:
-        return True
-    return bool(getattr(xla_bridge, "_backends", {"unknown": None}))
-
-
-def enable_compilation_cache(path: str, seed: bool = True) -> str | None:
-    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir.
-    With ``seed``, entries compiled at install time (:mod:`aicon_ros.nodes.precompile`) that the
-    dir lacks are copied in first: a first start does not compile."""
-    if not path:
-        return None
-    import jax
-
-    path = os.path.expanduser(path)
-    os.makedirs(path, exist_ok=True)
-    if seed:
-        from aicon_ros.nodes.precompile import seed_cache
-
-        seed_cache(path)
-    jax.config.update("jax_compilation_cache_dir", path)
-    # JAX's default also turns on a GPU autotune cache *inside this dir*, whose path then goes
-    # into every entry's key (measured: the same step got a new key per cache dir, so entries
-    # compiled at install time were never hit). CPU only: off, keys are path-free.
-    jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return path
 
 
 def process_age_s() -> float | None:
