@@ -46,8 +46,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from aicon_ros.nodes.inputs import StampGate
 from aicon_ros.params import ParamSpec
+from aicon_ros.stamps import StampGate
 
 P = ParamSpec
 VISION_PARAMS = (
@@ -314,7 +314,7 @@ class VisionFrontEnd:
         self._gate = StampGate(cfg["reset_after_out_of_order"])
 
     def process(self, stamp_ns: int, box):
-        _, event = self._gate.check(stamp_ns, stamp_ns)  # aicon_node's stamp rule
+        _, event = self._gate.check(stamp_ns, stamp_ns)  # the stamp rule, as aicon_node applies it
         if event == "duplicate":
             self.counts["resent"] += 1
             return self.last[1]

@@ -12,7 +12,6 @@ from aicon_ros.nodes.inputs import (
     CameraObject,
     InputWatchdog,
     MeasurementAssembler,
-    StampGate,
     VisualObject,
     safe_command,
     wrap_angle,
@@ -30,19 +29,6 @@ MS = 1_000_000
 
 def target(bearing=0.3, phi=0.1, bdot=0.01, pdot=0.002, visible=True, oid=0, kind=0):
     return VisualObject(oid, kind, visible, bearing, phi, bdot, pdot)
-
-
-def test_stamp_gate_rules():
-    g = StampGate(reset_after=3)
-    assert g.check(100, 1) == (100, "ok")
-    assert g.check(100, 2) == (None, "duplicate")
-    assert g.check(50, 3) == (None, "out_of_order")
-    assert g.check(0, 200) == (200, "zero_stamp")  # re-stamped with receive time
-    assert g.check(150, 4) == (None, "out_of_order")
-    assert g.check(160, 5) == (None, "out_of_order")
-    # third consecutive older stamp: the source restarted its clock
-    assert g.check(10, 6) == (10, "time_reset")
-    assert g.check(20, 7) == (20, "ok")
 
 
 def test_complete_set_and_channels():

@@ -8,14 +8,11 @@ without DDS. Visual and camera objects go through one table-driven intake (their
 
 Rules (documented in docs/design.md, section "aicon_node"):
 
-* **Stamps** (per topic, :class:`StampGate`): a zero stamp is replaced by the receive time on the
-  node clock and counted (``zero_stamp``); a stamp equal to the last accepted one is a duplicate and
-  dropped (``duplicate``; the node repeats the command it already sent for that stamp, since a
-  lock-step sender re-sends only when that command was lost); a stamp older than the last
-  accepted one is dropped (``out_of_order``).
-  After ``reset_after`` consecutive older stamps the source is taken to have restarted its clock
-  (episode reset, bag loop): the stamp is accepted, ``time_reset`` is counted and the node resets
-  the filter.
+* **Stamps** (per topic): :mod:`aicon_ros.stamps`' rule, the receive time on the node clock
+  standing in for a zero stamp; each event but ``ok`` is counted. On a duplicate the node
+  repeats the command it already sent for that stamp (a lock-step sender re-sends only when
+  that command was lost). On a ``time_reset`` every topic's buffered entries are dropped, the
+  other topics' gates start afresh and the node resets the filter.
 * **Sighting** (E4): an object's ``visible`` flag is its channel ``<object>/visible`` (1 seen,
   0 not), valid whenever the message lists the object.
 * **Values** (per channel): non-finite -> channel invalid this step (``non_finite``); outside its
@@ -51,6 +48,7 @@ from aicon_ros.messages import (  # noqa: F401 - topic keys and plain objects, r
     VisualObject,
     object_prefix,
 )
+from aicon_ros.stamps import StampGate
 
 # Counter names (also the keys shown in diagnostics).
 REJECT_REASONS = (
@@ -116,36 +114,6 @@ def required_topics_for(channels) -> tuple[str, ...]:
     """Topics a complete measurement set needs: those carrying the model's channels."""
     used = {topic_of(ch) for ch in channels}
     return tuple(t for t in TOPICS if t in used)
-
-
-class StampGate:
-    """Per-topic stamp rule (see module docstring). Stamps are integer nanoseconds."""
-
-    def __init__(self, reset_after: int = 5):
-        self.reset_after = reset_after
-        self.last_accepted: int | None = None
-        self._older_in_a_row = 0
-
-    def check(self, stamp_ns: int, receive_ns: int) -> tuple[int | None, str]:
-        """Return (stamp to use or None if dropped, event)."""
-        event = "ok"
-        if stamp_ns == 0:
-            stamp_ns, event = receive_ns, "zero_stamp"
-        last = self.last_accepted
-        if last is not None and stamp_ns <= last:
-            if stamp_ns == last:
-                return None, "duplicate"
-            self._older_in_a_row += 1
-            if self._older_in_a_row < self.reset_after:
-                return None, "out_of_order"
-            event = "time_reset"
-        self._older_in_a_row = 0
-        self.last_accepted = stamp_ns
-        return stamp_ns, event
-
-    def reset(self) -> None:
-        self.last_accepted = None
-        self._older_in_a_row = 0
 
 
 @dataclass
