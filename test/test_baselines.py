@@ -232,9 +232,9 @@ def test_short_training_run_improves_its_policy(tmp_path):
     log = json.loads((tmp_path / "ppo_train.json").read_text())
     assert log["timesteps"] >= 8192 and log["trainable_parameters"] == PARAMETERS["ppo"]
     assert log["wall_s"] > 0 and len(log["curve"]) >= 1
-    from aicon_ros.experiments.compare import START_DISTANCE
+    from aicon_ros.baselines.protocol import START_DISTANCE
 
-    assert log["start_distance"] == list(START_DISTANCE)  # part A's stationary condition
+    assert log["start_distance"] == list(START_DISTANCE)  # the comparison's starts
     with pytest.raises(SystemExit):
         main(["ppo", "--start-distance", "25", "15", "--out", str(tmp_path)])
 

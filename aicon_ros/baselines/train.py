@@ -12,7 +12,8 @@ with the defaults below (see their _train.json for the run).
 
 Training episodes are the stationary condition of the paper's comparison (`experiments.compare`):
 the base scenario with a random start bearing and the start distance drawn from
-`compare.START_DISTANCE` per episode, so the policies meet the starts they are evaluated on.
+`baselines.protocol.START_DISTANCE` per episode, so the policies meet the starts they are
+evaluated on.
 
 Architectures (paper, "Baseline Controllers"): PPO `MlpPolicy` with net_arch [16, 16];
 RecurrentPPO `MlpLstmPolicy` with one LSTM layer of 8 units (separate actor and critic LSTMs,
@@ -134,12 +135,12 @@ def train(algo, timesteps, out, seed=0, n_envs=None, threads=1, scenario="base",
     """Train, save <out>/<algo>.zip, curve PNG and JSON; return the JSON summary (dict).
     start_distance: [min, max] m per episode (default: the comparison's `START_DISTANCE`;
     `()` keeps the scenario's own)."""
-    from aicon_ros.experiments.compare import START_DISTANCE
     import torch
     from stable_baselines3.common.vec_env import VecMonitor
 
     from aicon_ros.baselines.env import JaxVecEnv
     from aicon_ros.baselines.learned import actor_weights, save_actor, trainable_parameters
+    from aicon_ros.baselines.protocol import START_DISTANCE
 
     torch.set_num_threads(threads)
     os.makedirs(out, exist_ok=True)
@@ -200,7 +201,7 @@ def main(argv=None):
     ap.add_argument("--scenario", default="base", help="training scenario (stationary target)")
     ap.add_argument("--start-distance", type=float, nargs=2, metavar=("MIN", "MAX"),
                     default=None, help="start distance drawn per episode, m (default: the "
-                    "comparison's, experiments.compare.START_DISTANCE)")
+                    "comparison's, baselines.protocol.START_DISTANCE)")
     args = ap.parse_args(argv)
     if args.start_distance is not None and not 0 < args.start_distance[0] <= args.start_distance[1]:
         ap.error("--start-distance needs 0 < MIN <= MAX")

@@ -8,9 +8,9 @@ comparison"): five controllers x two conditions x many trials, batched.
 Methods: `aicon_ros.baselines.NAMES` (AICON, Parallax-Only, Fixed-Strategy, PPO, RecurrentPPO).
 Conditions: the stationary target (config/scenarios/base.yaml) and the target at constant
 velocity (config/scenarios/moving_target.yaml), the same files the ROS graph runs, each with
-the start distance drawn uniformly from START_DISTANCE per trial (the bearing is random in
-both files already). Trial k of a condition uses the same PRNG key for every method, so all
-methods see the same starts and noise.
+the start distance drawn uniformly from `aicon_ros.baselines.protocol.START_DISTANCE` per trial
+(the bearing is random in both files already). Trial k of a condition uses the same PRNG key
+for every method, so all methods see the same starts and noise.
 
 Per method and condition: task error |d - d*| per step, its mean over the window (steps
 100-300) with a 99 % confidence interval over trials (Student t on the per-trial means), and
@@ -25,8 +25,9 @@ import time
 
 import numpy as np
 
+from aicon_ros.baselines.protocol import START_DISTANCE
+
 CONDITIONS = {"stationary": "base", "moving": "moving_target"}
-START_DISTANCE = [15.0, 25.0]  # m, uniform per trial (d* = 10 m; the base file starts at 20 m)
 WINDOW = (100, 300)  # steps of the task error (the paper's: after the baselines converge)
 LABELS = {"aicon": "AICON", "parallax_only": "Parallax-Only", "fixed_strategy": "Fixed-Strategy",
           "ppo": "PPO", "recurrent_ppo": "RecurrentPPO"}
