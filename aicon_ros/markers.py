@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from aicon_ros.messages import set_header, set_yaw
+
 # visualization_msgs/Marker constants (the message's own values)
 ARROW, CYLINDER, LINE_STRIP = 0, 3, 4
 ADD = 0
@@ -66,13 +68,11 @@ def fill_marker(m, point_cls, stamp_ns: int, frame: str, ns: str, mid: int, mtyp
                 rgba=(1.0, 1.0, 1.0, 1.0), points=(), point_objs=None) -> None:
     """One Marker, planar (z = 0): pose at ``xy`` turned by ``yaw``, ``points`` (x, y) in the
     marker's frame, or ``point_objs``: ready point messages, used as they are."""
-    m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    m.header.frame_id = frame
+    set_header(m.header, stamp_ns, frame)
     m.ns, m.id, m.type, m.action = ns, int(mid), int(mtype), ADD
     p = m.pose
     p.position.x, p.position.y, p.position.z = float(xy[0]), float(xy[1]), 0.0
-    p.orientation.x = p.orientation.y = 0.0
-    p.orientation.z, p.orientation.w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    set_yaw(p.orientation, yaw)
     m.scale.x, m.scale.y, m.scale.z = (float(v) for v in scale)
     m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in rgba)
     if point_objs is not None:

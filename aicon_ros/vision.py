@@ -46,6 +46,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from aicon_ros.messages import set_header
 from aicon_ros.params import ParamSpec
 from aicon_ros.stamps import StampGate
 
@@ -123,8 +124,7 @@ class Pinhole:
 
     def fill_camera_info(self, info, stamp_ns: int, frame_id: str) -> None:
         """A CameraInfo of this camera (distortion-free cameras only: plumb_bob, D = 0)."""
-        info.header.stamp.sec, info.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        info.header.frame_id = frame_id
+        set_header(info.header, stamp_ns, frame_id)
         info.width, info.height = self.width, self.height
         info.distortion_model = "plumb_bob"
         info.d = [float(v) for v in (self.d or (0.0,) * 5)]

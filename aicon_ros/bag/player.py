@@ -21,6 +21,8 @@ import time
 
 from rosbags.interfaces import QosDurability, QosReliability
 
+from aicon_ros.messages import set_stamp
+
 from .reader import open_reader, select_topics
 from .recorder import import_message_class
 from .writer import header_stamp_ns
@@ -144,7 +146,7 @@ class Player:
 
     def _publish_clock(self, bag_ns: int) -> None:
         msg = self._clock_cls()
-        msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), 1_000_000_000)
+        set_stamp(msg.clock, bag_ns)
         self._clock_pub.publish(msg)
 
     def _wait_subscribers(self) -> None:
