@@ -1,5 +1,6 @@
 """Gaussian beliefs (mean, covariance) and the small numerical helpers they need."""
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -13,14 +14,21 @@ class Belief(NamedTuple):
     cov: jax.Array
 
 
-@jax.custom_jvp
 def wrap_angle(angle):
-    """Wrap to (-pi, pi]; smooth everywhere (derivative 1), unlike a modulo."""
+    """Wrap to (-pi, pi]; smooth everywhere (derivative 1), unlike a modulo. A Python float
+    (numpy's float64 too) is wrapped on the host by the same formula: no JAX dispatch."""
+    if isinstance(angle, float):
+        return math.atan2(math.sin(angle), math.cos(angle))
+    return _wrap_angle(angle)
+
+
+@jax.custom_jvp
+def _wrap_angle(angle):
     return jnp.arctan2(jnp.sin(angle), jnp.cos(angle))
 
 
 # The derivative is exactly 1; arctan2's own rule would add a division per use and order.
-wrap_angle.defjvp(lambda primals, tangents: (wrap_angle(*primals), tangents[0]))
+_wrap_angle.defjvp(lambda primals, tangents: (_wrap_angle(*primals), tangents[0]))
 
 
 def symmetrize(cov):
