@@ -55,6 +55,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from aicon_ros.core.gaussian import wrap_angle
+
 jax.config.update("jax_enable_x64", True)
 
 ACTUATIONS = ("velocity", "acceleration", "diffdrive")
@@ -203,11 +205,6 @@ def _pad_profile(times, values):
     times += [times[-1] + 1e9 * (i + 1) for i in range(extra)]
     values += [values[-1]] * extra
     return _f(times), _f(values)
-
-
-def wrap_angle(a):
-    """Wrap to (−π, π]."""
-    return jnp.pi - jnp.mod(jnp.pi - a, 2.0 * jnp.pi)
 
 
 def _rot(a):
