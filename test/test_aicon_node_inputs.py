@@ -1,30 +1,30 @@
-"""aicon_node input rules without ROS: stamps, value rejection, sets, timeout, command guard."""
+"""aicon_node input rules without ROS: value rejection, sets, timeout (the stamp rule:
+test_stamps.py; the command guard: test_command.py)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from aicon_ros.nodes.inputs import (
-    CAMERA,
-    VELOCITY,
-    VISUAL,
-    CameraObject,
-    InputWatchdog,
-    MeasurementAssembler,
-    VisualObject,
-    safe_command,
-    wrap_angle,
-)
+from aicon_ros.messages import CAMERA, VELOCITY, VISUAL, CameraObject, VisualObject
+from aicon_ros.nodes.inputs import InputWatchdog, MeasurementAssembler
+from aicon_ros.nodes.runtime import channel_dicts
 
-BASE = {
-    "vel": (3,),
-    "target/theta": (),
-    "target/phi": (),
-    "target/theta_dot": (),
-    "target/phi_dot": (),
+BASE = {  # the channel table: name -> size
+    "vel": 3,
+    "target/theta": 1,
+    "target/phi": 1,
+    "target/theta_dot": 1,
+    "target/phi_dot": 1,
 }
 MS = 1_000_000
+
+
+def take(a, stamp=None):
+    """(measurements, mask, answered stamp): the set as the core's dicts, read by the tick's
+    own reading of the flat set."""
+    taken = a.take(stamp)
+    return (*channel_dicts(a.channels, taken.z, taken.var, taken.valid), taken.stamp)
 
 
 def target(bearing=0.3, phi=0.1, bdot=0.01, pdot=0.002, visible=True, oid=0, kind=0):
@@ -37,14 +37,14 @@ def test_complete_set_and_channels():
     assert a.complete_stamp() is None  # visual missing
     a.add_visual(50 * MS, 2, [target()])
     assert a.complete_stamp() == 50 * MS
-    meas, mask, stamp = a.take(a.complete_stamp())
+    meas, mask, stamp = take(a, a.complete_stamp())
     assert stamp == 50 * MS
     assert all(mask.values())
     np.testing.assert_allclose(meas["vel"], [1.0, -0.5, 0.2])
     assert meas["target/theta"].shape == () and float(meas["target/theta"]) == pytest.approx(0.3)
     # consumed: nothing left, next take answers nothing
     assert a.complete_stamp() is None
-    meas, mask, stamp = a.take()
+    meas, mask, stamp = take(a)
     assert stamp is None and not any(mask.values())
     assert set(meas) == set(BASE) | {k + ":var" for k in BASE} and meas["vel"].shape == (3,)
 
@@ -54,7 +54,7 @@ def test_reported_variances_reach_the_core_unknown_ones_stay_nan():
     a.add_velocity(50 * MS, 1, 1.0, -0.5, 0.2)  # TwistStamped: no covariance
     a.add_visual(50 * MS, 2, [VisualObject(0, 0, True, 0.3, 0.1, 0.01, 0.002,
                                            4e-4, 1e-6, float("nan"), 0.0)])
-    meas, mask, _ = a.take(50 * MS)
+    meas, mask, _ = take(a, 50 * MS)
     assert float(meas["target/theta:var"]) == pytest.approx(4e-4)
     assert float(meas["target/phi:var"]) == pytest.approx(1e-6)
     assert np.isnan(meas["vel:var"]).all() and meas["vel:var"].shape == (3,)
@@ -62,7 +62,7 @@ def test_reported_variances_reach_the_core_unknown_ones_stay_nan():
     assert np.isnan(meas["target/theta_dot:var"]) and float(meas["target/phi_dot:var"]) == 0.0
     a.add_velocity(100 * MS, 3, 1.0, -0.5, 0.2)
     a.add_visual(100 * MS, 4, [VisualObject(0, 0, True, 0.3, 0.1, 0.01, 0.002, 4e-4)])
-    z, var, valid, _ = a.take_flat(100 * MS)
+    z, var, valid, _ = a.take(100 * MS)
     assert z.shape == var.shape == (7,) and valid.all()
     assert var[3] == pytest.approx(4e-4) and np.isnan(var[:3]).all() and np.isnan(var[4:]).all()
 
@@ -71,7 +71,7 @@ def test_bad_values_are_masked_per_channel_and_counted():
     a = MeasurementAssembler(BASE)
     a.add_velocity(MS, 1, float("nan"), 0.0, 0.0)
     a.add_visual(MS, 1, [target(bearing=float("inf"), phi=0.1, bdot=1e9, pdot=0.0)])
-    meas, mask, _ = a.take(MS)
+    meas, mask, _ = take(a, MS)
     assert not mask["vel"] and not mask["target/theta"] and not mask["target/theta_dot"]
     assert mask["target/phi"] and mask["target/phi_dot"]  # the good channels survive
     assert all(np.all(np.isfinite(v)) for k, v in meas.items() if not k.endswith(":var"))
@@ -82,7 +82,7 @@ def test_bad_values_are_masked_per_channel_and_counted():
     # huge velocity, non-positive visual angle
     a.add_velocity(2 * MS, 1, 1e6, 0.0, 0.0)
     a.add_visual(2 * MS, 1, [target(phi=-0.1)])
-    _, mask, _ = a.take(2 * MS)
+    _, mask, _ = take(a, 2 * MS)
     assert not mask["vel"] and not mask["target/phi"] and mask["target/theta"]
     assert a.reject_counts()[VELOCITY]["out_of_range"] == 1
 
@@ -91,20 +91,21 @@ def test_bearing_wrap_and_garbage():
     a = MeasurementAssembler(BASE)
     a.add_velocity(MS, 1, 0, 0, 0)
     a.add_visual(MS, 1, [target(bearing=math.pi + 0.1)])
-    meas, mask, _ = a.take(MS)
+    meas, mask, _ = take(a, MS)
     assert mask["target/theta"]
     assert float(meas["target/theta"]) == pytest.approx(-math.pi + 0.1)
     a.add_velocity(2 * MS, 1, 0, 0, 0)
-    a.add_visual(2 * MS, 1, [target(bearing=50.0)])
-    _, mask, _ = a.take(2 * MS)
+    a.add_visual(2 * MS, 1, [target(bearing=-math.pi - 0.1)])
+    meas, mask, _ = take(a, 2 * MS)
+    assert mask["target/theta"] and float(meas["target/theta"]) == pytest.approx(math.pi - 0.1)
+    a.add_velocity(3 * MS, 1, 0, 0, 0)
+    a.add_visual(3 * MS, 1, [target(bearing=50.0)])
+    _, mask, _ = take(a, 3 * MS)
     assert not mask["target/theta"]
-    assert wrap_angle(math.pi) == pytest.approx(math.pi)
-    assert wrap_angle(-math.pi) == pytest.approx(math.pi)
 
 
 def test_invisible_and_foreign_objects():
-    shapes = dict(BASE, **{"obstacle0/theta": (), "obstacle0/phi": ()})
-    a = MeasurementAssembler(shapes)
+    a = MeasurementAssembler(dict(BASE, **{"obstacle0/theta": 1, "obstacle0/phi": 1}))
     a.add_velocity(MS, 1, 0, 0, 0)
     a.add_visual(MS, 1, [
         target(visible=False),
@@ -112,7 +113,7 @@ def test_invisible_and_foreign_objects():
         target(kind=1, oid=0, bearing=-0.5),
         target(kind=1, oid=3),  # obstacle the model does not have
     ])
-    meas, mask, _ = a.take(MS)
+    meas, mask, _ = take(a, MS)
     assert not mask["target/theta"] and not mask["target/phi"]
     assert mask["obstacle0/theta"] and float(meas["obstacle0/theta"]) == pytest.approx(-0.5)
 
@@ -128,7 +129,7 @@ def test_out_of_order_dropped_and_time_reset():
     a = MeasurementAssembler(BASE, reset_after=2)
     a.add_velocity(100 * MS, 1, 1, 0, 0)
     a.add_visual(100 * MS, 1, [target()])
-    a.take(a.complete_stamp())
+    take(a, a.complete_stamp())
     assert a.add_velocity(60 * MS, 2, 1, 0, 0) is None
     assert a.reject_counts()[VELOCITY]["out_of_order"] == 1
     assert a.time_resets == 0
@@ -140,30 +141,42 @@ def test_out_of_order_dropped_and_time_reset():
     assert a.complete_stamp() == 5 * MS
 
 
+def test_a_discarded_set_is_consumed_like_a_taken_one():
+    a = MeasurementAssembler(dict(BASE, **{"target/vel": 2}))
+    a.add_target_velocity(40 * MS, 1, 0.5, 0.0)
+    for stamp in (50 * MS, 100 * MS):
+        a.add_velocity(stamp, 1, 1, 0, 0)
+        a.add_visual(stamp, 1, [target()])
+    assert a.discard(50 * MS) == 50 * MS  # too old to act on: gone, with what it would use
+    assert a.complete_stamp() == 100 * MS
+    _, mask, stamp = take(a, a.complete_stamp())
+    assert stamp == 100 * MS and mask["vel"] and not mask["target/vel"]
+    assert a.discard() is None  # nothing left
+
+
 def test_optional_topics_and_partial_sets():
-    shapes = dict(BASE, **{"target/vel": (2,)})
-    a = MeasurementAssembler(shapes)
+    a = MeasurementAssembler(dict(BASE, **{"target/vel": 2}))
     a.add_target_velocity(40 * MS, 1, 0.5, 0.0)
     a.add_velocity(50 * MS, 1, 1, 0, 0)
     assert a.pending_stamp() == 50 * MS
     a.add_visual(50 * MS, 1, [target()])
     a.add_target_velocity(60 * MS, 1, 9.0, 0.0)  # newer than the tick: kept for later
-    meas, mask, stamp = a.take(a.complete_stamp())
+    meas, mask, stamp = take(a, a.complete_stamp())
     assert stamp == 50 * MS and mask["target/vel"]
     np.testing.assert_allclose(meas["target/vel"], [0.5, 0.0])
     # partial set (visual never came): taking it uses what is there
     a.add_velocity(100 * MS, 2, 2, 0, 0)
-    meas, mask, stamp = a.take(a.pending_stamp())
+    meas, mask, stamp = take(a, a.pending_stamp())
     assert stamp == 100 * MS and mask["vel"] and not mask["target/theta"]
     assert mask["target/vel"] and meas["target/vel"][0] == 9.0
 
 
 def test_camera_channels():
-    shapes = {"vel": (3,), "target/edges": (2,), "target/edges_dot": (2,)}
-    a = MeasurementAssembler(shapes, required_topics=(VELOCITY, CAMERA))
+    a = MeasurementAssembler({"vel": 3, "target/edges": 2, "target/edges_dot": 2},
+                             required_topics=(VELOCITY, CAMERA))
     a.add_velocity(MS, 1, 0, 0, 0)
     a.add_camera(MS, 1, [CameraObject(0, 0, True, -0.05, 0.05, 0.0, float("nan"))])
-    meas, mask, _ = a.take(a.complete_stamp())
+    meas, mask, _ = take(a, a.complete_stamp())
     assert mask["target/edges"] and not mask["target/edges_dot"]
     np.testing.assert_allclose(meas["target/edges"], [-0.05, 0.05])
 
@@ -183,19 +196,3 @@ def test_watchdog_stops_goes_quiet_and_resumes():
     assert w.tick(4 * s + 1, 3 * s, np.array([1.0, 0, 0]), 4 * s + 1) == "zero"  # moving
     assert w.tick(4 * s + 2, 3 * s, np.zeros(3), 4 * s + 2) == "silent"  # stopped
     assert w.timeouts == 2
-
-
-def test_safe_command():
-    vel = [((0, 1), 8.0), ((2,), 3.0)]
-    cmd, ev = safe_command([1.0, 2.0, 0.5], 3, vel)
-    assert ev == "ok" and np.allclose(cmd, [1.0, 2.0, 0.5])
-    cmd, ev = safe_command([30.0, 40.0, -9.0], 3, vel)
-    assert ev == "clipped" and np.allclose(cmd, [4.8, 6.4, -3.0])
-    for bad in ([np.nan, 0, 0], [0, np.inf, 0], [1.0, 2.0]):
-        cmd, ev = safe_command(bad, 3, vel)
-        assert ev == "non_finite" and np.array_equal(cmd, np.zeros(3))
-    wheels = [((0,), 2.0), ((1,), 2.0)]
-    cmd, ev = safe_command([5.0, -1.0], 2, wheels)
-    assert ev == "clipped" and np.allclose(cmd, [2.0, -1.0])
-    cmd, ev = safe_command([1.0, 1.0], 2, [((0,), float("nan"))])
-    assert ev == "non_finite" and np.array_equal(cmd, np.zeros(2))

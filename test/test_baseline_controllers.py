@@ -57,19 +57,18 @@ def flat(rt, z_value=0.1, valid=True):
 def test_runtime_never_commands_non_finite_or_beyond_limits(runtimes, name):
     rt = runtimes[name]
     rt.reset()
-    assembler = MeasurementAssembler(
-        {ch: (() if n == 1 else (n,)) for ch, n in rt.model.channels.items()},
-        required_topics_for(rt.model.channels), InputLimits(100.0, 100.0, 100.0, 64))
+    assembler = MeasurementAssembler(rt.model.channels, required_topics_for(rt.model.channels),
+                                     InputLimits(100.0, 100.0, 100.0, 64))
     ok = dict(object_id=0, kind=0, visible=True, bearing=0.3, visual_angle=PHI,
               bearing_rate=0.01, visual_angle_rate=-0.01)
-    from aicon_ros.nodes.inputs import VisualObject
+    from aicon_ros.messages import VisualObject
 
     def tick(k, vel=(0.5, 0.0, 0.0), **visual):
         stamp = 1_000_000_000 + k * 50_000_000
         assembler.add_velocity(stamp, stamp, *vel)
         assembler.add_visual(stamp, stamp, [VisualObject(**dict(ok, **visual))])
         assert assembler.complete_stamp() == stamp
-        z, var, valid, _ = assembler.take_flat(stamp)
+        z, var, valid, _ = assembler.take(stamp)
         cmd, event, _, _ = rt.control(z, var, valid)
         return cmd, event, valid
 

@@ -10,6 +10,7 @@ from rosenv import require
 
 from aicon_ros import messages as msgs
 from aicon_ros.nodes.inputs import MeasurementAssembler, required_topics_for
+from aicon_ros.nodes.runtime import channel_dicts
 
 MS = 1_000_000
 
@@ -48,11 +49,11 @@ def test_world_to_message_to_intake_keeps_values_and_variances(scenario, topic):
     arr = _published(topic, meas, mask, prefixes)
     assert msgs.header_ns(arr) == 7 * MS and len(arr.measurements) == len(prefixes)
 
-    shapes = {c: np.shape(meas[c]) for c in chans}
-    asm = MeasurementAssembler(shapes, required_topics=(topic,))
+    asm = MeasurementAssembler({c: np.size(meas[c]) for c in chans}, required_topics=(topic,))
     asm.add(topic, msgs.header_ns(arr), 1, msgs.measurement_values(topic, arr))
-    got, valid, stamp = asm.take(asm.complete_stamp())
-    assert stamp == 7 * MS
+    taken = asm.take(asm.complete_stamp())
+    assert taken.stamp == 7 * MS
+    got, valid = channel_dicts(asm.channels, taken.z, taken.var, taken.valid)
     for c in chans:
         assert valid[c] == bool(mask[c]), c
         if not mask[c]:

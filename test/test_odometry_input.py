@@ -64,10 +64,9 @@ def _visual_msg(stamp, k):
 
 def _commands(rt, kind, cov_diag=None):
     """The node's path per message (messages.measurement_values -> assembler.add), one tick per
-    complete set (take_flat -> runtime.control), from the prior."""
+    complete set (take -> runtime.control), from the prior."""
     m = rt.model
-    shapes = {ch: (() if n == 1 else (n,)) for ch, n in m.channels.items()}
-    asm = MeasurementAssembler(shapes, required_topics_for(m.channels))
+    asm = MeasurementAssembler(m.channels, required_topics_for(m.channels))
     rt.reset()
     rt.zero_action()
     out, used_var = [], []
@@ -78,7 +77,7 @@ def _commands(rt, kind, cov_diag=None):
                            (msgs.VISUAL, _visual_msg(stamp, k))):
             asm.add(topic, msgs.header_ns(msg), stamp, msgs.measurement_values(topic, msg))
         assert asm.complete_stamp() == stamp
-        z, var, valid, answered = asm.take_flat(stamp)
+        z, var, valid, answered = asm.take(stamp)
         assert answered == stamp and valid.all()
         cmd, event, _host, _t = rt.control(z, var, valid)
         assert event in ("ok", "clipped") and np.all(np.isfinite(cmd))

@@ -60,10 +60,10 @@ class RefilterResult:
 def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
                   required=('velocity', 'visual_measurements'), estimator='target', label='d'):
     """(stamps, measurement list, mask list, previous actions, recorded d/σ, d_true) per tick."""
-    from aicon_ros.nodes import inputs
+    from aicon_ros.nodes.inputs import MeasurementAssembler
+    from aicon_ros.nodes.runtime import channel_dicts
 
-    shapes = {ch: (() if n == 1 else (n,)) for ch, n in channels.items()}
-    asm = inputs.MeasurementAssembler(shapes, required_topics=tuple(required))
+    asm = MeasurementAssembler(channels, required_topics=tuple(required))
     ticks, meas_list, mask_list = [], [], []
     actions: dict[int, np.ndarray] = {}
     cmd_actions: dict[int, np.ndarray] = {}
@@ -79,8 +79,9 @@ def extract_ticks(bag, channels: dict[str, int], *, namespace: str = '',
             asm.add(key, msgs.header_ns(msg), log_ns, msgs.measurement_values(key, msg))
             done = asm.complete_stamp()
             if done is not None:
-                meas, mask, answered = asm.take(done)
-                ticks.append(answered)
+                taken = asm.take(done)
+                meas, mask = channel_dicts(asm.channels, taken.z, taken.var, taken.valid)
+                ticks.append(taken.stamp)
                 meas_list.append(meas)
                 mask_list.append(mask)
         elif key == STATUS:

@@ -23,7 +23,7 @@ JAX's persistent compilation cache, ``jax_cache_dir``).
 
 Safety: inputs follow the rules of :mod:`aicon_ros.nodes.inputs`; an estimator whose state
 became non-finite is reset to its prior by the core and reported as ERROR; the command is
-checked once more before publishing (:func:`aicon_ros.nodes.inputs.safe_command`): a non-finite
+checked once more before publishing (:func:`aicon_ros.nodes.command.safe_command`): a non-finite
 command is never published (zero instead, counted, ERROR), and limits are enforced again.
 """
 
@@ -126,16 +126,15 @@ class AiconNode(Node):
         self.warmup_s = time.perf_counter() - t_start
 
         # ---- input handling ------------------------------------------------------------
-        channel_shapes = {ch: (() if n == 1 else (n,)) for ch, n in m.channels.items()}
         req = [t for t in self.p["required_inputs"] if t]
         self.required = tuple(req) if req else inp.required_topics_for(m.channels)
         for t in self.required:
-            if t not in inp.TOPICS:
-                raise ValueError(f"required_inputs: unknown topic {t!r}, known {inp.TOPICS}")
+            if t not in msgs.TOPICS:
+                raise ValueError(f"required_inputs: unknown topic {t!r}, known {msgs.TOPICS}")
         limits = inp.InputLimits(self.p["max_input_speed"], self.p["max_input_yaw_rate"],
                                  self.p["max_input_angle_rate"], self.p["max_objects"])
         self.assembler = inp.MeasurementAssembler(
-            channel_shapes, self.required, limits, self.p["reset_after_out_of_order"])
+            m.channels, self.required, limits, self.p["reset_after_out_of_order"])
         self._time_resets = 0
         self.watchdog = inp.InputWatchdog(
             self.p["input_timeout"], self.p["stop_speed"], self.p["stop_ticks"])
@@ -302,12 +301,12 @@ class AiconNode(Node):
         decision = self._watchdog()
         if decision != "control":
             # the set is older than input_timeout: drop it, the timer handles stopping
-            self.assembler.take(stamp)
+            self.assembler.discard(stamp)
             return
         if was in ("stopping", "quiet"):
             self.get_logger().info("inputs back: control resumes")
             self.runtime.zero_action()
-        z, var, valid, answered = self.assembler.take_flat(stamp)
+        z, var, valid, answered = self.assembler.take(stamp)
         cmd, event, host, step_time = self.runtime.control(z, var, valid)
         out_stamp = answered if answered is not None else self._now_ns()
         self._publish_command(cmd, out_stamp, event)

@@ -4,7 +4,7 @@ aicon_node's parameter ``controller`` picks what computes the command: ``aicon``
 :class:`aicon_ros.nodes.runtime.ControllerRuntime`) or one of the baselines
 (:mod:`aicon_ros.baselines`), run by :class:`BaselineRuntime`, which offers the node the same
 interface. Everything before (message intake, stamp and value rules, sets, timeout) and after
-the step (final guard :func:`~aicon_ros.nodes.inputs.safe_command`, publishing) is the node's
+the step (final guard :func:`~aicon_ros.nodes.command.safe_command`, publishing) is the node's
 own and therefore the same for every controller.
 
 * **Model** (:func:`controller_model`): a hand baseline runs its filter model (Parallax-Only:
@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from aicon_ros.nodes.inputs import safe_command
+from aicon_ros.nodes.command import safe_command
 
 HAND = ("parallax_only", "fixed_strategy")  # aicon_ros.baselines.hand.MODELS
 LEARNED = ("ppo", "recurrent_ppo")  # aicon_ros.baselines.learned.ALGOS

@@ -1,4 +1,5 @@
-"""Input handling of aicon_node, free of ROS: measurements -> the core's channel dict + mask.
+"""Input handling of aicon_node, free of ROS: measurement messages -> one flat set of the
+model's channels per control tick (:class:`MeasurementSet`).
 
 The message adapter (:func:`aicon_ros.messages.measurement_values`) turns each message into
 plain values, which :meth:`MeasurementAssembler.add` takes (aicon_node and the offline re-filter
@@ -18,11 +19,13 @@ Rules (documented in docs/design.md, section "aicon_node"):
 * **Values** (per channel): non-finite -> channel invalid this step (``non_finite``); outside its
   physical range (speed, rates, bearing beyond 2*pi, visual angle outside (0, pi]) -> invalid
   (``out_of_range``); a message with more objects than ``max_objects`` is dropped whole
-  (``oversize``). Bearings within 2*pi are wrapped to (-pi, pi]. A rejected channel never poisons
+  (``oversize``). Bearings within 2*pi are wrapped to (-pi, pi] (the core's
+  :func:`~aicon_ros.core.gaussian.wrap_angle`). A rejected channel never poisons
   the other channels of the same message.
 * **Sets**: the channels of one control tick are those with one stamp. A set is complete when
   every required topic has delivered that stamp; optional topics contribute their newest entry not
-  newer than the tick's stamp. Every entry is used at most once.
+  newer than the tick's stamp. Every entry is used at most once: taken into a set, or
+  discarded with the set when it is too old to act on.
 * **Timeout** (:class:`InputWatchdog`): no message on a required topic for ``input_timeout`` ->
   one zero command per tick until the robot has stopped (measured speed below ``stop_speed`` or
   ``stop_ticks`` zero commands), then silence; control resumes when all required inputs are fresh.
@@ -33,15 +36,16 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from aicon_ros.messages import (  # noqa: F401 - topic keys and plain objects, re-exported
+from aicon_ros.core.gaussian import wrap_angle
+from aicon_ros.messages import (
     CAMERA,
     OBJECT_CHANNELS,
     TARGET_VELOCITY,
     TOPICS,
-    VAR_SUFFIX,
     VELOCITY,
     VISUAL,
     CameraObject,
@@ -68,14 +72,6 @@ class InputLimits:
     max_yaw_rate: float = 100.0  # rad/s
     max_angle_rate: float = 100.0  # rad/s, bearing / visual-angle / edge rates
     max_objects: int = 64  # objects per visual or camera message
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap to (-pi, pi]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
 
 
 _WRAPPED = ("theta",)  # bearings: wrapped to (-pi, pi] before the range check
@@ -135,30 +131,43 @@ class TopicState:
     last_stamp_ns: int | None = None
 
 
+class MeasurementSet(NamedTuple):
+    """One control tick's measurements, flat in the channel table's order (one array each
+    crosses into the compiled step, not one per channel): ``z`` the values of every channel
+    concatenated (zeros where invalid), ``var`` their reported noise variances (NaN: none),
+    ``valid`` one flag per channel, ``stamp`` the stamp answered (None: nothing new).
+    :func:`aicon_ros.nodes.runtime.channel_dicts` reads it as the core's channel dicts."""
+
+    z: np.ndarray
+    var: np.ndarray
+    valid: np.ndarray
+    stamp: int | None
+
+
 class MeasurementAssembler:
     """Collects measurements per topic and stamp; hands out complete channel sets.
 
-    ``channel_shapes`` is the model's channel table (name -> shape, see docs/design.md); the
-    measurement dict handed to the core always has exactly these keys and shapes, invalid channels
-    filled with zeros and masked False, so the jitted step never retraces.
+    ``channels`` is the model's channel table (name -> size, see docs/design.md; a channel of
+    size 1 is a scalar). Every set has exactly these channels in this order, invalid ones
+    zero and not valid, so the jitted step never retraces.
     """
 
     def __init__(
         self,
-        channel_shapes: dict[str, tuple[int, ...]],
+        channels: dict[str, int],
         required_topics: tuple[str, ...] = (VELOCITY, VISUAL),
         limits: InputLimits | None = None,
         reset_after: int = 5,
         max_pending: int = 8,
     ):
-        self.shapes = {k: tuple(v) for k, v in channel_shapes.items()}
-        self._flat_slots = {}  # channel -> (index, start, end) in take_flat's arrays
+        self.channels = tuple((k, int(n)) for k, n in channels.items())
+        self.shapes = {k: (() if n == 1 else (n,)) for k, n in self.channels}
+        self._slots = {}  # channel -> (index, start, end) in a set's arrays
         offset = 0
-        for i, (k, shape) in enumerate(self.shapes.items()):
-            n = int(np.prod(shape, dtype=int))
-            self._flat_slots[k] = (i, offset, offset + n)
+        for i, (k, n) in enumerate(self.channels):
+            self._slots[k] = (i, offset, offset + n)
             offset += n
-        self._flat_size = offset
+        self._size = offset
         self.required = tuple(required_topics)
         self.limits = limits or InputLimits()
         self._object_checks = _object_checks(self.limits)
@@ -345,47 +354,28 @@ class MeasurementAssembler:
                     del ts.entries[s]
         return chosen, answered
 
-    def take(self, stamp: int | None = None):
-        """Build (measurements, mask, answered_stamp) from the newest entry <= ``stamp`` per topic.
-
-        ``stamp=None`` takes the newest entries (timer-driven ticks). Entries up to the answered
-        stamp are consumed. answered_stamp is None when nothing new was available. The
-        measurements carry, under ``<channel>:var``, the variance each message reported (NaN:
-        none), as the core reads them.
-        """
-        meas = {k: np.zeros(s) for k, s in self.shapes.items()}
-        meas.update({k + VAR_SUFFIX: np.full(s, np.nan) for k, s in self.shapes.items()})
-        mask = {k: False for k in self.shapes}
+    def take(self, stamp: int | None = None) -> MeasurementSet:
+        """The set of the newest entry <= ``stamp`` per topic (``None``: the newest entries, for
+        timer-driven ticks), consuming every entry up to the answered stamp; its ``stamp`` is
+        None when nothing new was available."""
+        z = np.zeros(self._size)
+        var = np.full(self._size, np.nan)
+        valid = np.zeros(len(self.channels), dtype=bool)
         entries, answered = self._consume(stamp)
         for entry in entries:
             for name, ok in entry.valid.items():
                 if ok:
-                    meas[name] = entry.values[name]
-                    mask[name] = True
-                    if name in entry.var:
-                        meas[name + VAR_SUFFIX] = np.asarray(entry.var[name], dtype=np.float64
-                                                             ).reshape(self.shapes[name])
-        return meas, mask, answered
-
-    def take_flat(self, stamp: int | None = None):
-        """:meth:`take` as flat arrays in channel-table order: (z float64 of all channels
-        concatenated, their reported variances (NaN: none), valid bool per channel,
-        answered_stamp). One array each crosses into the compiled step instead of one per
-        channel."""
-        z = np.zeros(self._flat_size)
-        var = np.full(self._flat_size, np.nan)
-        valid = np.zeros(len(self.shapes), dtype=bool)
-        entries, answered = self._consume(stamp)
-        slots = self._flat_slots
-        for entry in entries:
-            for name, ok in entry.valid.items():
-                if ok:
-                    i, a, b = slots[name]
+                    i, a, b = self._slots[name]
                     z[a:b] = entry.values[name].ravel()
                     valid[i] = True
                     if name in entry.var:
                         var[a:b] = entry.var[name]
-        return z, var, valid, answered
+        return MeasurementSet(z, var, valid, answered)
+
+    def discard(self, stamp: int | None = None) -> int | None:
+        """Consume what :meth:`take` would, without building the set (a set too old to act
+        on); returns the stamp it would have answered."""
+        return self._consume(stamp)[1]
 
     # ---- bookkeeping --------------------------------------------------------------------
 
@@ -452,32 +442,3 @@ class InputWatchdog:
             return "silent"
         self.zero_ticks += 1
         return "zero"
-
-
-def safe_command(action, n: int, limit_groups) -> tuple[np.ndarray, str]:
-    """Final guard before publishing: returns (command, event).
-
-    ``limit_groups``: [(indices, limit)] as in the model's action limits; a group of several
-    components is bounded in norm (xy speed), a single component in magnitude (yaw rate).
-    Anything non-finite or of the wrong size -> all zeros, event ``non_finite``; otherwise the
-    command is clipped (event ``clipped`` if that changed it beyond round-off, else ``ok``).
-    Plain Python on purpose: it runs on every tick, between the step and the publish.
-    """
-    a = np.asarray(action, dtype=np.float64).ravel()
-    if a.shape != (n,):
-        return np.zeros(n), "non_finite"
-    out = [float(x) for x in a]
-    if not all(math.isfinite(x) for x in out):
-        return np.zeros(n), "non_finite"
-    event = "ok"
-    for indices, limit in limit_groups:
-        if not math.isfinite(limit) or limit < 0:
-            return np.zeros(n), "non_finite"
-        norm = math.sqrt(sum(out[i] * out[i] for i in indices))
-        # The core projects too; tolerate its float round-off.
-        if norm > limit * (1.0 + 1e-9):
-            event = "clipped"
-        if norm > limit:
-            for i in indices:
-                out[i] *= limit / norm
-    return np.asarray(out), event

@@ -6,7 +6,7 @@ compiled tick (process-wide JAX settings: :mod:`aicon_ros.jaxsetup`, before the 
   core's single-leaf params at the device boundary. A runtime change replaces host values and
   packs again: same layout, so the compiled step is reused (no retrace).
 * **One tick** (:meth:`ControllerRuntime.control`): the compiled step on flat inputs, one
-  device->host transfer, then the final guard (:func:`aicon_ros.nodes.inputs.safe_command`)
+  device->host transfer, then the final guard (:func:`aicon_ros.nodes.command.safe_command`)
   with the limit groups of the current params. A non-finite command leaves a zero action in
   the state, a clipped one the clipped action.
 * **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aicon_ros.nodes.inputs import safe_command
+from aicon_ros.nodes.command import safe_command
 
 
 def process_age_s() -> float | None:
@@ -145,8 +145,8 @@ class CompiledTick:
 
     ``tick(state, z, var, valid, params) -> (new_state, out)`` wraps the core's step (the
     documented way: ``jax.jit`` with the core's compiler options around ``model.step_fn``):
-    ``z`` / ``var`` / ``valid`` are :meth:`MeasurementAssembler.take_flat`'s arrays (3 leaves
-    instead of 3 per channel),
+    ``z`` / ``var`` / ``valid`` are a :class:`~aicon_ros.nodes.inputs.MeasurementSet`'s arrays
+    (3 leaves instead of 3 per channel),
     ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
     the step's info and the posterior joint belief. :meth:`unpack` reads a host copy of ``out``.
     Measured: per-leaf transfers and dispatch were a third of the node's tick.
