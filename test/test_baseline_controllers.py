@@ -17,7 +17,13 @@ import numpy as np
 import pytest
 from rosenv import require_rclpy, ros_env, script, wait_for
 
-from aicon_ros.nodes.controllers import HAND, LEARNED, BaselineRuntime, controller_model
+from aicon_ros.nodes.controllers import (
+    HAND,
+    LEARNED,
+    BaselineRuntime,
+    baseline_runtime,
+    controller_model,
+)
 from aicon_ros.nodes.inputs import InputLimits, MeasurementAssembler, required_topics_for
 from aicon_ros.nodes.runtime import host_defaults
 
@@ -41,7 +47,7 @@ def runtimes():
     out = {}
     for name in BASELINES:
         m = controller_model(name)
-        rt = BaselineRuntime(name, m, host_defaults(m))
+        rt = baseline_runtime(name, m, host_defaults(m))
         rt.warm_up()
         out[name] = rt
     return out

@@ -57,7 +57,7 @@ from aicon_ros import messages as msgs
 from aicon_ros.core import load_model
 from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache
 from aicon_ros.nodes import inputs as inp
-from aicon_ros.nodes.controllers import BaselineRuntime, controller_model
+from aicon_ros.nodes.controllers import baseline_runtime, controller_model
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
 from aicon_ros.nodes.params import (
     MODEL_PREFIX,
@@ -118,7 +118,7 @@ class AiconNode(Node):
         if baseline:
             declared = declare_params(self, policy_specs(self.controller))
             policy = {k.removeprefix(POLICY_PREFIX): v for k, v in declared.items()}
-            self.runtime = BaselineRuntime(self.controller, m, values, policy)
+            self.runtime = baseline_runtime(self.controller, m, values, policy)
         else:
             self.runtime = ControllerRuntime(m, values, self.p["contributions"],
                                              model_ref=self.p["model"])

@@ -2,10 +2,11 @@
 
 aicon_node's parameter ``controller`` picks what computes the command: ``aicon`` (the model,
 :class:`aicon_ros.nodes.runtime.ControllerRuntime`) or one of the baselines
-(:mod:`aicon_ros.baselines`), run by :class:`BaselineRuntime`, which offers the node the same
-interface. Everything before (message intake, stamp and value rules, sets, timeout) and after
-the step (final guard :func:`~aicon_ros.nodes.command.safe_command`, publishing) is the node's
-own and therefore the same for every controller.
+(:mod:`aicon_ros.baselines`), run by :func:`baseline_runtime`: a
+:class:`~aicon_ros.nodes.runtime.TickRuntime` like the model's, so the node drives both alike.
+Everything before (message intake, stamp and value rules, sets, timeout) and after the step
+(final guard :func:`~aicon_ros.nodes.command.safe_command`, publishing) is the node's own and
+therefore the same for every controller.
 
 * **Model** (:func:`controller_model`): a hand baseline runs its filter model (Parallax-Only:
   ``no_r4``, Fixed-Strategy: ``base``); a learned one has no model and uses ``base`` only for
@@ -16,18 +17,18 @@ own and therefore the same for every controller.
   (:data:`aicon_ros.nodes.params.POLICY_PARAMS`; defaults ``baselines.hand.DEFAULT_POLICY``).
 * **Learned** policies load their actor weights from the shipped ``.npz`` (no torch) and see
   a masked channel as its last valid value, as the world they were trained in delivers it.
-* **Tick output** (:meth:`BaselineTick.unpack`): the command, per-estimator resets and the
-  measurement information of the filter, the posterior beliefs and joint covariance (hand
-  baselines); a learned baseline has no beliefs (``cov`` None).
+* **Tick output** (:meth:`HandTick.unpack`, :meth:`LearnedTick.unpack`): the command, then
+  per-estimator resets and the measurement information of the filter, the posterior beliefs
+  and joint covariance (hand baselines); a learned baseline has no beliefs (``cov`` None).
 """
 
 from __future__ import annotations
 
-import time
+from abc import ABC, abstractmethod
 
 import numpy as np
 
-from aicon_ros.nodes.command import safe_command
+from aicon_ros.nodes.runtime import TickRuntime, channel_dicts, prior_state
 
 HAND = ("parallax_only", "fixed_strategy")  # aicon_ros.baselines.hand.MODELS
 LEARNED = ("ppo", "recurrent_ppo")  # aicon_ros.baselines.learned.ALGOS
@@ -52,27 +53,23 @@ def controller_model(name: str):
     return load_model(controller_model_name(name))
 
 
-class BaselineTick:
-    """The baseline's compiled step on flat inputs: ``(state, z, var, valid, params) ->
-    (state, out)``, ``out`` = action, then (hand) resets, information, mean, covariance."""
+class BaselineTick(ABC):
+    """A baseline's compiled step on flat inputs: ``(state, z, var, valid, params) -> (state,
+    out)`` with ``state = (controller state, held values)``; ``out`` starts with the action."""
 
-    def __init__(self, name: str, model, impl):
+    def __init__(self, model, impl):
         """``impl``: the :class:`~aicon_ros.baselines.hand.HandBaseline` or
         :class:`~aicon_ros.baselines.learned.LearnedBaseline`."""
         from aicon_ros.core.network import jit
 
-        self.name, self.model, self.impl = name, model, impl
-        self.hand = name in HAND
+        self.model, self.impl = model, impl
         self.channels = list(model.channels.items())
         self.n_action = len(model.action_labels)
-        self.n_est = len(model.estimator_names)
         self.traces = 0  # counted while tracing: a change after warm-up means a recompile
         self._fn = jit(self._tick)
 
     def _tick(self, state, z, var, valid, params):
         import jax.numpy as jnp
-
-        from aicon_ros.nodes.runtime import channel_dicts
 
         self.traces += 1
         ctrl_state, held = state
@@ -80,25 +77,36 @@ class BaselineTick:
         per_elem = jnp.repeat(valid, np.asarray(sizes), total_repeat_length=sum(sizes))
         held = jnp.where(per_elem, z, held)  # masked channels: their last valid value
         meas, mask = channel_dicts(self.channels, held, var, valid)
-        if self.hand:
-            ctrl_state, action, info = self.impl.filter_and_act(ctrl_state, meas, mask, params)
-        else:
-            ctrl_state, action, _ = self.impl.step_fn(ctrl_state, meas, mask, params)
-        parts = [jnp.ravel(action)]
-        if self.hand:
-            parts += [info["reset"].astype(jnp.float64), jnp.ravel(info["information"]),
-                      ctrl_state.mean, jnp.ravel(ctrl_state.cov)]
+        ctrl_state, parts = self._step(ctrl_state, meas, mask, params)
         return (ctrl_state, held), jnp.concatenate(parts)
 
     def __call__(self, state, z, var, valid, params):
         return self._fn(state, z, var, valid, params)
 
+    @abstractmethod
+    def _step(self, ctrl_state, meas, mask, params):
+        """(new controller state, the parts of ``out``), traced."""
+
+    @abstractmethod
     def unpack(self, host):
-        """(action, info {reset, information}, {estimator: (mean, cov)}, joint cov or None)."""
+        """(action, info, {estimator: (mean, cov)}, joint cov or None) of a host ``out``."""
+
+
+class HandTick(BaselineTick):
+    """Filter and act; ``out`` = action, resets, information, mean, covariance."""
+
+    def _step(self, ctrl_state, meas, mask, params):
+        import jax.numpy as jnp
+
+        ctrl_state, action, info = self.impl.filter_and_act(ctrl_state, meas, mask, params)
+        return ctrl_state, [jnp.ravel(action), info["reset"].astype(jnp.float64),
+                            jnp.ravel(info["information"]), ctrl_state.mean,
+                            jnp.ravel(ctrl_state.cov)]
+
+    def unpack(self, host):
+        """(action, info {reset, information}, {estimator: (mean, cov)}, joint cov)."""
         n_a = self.n_action
-        if not self.hand:
-            return host[:n_a], {"reset": np.zeros(0, bool), "information": None}, {}, None
-        n, k = self.model.n_state, self.n_est
+        n, k = self.model.n_state, len(self.model.estimator_names)
         reset = host[n_a:n_a + k] > 0.5
         base = n_a + k
         information = host[base:base + n * n].reshape(n, n)
@@ -110,93 +118,86 @@ class BaselineTick:
         return host[:n_a], {"reset": reset, "information": information}, beliefs, cov
 
 
-class BaselineRuntime:
-    """Baseline ``name`` with host-side params, prior and compiled tick: the interface of
-    :class:`~aicon_ros.nodes.runtime.ControllerRuntime` that aicon_node uses."""
+class LearnedTick(BaselineTick):
+    """The policy's step; ``out`` = action."""
 
-    def __init__(self, name: str, model, values: dict, policy: dict | None = None):
-        self.name, self.model = name, model
-        self.n_action = len(model.action_labels)
-        self.values = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
-        if name in HAND:
-            from aicon_ros.baselines.hand import DEFAULT_POLICY, HandBaseline, policy_params
+    def _step(self, ctrl_state, meas, mask, params):
+        import jax.numpy as jnp
 
-            self._impl = HandBaseline(name, model)
-            self.policy = dict(DEFAULT_POLICY[name], **(policy or {}))
-            self._policy_params = policy_params(**self.policy)
-        else:
-            from aicon_ros.baselines.learned import LearnedBaseline
+        ctrl_state, action, _ = self.impl.step_fn(ctrl_state, meas, mask, params)
+        return ctrl_state, [jnp.ravel(action)]
 
-            self._impl = LearnedBaseline(name, actor=True)
-            self.policy = {}
-            self._weights = self._impl.default_params().weights  # on the device once
-        self.tick = BaselineTick(name, model, self._impl)
-        self._limit_params = [(tuple(lim.indices), lim.param) for lim in model.spec.limits]
-        self._to_device()
-        self.state = self.prior
-        self.traces_after_warmup = None
+    def unpack(self, host):
+        """(action, info {reset, information}: none, no beliefs, no joint cov)."""
+        return host[:self.n_action], {"reset": np.zeros(0, bool), "information": None}, {}, None
 
-    def _to_device(self) -> None:
-        """Pack the host values once; derive the limit groups and the prior from them."""
-        v = self.values
-        if self.name in HAND:
-            from aicon_ros.baselines.hand import HandParams
-            from aicon_ros.nodes.runtime import prior_state
 
-            self.params = HandParams(self.model.pack_params(v), self._policy_params)
-            # = HandBaseline.init_state, built with numpy (no eager JAX compiles at start-up)
-            first = prior_state(self.model, v)
-        else:
-            from aicon_ros.baselines.learned import LearnedParams
+class BaselineRuntime(TickRuntime):
+    """Baseline ``name`` on its model: the state is (controller state, held channel values)."""
 
-            f = np.float64
-            self.params = LearnedParams(self._weights, f(v["d_desired"]), f(v["v_max"]),
-                                        f(v["omega_max"]))
-            n = self._impl.lstm_size  # = LearnedBaseline.init_state: zero LSTM state
-            first = (np.zeros(n), np.zeros(n)) if self._impl.recurrent else np.zeros(0)
-        self.limit_groups = [(idx, float(v[key])) for idx, key in self._limit_params]
-        size = sum(self.model.channels.values())
-        self.prior = (first, np.zeros(size))
+    def __init__(self, name: str, model, values: dict, tick: BaselineTick):
+        self.name = name
+        super().__init__(model, values, tick)
 
-    def set_values(self, changed: dict) -> None:
-        self.values.update({k: np.asarray(v, dtype=np.float64) for k, v in changed.items()})
-        self._to_device()
+    def _prior(self, ctrl_prior):
+        return ctrl_prior, np.zeros(sum(self.model.channels.values()))  # nothing held yet
 
     def _trace_count(self) -> int:
         return self.tick.traces
 
-    def warm_up(self, runs: int = 2) -> None:
-        z = np.concatenate([np.full(n, 0.1) for n in self.model.channels.values()])
-        var = np.full(z.shape, np.nan)
-        valid = np.ones(len(self.model.channels), dtype=bool)
-        for _ in range(runs):
-            _, out = self.tick(self.prior, z, var, valid, self.params)
-            self.tick.unpack(np.asarray(out))
-        self.traces_after_warmup = self._trace_count()
 
-    @property
-    def recompiled(self) -> bool:
-        return self.traces_after_warmup is not None and (
-            self._trace_count() != self.traces_after_warmup)
+class HandRuntime(BaselineRuntime):
+    """A hand baseline: its model's filter (prior as the node builds the model's: numpy, no
+    eager JAX compiles at start-up) and its policy params."""
 
-    def reset(self) -> None:
-        self.state = self.prior
+    def __init__(self, name: str, model, values: dict, policy: dict | None = None):
+        from aicon_ros.baselines.hand import DEFAULT_POLICY, HandBaseline, policy_params
 
-    def zero_action(self) -> None:
-        """Forget the previous command (a hand baseline's filter predicts with it)."""
-        ctrl, held = self.state
-        if self.name in HAND:
-            self.state = (ctrl._replace(action=np.zeros(self.n_action)), held)
+        self.policy = dict(DEFAULT_POLICY[name], **(policy or {}))
+        self._policy_params = policy_params(**self.policy)
+        super().__init__(name, model, values, HandTick(model, HandBaseline(name, model)))
 
-    def control(self, z, var, valid):
-        """One tick: (command, guard event, host copy of the tick's output, step time in s)."""
-        t0 = time.perf_counter()
-        state, out = self.tick(self.state, z, var, valid, self.params)
-        host = np.asarray(out)
-        step_time = time.perf_counter() - t0
-        cmd, event = safe_command(host[:self.n_action], self.n_action, self.limit_groups)
-        if self.name in HAND and event in ("non_finite", "clipped"):
-            ctrl, held = state
-            state = (ctrl._replace(action=cmd), held)
-        self.state = state
-        return cmd, event, host, step_time
+    def _pack(self, values):
+        from aicon_ros.baselines.hand import HandParams
+
+        params = HandParams(self.model.pack_params(values), self._policy_params)
+        return params, self._prior(prior_state(self.model, values))
+
+    def _with_action(self, state, action):
+        ctrl, held = state
+        return ctrl._replace(action=action), held
+
+
+class LearnedRuntime(BaselineRuntime):
+    """A learned policy: its actor's weights (on the device once), ``d_desired`` its d*,
+    ``v_max`` / ``omega_max`` its command scale; a zero LSTM state as prior."""
+
+    def __init__(self, name: str, model, values: dict):
+        from aicon_ros.baselines.learned import LearnedBaseline
+
+        self.policy = {}  # no policy params
+        impl = LearnedBaseline(name, actor=True)
+        self._weights = impl.default_params().weights
+        super().__init__(name, model, values, LearnedTick(model, impl))
+
+    def _pack(self, values):
+        from aicon_ros.baselines.learned import LearnedParams
+
+        f, impl = np.float64, self.tick.impl
+        params = LearnedParams(self._weights, f(values["d_desired"]), f(values["v_max"]),
+                               f(values["omega_max"]))
+        n = impl.lstm_size  # = LearnedBaseline.init_state
+        return params, self._prior((np.zeros(n), np.zeros(n)) if impl.recurrent else np.zeros(0))
+
+    def _with_action(self, state, action):
+        return state  # a policy keeps no command of its own
+
+
+def baseline_runtime(name: str, model, values: dict, policy: dict | None = None):
+    """The runtime of baseline ``name`` on ``model`` (:func:`controller_model`) with validated
+    host values and, for a hand baseline, policy params (defaults: ``DEFAULT_POLICY``)."""
+    if name in HAND:
+        return HandRuntime(name, model, values, policy)
+    if name in LEARNED:
+        return LearnedRuntime(name, model, values)
+    raise ValueError(f"unknown baseline {name!r}; one of {list(HAND) + list(LEARNED)}")

@@ -5,12 +5,12 @@ compiled tick (process-wide JAX settings: :mod:`aicon_ros.jaxsetup`, before the 
   numpy arrays, already validated by :mod:`aicon_ros.nodes.params`) and packs them ONCE into the
   core's single-leaf params at the device boundary. A runtime change replaces host values and
   packs again: same layout, so the compiled step is reused (no retrace).
-* **One tick** (:meth:`ControllerRuntime.control`): the compiled step on flat inputs, one
-  device->host transfer, then the final guard (:func:`aicon_ros.nodes.command.safe_command`)
-  with the limit groups of the current params. A non-finite command leaves a zero action in
-  the state, a clipped one the clipped action.
-* **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
-  data; :attr:`ControllerRuntime.recompiled` tells whether it was traced again afterwards.
+* **One tick** (:meth:`TickRuntime.control`, the AICON model's and every baseline's): the
+  compiled step on flat inputs, one device->host transfer, then the final guard
+  (:func:`aicon_ros.nodes.command.safe_command`) with the limit groups of the current params.
+  A non-finite command leaves a zero action in the state, a clipped one the clipped action.
+* **Start-up** (:meth:`TickRuntime.warm_up`): compiles and runs the step twice on dummy
+  data; :attr:`TickRuntime.recompiled` tells whether it was traced again afterwards.
   The prior is built with numpy: eager JAX ops would each compile at start-up.
 * **Install-time export** (:func:`export_tick`, run by :mod:`aicon_ros.tools.precompile`): the
   tick of each shipped model serialised with ``jax.export`` under :func:`export_dir`, keyed by
@@ -27,6 +27,7 @@ import os
 import pickle
 import sys
 import time
+from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,13 @@ def channel_dicts(channels, z, var, valid):
         offset += n
     return meas, mask
 
+def dummy_inputs(model):
+    """Plausible flat inputs (z, var, valid) for warm-up and export: 0.1 on every channel, no
+    reported variances, every channel valid."""
+    z = np.concatenate([np.full(n, 0.1) for n in model.channels.values()])
+    return z, np.full(z.shape, np.nan), np.ones(len(model.channels), dtype=bool)
+
+
 def export_dir() -> Path:
     return Path(sys.prefix) / "share" / "aicon_ros" / "exported"
 
@@ -115,7 +123,7 @@ def export_tick(runtime: "ControllerRuntime", model_ref: str, directory: Path) -
     import jax
 
     tick = runtime.tick
-    args = tick.dummy_args(runtime)
+    args = (runtime.prior, *dummy_inputs(runtime.model), runtime.params)
     leaves, tree = jax.tree.flatten(args)
 
     def flat(*lv):
@@ -192,14 +200,6 @@ class CompiledTick:
         self.info_layout = None
         self.source = f"traced ({why})"
 
-    def dummy_args(self, runtime):
-        """Plausible inputs for warm-up and export: the prior, 0.1 on every channel."""
-        m = self.model
-        z = np.concatenate([np.full(n, 0.1) for n in m.channels.values()])
-        var = np.full(z.shape, np.nan)
-        valid = np.ones(len(m.channels), dtype=bool)
-        return runtime.prior, z, var, valid, runtime.params
-
     def _tick(self, state, z, var, valid, params):
         import jax.numpy as jnp
 
@@ -236,56 +236,58 @@ class CompiledTick:
         return host[:n_a], info, beliefs, cov
 
 
-class ControllerRuntime:
-    """The model with its host-side params, prior, compiled tick and current network state."""
+class TickRuntime(ABC):
+    """What aicon_node runs for any controller (the AICON model or a baseline): its model, the
+    host-side params, the prior, a compiled tick and the current state; the guard after every
+    step. A controller's runtime says how host values become the device params and the prior
+    (:meth:`_pack`), where its state keeps the action it commanded (:meth:`_with_action`) and
+    how traces of its tick are counted (:meth:`_trace_count`)."""
 
-    def __init__(self, model, values: dict, contributions: bool = False,
-                 model_ref: str | None = None, export_from: Path | None = None):
-        """`model_ref` (the name or path the model was loaded from): use the install-time
-        export of its tick when its key matches (`tick.source` says which was used)."""
+    def __init__(self, model, values: dict, tick):
         self.model = model
         self.n_action = len(model.action_labels)
         self.values = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
-        self.tick = CompiledTick(model, contributions, model_ref=model_ref,
-                                 export_from=export_from)
+        self.tick = tick
         self._limit_params = [(tuple(lim.indices), lim.param) for lim in model.spec.limits]
         self._to_device()
         self.state = self.prior
         self.traces_after_warmup = None
 
+    @abstractmethod
+    def _pack(self, values: dict) -> tuple:
+        """(device params, prior state) from validated host values."""
+
+    @abstractmethod
+    def _with_action(self, state, action):
+        """``state`` with ``action`` as the command the controller predicts with."""
+
+    @abstractmethod
+    def _trace_count(self) -> int:
+        """How often the tick was traced so far."""
+
     def _to_device(self) -> None:
         """The device boundary: pack the host values once; derive what depends on them."""
-        self.params = self.model.pack_params(self.values)
+        self.params, self.prior = self._pack(self.values)  # the prior: reused on every reset
         self.limit_groups = [(idx, float(self.values[key])) for idx, key in self._limit_params]
-        # immutable, reused on every reset. Committed to the device like the step's own output:
-        # a compiled call specialises on that, and an uncommitted first state made the second
-        # tick compile again (5 s, measured with the export)
-        import jax
-
-        self.prior = jax.device_put(prior_state(self.model, self.values), jax.devices()[0])
 
     def set_values(self, changed: dict) -> None:
         """Replace validated host values (same shapes: the compiled step is reused)."""
         self.values.update({k: np.asarray(v, dtype=np.float64) for k, v in changed.items()})
         self._to_device()
 
+    def _warm_call(self):
+        return self.tick(self.prior, *dummy_inputs(self.model), self.params)[1]
+
     def warm_up(self, runs: int = 2) -> None:
         """Compile and run the step on plausible dummy data (nothing of it is kept)."""
         for _ in range(runs):
-            try:
-                _, out = self.tick(*self.tick.dummy_args(self))
-            except Exception as exc:  # an export that loads but does not run: trace instead
-                if self.tick.source != "export":
-                    raise
-                self.tick.drop_export(f"install-time export failed to run: {exc}")
-                _, out = self.tick(*self.tick.dummy_args(self))
-            self.tick.unpack(np.asarray(out))
-        self.traces_after_warmup = self.model.trace_count
+            self.tick.unpack(np.asarray(self._warm_call()))
+        self.traces_after_warmup = self._trace_count()
 
     @property
     def recompiled(self) -> bool:
         return self.traces_after_warmup is not None and (
-            self.model.trace_count != self.traces_after_warmup)
+            self._trace_count() != self.traces_after_warmup)
 
     def reset(self) -> None:
         """Back to the prior (source restarted its clock)."""
@@ -293,7 +295,7 @@ class ControllerRuntime:
 
     def zero_action(self) -> None:
         """Forget the previous action (after zero commands, when control resumes)."""
-        self.state = self.state._replace(action=np.zeros(self.n_action))
+        self.state = self._with_action(self.state, np.zeros(self.n_action))
 
     def control(self, z, var, valid):
         """One tick: (command, guard event, host copy of the tick's output, step time in s)."""
@@ -302,9 +304,43 @@ class ControllerRuntime:
         host = np.asarray(out)  # the one device->host transfer of the tick
         step_time = time.perf_counter() - t0
         cmd, event = safe_command(host[:self.n_action], self.n_action, self.limit_groups)
-        if event == "non_finite":
-            state = state._replace(action=np.zeros(self.n_action))
-        elif event == "clipped":
-            state = state._replace(action=cmd)
+        if event != "ok":  # the controller predicts with what was published: zero or clipped
+            state = self._with_action(state, cmd)
         self.state = state
         return cmd, event, host, step_time
+
+
+class ControllerRuntime(TickRuntime):
+    """The AICON model's runtime: its compiled tick, possibly loaded from the install-time
+    export, on the model's params and NetworkState."""
+
+    def __init__(self, model, values: dict, contributions: bool = False,
+                 model_ref: str | None = None, export_from: Path | None = None):
+        """`model_ref` (the name or path the model was loaded from): use the install-time
+        export of its tick when its key matches (`tick.source` says which was used)."""
+        super().__init__(model, values, CompiledTick(model, contributions, model_ref=model_ref,
+                                                     export_from=export_from))
+
+    def _pack(self, values):
+        import jax
+
+        # Committed to the device like the step's own output: a compiled call specialises on
+        # that, and an uncommitted first state made the second tick compile again (5 s,
+        # measured with the export)
+        prior = jax.device_put(prior_state(self.model, values), jax.devices()[0])
+        return self.model.pack_params(values), prior
+
+    def _with_action(self, state, action):
+        return state._replace(action=action)
+
+    def _trace_count(self) -> int:
+        return self.model.trace_count
+
+    def _warm_call(self):
+        try:
+            return super()._warm_call()
+        except Exception as exc:  # an export that loads but does not run: trace instead
+            if self.tick.source != "export":
+                raise
+            self.tick.drop_export(f"install-time export failed to run: {exc}")
+            return super()._warm_call()
