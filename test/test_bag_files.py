@@ -347,5 +347,3 @@ def test_cli_info_repair_export(run_bag, tmp_path, capsys):
     assert cli.main(['export', str(path), '/cmd_vel', '-o', str(out)]) == 0
     assert out.exists()
     assert cli.main(['info', str(tmp_path / 'nope')]) == 1
-    assert cli.split_ros_args(['record', '-a', '--ros-args', '-p', 'use_sim_time:=true']) == (
-        ['record', '-a'], ['--ros-args', '-p', 'use_sim_time:=true'])

@@ -9,13 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(our arguments, ['--ros-args', ...] or [])."""
-    if '--ros-args' in argv:
-        i = argv.index('--ros-args')
-        return argv[:i], argv[i:]
-    return argv, []
+from aicon_ros.rosargs import split_ros_args
 
 
 def build_parser() -> argparse.ArgumentParser:
