@@ -265,8 +265,7 @@ def test_aicon_run_swaps_only_the_controller(tmp_path, capsys):
     from aicon_ros.tools import run
 
     def plan(*argv):
-        return run.make_plan(run.build_parser().parse_args([*argv, "--out", str(tmp_path)]),
-                             [])
+        return run.plan_from_argv([*argv, "--out", str(tmp_path)])[0]
 
     aicon, hand = plan("base"), plan("base", "--controller", "parallax_only")
     assert (aicon.controller, hand.controller, hand.model) == ("aicon", "parallax_only", "no_r4")

@@ -1,5 +1,9 @@
-"""aicon-run picks the model that covers a scenario and refuses one that does not (issue 9:
-E4 + E5 ran with base, E2 + E6 without obstacle estimators, silently). No ROS: the plan only."""
+"""aicon-run's plan without ROS (aicon_ros.tools.plan): the model that covers a scenario, and
+one that does not refused (issue 9: E4 + E5 ran with base, E2 + E6 without obstacle
+estimators, silently); the processes, their order, parameters and readiness; what the plan
+reads of the ROS arguments."""
+
+import math
 
 import pytest
 
@@ -7,8 +11,7 @@ from aicon_ros.tools import run
 
 
 def plan(*argv):
-    ours, ros_args = run.split_ros_args(list(argv))
-    return run.make_plan(run.build_parser().parse_args(ours), ros_args)
+    return run.plan_from_argv(list(argv))[0]
 
 
 @pytest.mark.parametrize("scenario, model", [("base", "base"), ("e2_e6", "e2_e6"),
@@ -29,19 +32,16 @@ def test_a_model_missing_a_feature_is_refused_naming_it(capsys):
 
 
 def test_the_field_of_view_comes_from_the_scenario():
-    cmd = plan("e4_fov", "--no-record").commands["aicon_node"]
-    assert any(a.startswith("model_params.half_fov:=") for a in cmd), cmd
-    [half] = [float(a.split(":=")[1]) for a in cmd if a.startswith("model_params.half_fov:=")]
-    sc = plan("e4_fov", "--no-record").scenario
-    assert half == pytest.approx(0.5 * float(sc.params.fov))
-    assert not any("half_fov" in a for a in plan("base", "--no-record").commands["aicon_node"])
+    p = plan("e4_fov", "--no-record")
+    half = p.process("aicon_node").params["model_params.half_fov"]
+    assert half == pytest.approx(0.5 * float(p.scenario.params.fov))
+    assert f"model_params.half_fov:={half!r}" in p.commands["aicon_node"]
+    assert "model_params.half_fov" not in plan("base", "--no-record").process("aicon_node").params
 
 
 def test_the_trajectory_panel_gets_the_runs_margin_and_field_of_view(tmp_path):
     """run.png's panel: the model's d_safety (or the --ros-args override), the scenario's or the
     camera's half field of view; the recorder writes them into the bag for aicon-analyze."""
-    import math
-
     from aicon_ros.core import load_spec
 
     margin = float(load_spec("e6_obstacles").params["d_safety"])
@@ -57,4 +57,51 @@ def test_the_trajectory_panel_gets_the_runs_margin_and_field_of_view(tmp_path):
     assert plan("e4_fov", "--no-record").half_fov == pytest.approx(math.radians(45.0))
     p = plan("base", "--no-record", "--vision", "--camera-fov", "100")
     assert (p.d_safety, p.half_fov) == (None, pytest.approx(math.radians(50.0)))
+    assert p.process("aicon_node").params["model_params.half_fov"] == p.half_fov
     assert plan("e6_obstacles", "--no-record", "--controller", "parallax_only").d_safety is None
+
+
+def test_processes_start_in_order_each_with_what_says_it_is_up(tmp_path):
+    p = plan("base", "--vision", "--out", str(tmp_path))
+    assert [q.name for q in p.processes] == ["recorder", "aicon_node", "vision", "sim_node"]
+    rec, node, vision, sim = p.processes
+    assert rec.ready.file == p.ready_file
+    assert "/cmd_vel" in node.ready.topics and vision.ready.topics == ("/visual_measurements",)
+    assert sim.ready is None  # the episode_end is waited for instead
+    assert sim.remaps == {"visual_measurements": "sim/visual_measurements"}
+    assert sim.params["start_subscribers"] == 2 and node.params["use_sim_time"] is True
+    assert plan("base", "--no-record").process("sim_node").params["start_subscribers"] == 1
+
+
+def test_the_users_ros_arguments_go_to_aicon_node_last(tmp_path):
+    p = plan("base", "--out", str(tmp_path), "--ros-args", "-p", "model_params.d_desired:=8.0",
+             "-p", "stamped:=false")
+    cmd = p.commands["aicon_node"]
+    assert cmd[-4:] == ["-p", "model_params.d_desired:=8.0", "-p", "stamped:=false"]
+    assert cmd.index("model_params.d_desired:=10.0") < cmd.index("model_params.d_desired:=8.0")
+    assert "/cmd_vel:geometry_msgs/msg/Twist" in p.commands["recorder"]  # stamped: false
+    for other in ("recorder", "sim_node"):
+        assert "stamped:=false" not in p.commands[other]
+
+
+def test_stamped_and_the_margin_are_read_from_a_params_file_too(tmp_path):
+    params = tmp_path / "node.yaml"
+    params.write_text("aicon_node:\n  ros__parameters:\n    stamped: false\n"
+                      "    model_params:\n      d_safety: 1.25\n")
+    p = plan("e6_obstacles", "--out", str(tmp_path / "o"), "--ros-args", "--params-file",
+             str(params))
+    assert "/cmd_vel:geometry_msgs/msg/Twist" in p.commands["recorder"] and p.d_safety == 1.25
+    p = plan("e6_obstacles", "--out", str(tmp_path / "o"), "--ros-args", "--params-file",
+             str(params), "-p", "stamped:=true", "-p", "model_params.d_safety:=0.5")
+    assert "/cmd_vel:geometry_msgs/msg/TwistStamped" in p.commands["recorder"]
+    assert p.d_safety == 0.5  # -p wins over the file
+
+
+def test_a_namespace_in_the_ros_arguments_is_the_graphs():
+    p = plan("base", "--no-record", "--ros-args", "-r", "__ns:=/r2")
+    assert p.namespace == "/r2" and p.process("sim_node").namespace == "/r2"
+    assert p.process("aicon_node").params["use_sim_time"] is False  # /clock is global
+    with pytest.raises(ValueError, match="disagree"):
+        plan("base", "--no-record", "--namespace", "r1", "--ros-args", "-r", "__ns:=/r2")
+    with pytest.raises(ValueError, match="unknown argument"):
+        plan("base", "--no-record", "--ros-args", "-x")

@@ -236,7 +236,7 @@ def test_nodes_survive_the_recorder_dying_and_a_new_one(graph, tmp_path):
     every completed chunk."""
     from aicon_ros.bag.reader import read_topics
     from aicon_ros.bag.repair import needs_repair, repair
-    from aicon_ros.tools.run import graph_topics
+    from aicon_ros.tools.plan import graph_topics
     from sim_node.scenario import load_scenario, resolve_scenario_path
 
     stack, ros_probe = graph

@@ -11,14 +11,14 @@ swaps what computes the command (aicon_node's ``controller`` parameter: ``aicon`
 ``parallax_only``, ``fixed_strategy``, ``ppo``, ``recurrent_ppo``, which fixes its own model and
 needs a velocity-actuated scenario); everything else, the recording included, is the same.
 
-The processes it starts (``aicon-bag record``, aicon_node, sim_node, each in its own process
-group) get ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID of their own unless
-the caller set those variables. Order: the recorder first, subscribed to the graph's full
-topic list before any publisher exists (its ready file), then aicon_node (it compiles before it
-creates its publishers, so a discovered command publisher means ready), then sim_node. It
-waits for ``episode_end`` (progress bar on ground-truth steps), stops everything with
-:func:`aicon_ros.rosutil.stop_process_group` (sim_node first, the recorder last so that it
-flushes everything), and writes into DIR (default
+What it starts, in which order, with which arguments and when each counts as up, is the
+plan (:mod:`aicon_ros.tools.plan`, free of ROS). The :class:`Supervisor` starts those
+processes (``aicon-bag record``, aicon_node, aicon-vision with ``--vision``, sim_node), each in
+its own process group, with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a ROS_DOMAIN_ID of
+their own unless the caller set those variables; it waits for ``episode_end`` (progress bar
+on ground-truth steps), stops everything with :func:`aicon_ros.rosutil.stop_process_group`
+in the reverse order (the recorder last, so that it flushes everything), and writes into DIR
+(default
 ``results/<scenario>-<model or controller>-<time>/``): ``bag/`` (rosbag2 MCAP), ``run.png`` and
 ``summary.json`` (both from :mod:`aicon_ros.analysis`, read from the bag, or from what the
 runner itself received with ``--no-record``) and the processes' logs. The run.png trajectory
@@ -32,12 +32,10 @@ import argparse
 import contextlib
 import functools
 import json
-import math
 import os
 import shutil
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from aicon_msgs.msg import AiconStatus, EstimatorBeliefArray
@@ -56,24 +54,18 @@ from aicon_ros.analysis.runs import (
     STATUS,
     parse_episode_stats,
 )
-from aicon_ros.config import find_config
-from aicon_ros.messages import COMMANDS, header_ns
+from aicon_ros.messages import header_ns
 from aicon_ros.nodes.params import CONTROLLERS
+from aicon_ros.rosargs import parse_ros_args, split_ros_args
 from aicon_ros.rosutil import (
     allocate_domain_id,
     clean_stale_shm,
     start_process,
     stop_process_group,
 )
+from aicon_ros.tools.plan import Plan, Process, make_plan
 
-# ---- what to run ----------------------------------------------------------------------------
-
-
-def split_ros_args(argv):
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        return argv[:i], argv[i:]
-    return argv, []
+# ---- what to run: the plan (aicon_ros.tools.plan) --------------------------------------------
 
 
 def build_parser():
@@ -108,6 +100,19 @@ def build_parser():
     return p
 
 
+def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
+    """The plan of an aicon-run command line (and its parsed options). Raises
+    FileNotFoundError / ValueError with a message for the user; exits on bad options."""
+    ours, ros = split_ros_args(list(argv))
+    args = build_parser().parse_args(ours)
+    plan = make_plan(args.scenario, controller=args.controller, model=args.model,
+                     allow_mismatch=args.allow_mismatch, steps=args.steps,
+                     realtime=args.realtime, out=args.out, record=not args.no_record,
+                     timeout=args.timeout, namespace=args.namespace, vision=args.vision,
+                     camera_fov=args.camera_fov, ros=parse_ros_args(ros))
+    return plan, args
+
+
 def run_env(base=None):
     """Environment for the children: localhost discovery and an own domain id unless set."""
     env = dict(os.environ if base is None else base)
@@ -119,240 +124,40 @@ def run_env(base=None):
     return env
 
 
-def resolve_model(sc, model=None, allow_mismatch=False):
-    """(model name or path, extra aicon_node params) for scenario `sc`: `model`, which must
-    cover the scenario unless `allow_mismatch` (aicon_ros.coverage.ModelMismatch, a
-    ValueError naming what is missing), or else the model that covers it. A model with a
-    visibility estimate gets the scenario's field of view (half_fov has this one source)."""
-    from aicon_ros import coverage
-    from aicon_ros.core import load_model, model_names
-
-    if model is None:
-        model = coverage.model_for(sc, load_model, model_names())
-    m = load_model(model)
-    if not allow_mismatch:
-        coverage.check_covers(m, sc)
-    extra = []
-    if "half_fov" in m.spec.params:
-        extra = ["-p", f"model_params.half_fov:={coverage.half_fov(sc)!r}"]
-    return model, extra
-
-
-def graph_topics(sc, namespace="", stamped=True):
-    """(absolute topic, type) of everything the graph publishes for this scenario."""
-    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
-    prm = sc.params
-    twist = "geometry_msgs/msg/TwistStamped"
-    rel = [(GT_ROBOT, "nav_msgs/msg/Odometry"), (GT_TARGET, "nav_msgs/msg/Odometry"),
-           (EPISODE_END, "std_msgs/msg/UInt64"),
-           (EPISODE_STATS, "diagnostic_msgs/msg/DiagnosticStatus"),
-           (BELIEFS, "aicon_msgs/msg/EstimatorBeliefArray"),
-           (STATUS, "aicon_msgs/msg/AiconStatus"),
-           # live markers (RViz / Foxglove): aicon_node's estimate, sim_node's ground truth
-           ("aicon/markers", "visualization_msgs/msg/MarkerArray"),
-           ("ground_truth/markers", "visualization_msgs/msg/MarkerArray")]
-    sensors = (("velocity", prm.vel_sensor, twist),
-               ("visual_measurements", prm.visual_sensor,
-                "aicon_msgs/msg/VisualMeasurementArray"),
-               ("camera_measurements", prm.camera_sensor,
-                "aicon_msgs/msg/CameraMeasurementArray"),
-               ("target/velocity", prm.target_vel_sensor, twist))
-    rel += [(topic, typ) for topic, sensor, typ in sensors if bool(sensor.enabled)]
-    topic, typ = COMMANDS[prm.static.actuation]
-    rel.append((topic, typ if stamped or topic != "cmd_vel" else "geometry_msgs/msg/Twist"))
-    topics = [(f"{ns}/{t}", typ) for t, typ in rel]
-    topics += [("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
-               ("/clock", "rosgraph_msgs/msg/Clock")]
-    try:
-        import tf2_msgs.msg  # noqa: F401 - sim_node publishes /tf only when it is installed
-
-        topics.append(("/tf", "tf2_msgs/msg/TFMessage"))
-    except ImportError:
-        pass
-    return topics
-
-
-def executable(name):
-    path = Path(sys.executable).parent / name
-    return str(path) if path.exists() else shutil.which(name)
-
-
-@dataclass
-class Plan:
-    """One run, resolved from the command line."""
-
-    scenario: object  # sim_node.scenario.Scenario
-    scenario_path: Path
-    model: str  # the AICON model, or the baseline's own (controller != "aicon")
-    controller: str
-    steps: int
-    mode: str
-    namespace: str  # "" or "/name"
-    out: Path
-    record: bool
-    timeout: float
-    # what the trajectory panel draws beyond the scenario file: E6's margin (None: the model
-    # has none), the cone's half angle [rad] (None: unrestricted; the camera's with --vision)
-    d_safety: float | None = None
-    half_fov: float | None = None
-    commands: dict = field(default_factory=dict)  # process name -> command line, start order
-
-    @property
-    def d_star(self) -> float:
-        return float(self.scenario.desired_distance)
-
-    @property
-    def bag_dir(self) -> Path:
-        return self.out / "bag"
-
-    @property
-    def ready_file(self) -> Path:
-        return self.out / ".recorder_ready"
-
-    @property
-    def title(self) -> str:
-        what = self.model if self.controller == "aicon" else self.controller
-        return f"{self.scenario_path.stem} / {what} ({self.mode})"
-
-
-def make_plan(args, ros_args) -> Plan:
-    """Resolve scenario, model and outputs; the command lines of the processes to start.
-    Raises FileNotFoundError / ValueError with a message for the user."""
-    from sim_node.scenario import load_scenario
-
-    scenario_path = find_config("scenarios", args.scenario).resolve()
-    sc = load_scenario(str(scenario_path))
-    controller = args.controller
-    actuation = sc.params.static.actuation
-    vision = bool(getattr(args, "vision", False))
-    if controller == "aicon" and vision:
-        # the camera restricts the field of view, whatever the scenario's sensor: the model
-        # with a visibility estimate, its half_fov the camera's (set below)
-        model, model_args = args.model or "e4_fov", []
-    elif controller == "aicon":
-        model, model_args = resolve_model(sc, args.model, args.allow_mismatch)
-    else:
-        from aicon_ros.nodes.controllers import controller_model_name
-
-        if args.model:
-            raise ValueError(f"--model: the {controller} baseline fixes its own model")
-        if actuation != "velocity":
-            raise ValueError(f"the {controller} baseline commands velocities; scenario "
-                             f"{sc.name!r} has {actuation} actuation")
-        model, model_args = controller_model_name(controller), []
-    steps = args.steps or sc.episode_steps
-    mode = "realtime" if args.realtime else "lockstep"
-    name = args.namespace.strip("/")
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    tag = Path(model).stem if controller == "aicon" else controller
-    out = Path(args.out or f"results/{scenario_path.stem}-{tag}-{stamp}").resolve()
-    dt = float(sc.params.dt)
-    timeout = args.timeout or (120.0 + steps * (dt * 3 if args.realtime else 0.2))
-    plan = Plan(sc, scenario_path, model, controller, steps, mode, f"/{name}" if name else "", out,
-                not args.no_record and executable("aicon-bag") is not None, timeout)
-    plan.d_safety, plan.half_fov = panel_extras(sc, model, controller, ros_args, args)
-    # Under a namespace several graphs may share one domain, and /clock is global: the
-    # controller then runs on the wall clock (it is triggered by measurements either way).
-    use_sim = "false" if name else "true"
-    ns_args = ["-r", f"__ns:={plan.namespace}"] if name else []
-    d_star = plan.d_star
-    if plan.record:
-        # Typed topics: subscribed before any publisher exists, so nothing of the episode is
-        # missed. On sim time like the nodes: header-less messages get simulated log times.
-        stamped = not any(a.replace(" ", "") in ("stamped:=false", "stamped:=False")
-                          for a in ros_args)
-        topics = graph_topics(sc, plan.namespace, stamped=stamped)
-        if vision:
-            topics += [(f"{plan.namespace}/{t}", typ) for t, typ in VISION_TOPICS]
-        custom = {"d_star": f"{d_star:g}", "scenario": scenario_path.stem,
-                  "scenario_file": str(scenario_path), "model": model,
-                  "controller": controller, "steps": steps, "mode": mode,
-                  # read back by aicon-analyze's trajectory panel (none: no margin / cone)
-                  "d_safety": "none" if plan.d_safety is None else repr(plan.d_safety),
-                  "half_fov": "none" if plan.half_fov is None else repr(plan.half_fov)}
-        plan.commands["recorder"] = [
-            executable("aicon-bag"), "record", *(f"{t}:{typ}" for t, typ in topics),
-            "-o", str(plan.bag_dir), "--ready-file", str(plan.ready_file),
-            *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}")),
-            "--ros-args", "-p", f"use_sim_time:={use_sim}"]
-    # A baseline declares no other model (the node rejects one): name only the controller.
-    choice = ["-p", f"model:={model}"] if controller == "aicon" else [
-        "-p", f"controller:={controller}"]
-    plan.commands["aicon_node"] = [
-        executable("aicon-node"), "--ros-args", *ns_args, *choice,
-        "-p", f"use_sim_time:={use_sim}", "-p", f"model_params.d_desired:={d_star}",
-        *model_args, *ros_args[1:]]
-    plan.commands["sim_node"] = [
-        executable("aicon-sim"), "--ros-args", *ns_args, "-p", f"scenario:={scenario_path}",
-        "-p", f"mode:={mode}", "-p", f"episode_steps:={steps}",
-        # Step 0 waits for our watcher (and the recorder) to be matched on ground truth: a
-        # subscriber discovered late under load would silently miss the first steps.
-        "-p", f"start_subscribers:={2 if plan.record else 1}"]
-    if vision:
-        # sim_node's own visual measurements move aside (recorded for comparison); the
-        # controller's come from the camera through aicon-vision
-        plan.commands["sim_node"] += [
-            "-p", "camera:=true", "-p", f"camera_hfov_deg:={float(args.camera_fov)!r}",
-            "-r", f"visual_measurements:={SIM_VISUAL}"]
-        # aicon-vision keeps its default pixel_noise (1 px, twice the virtual camera's 0.5 px:
-        # with the true 0.5 px the filter is overconfident, |d - d*| 0.9 m instead of 0.14 m).
-        # In lock-step nothing hurries: a late box is waited for, not counted as lost.
-        plan.commands["vision"] = [
-            executable("aicon-vision"), "--ros-args", *ns_args, "-p", "qos_reliability:=reliable",
-            "-p", f"use_sim_time:={use_sim}",
-            *(["-p", "detection_timeout:=5.0"] if mode == "lockstep" else [])]
-        if "half_fov" in load_model_params(model):
-            i = plan.commands["aicon_node"].index("--ros-args") + 1
-            plan.commands["aicon_node"][i:i] = [
-                "-p", f"model_params.half_fov:={math.radians(0.5 * args.camera_fov)!r}"]
-    return plan
-
-
-def panel_extras(sc, model, controller, ros_args, args):
-    """(d_safety, half_fov) for the trajectory panel: the AICON model's safety margin (its file,
-    or a ``model_params.d_safety:=`` after --ros-args), the field of view the run sees (the
-    camera's with --vision, else the scenario's; None when unrestricted)."""
-    from aicon_ros.analysis.trajectory import half_fov_of
-
-    d_safety = None
-    if controller == "aicon":
-        d_safety = load_model_params(model).get("d_safety")
-        for a in ros_args:
-            key, sep, value = a.replace(" ", "").partition(":=")
-            if sep and key == "model_params.d_safety":
-                with contextlib.suppress(ValueError):
-                    d_safety = float(value)
-    if getattr(args, "vision", False):
-        half = math.radians(0.5 * float(args.camera_fov))
-    else:
-        half = half_fov_of(sc)
-    return (None if d_safety is None else float(d_safety)), half
-
-
-SIM_VISUAL = "sim/visual_measurements"
-VISION_TOPICS = (("camera/camera_info", "sensor_msgs/msg/CameraInfo"),
-                 ("camera/detection", "sensor_msgs/msg/RegionOfInterest"),
-                 (SIM_VISUAL, "aicon_msgs/msg/VisualMeasurementArray"))
-
-
-def load_model_params(model: str) -> dict:
-    from aicon_ros.core import load_model
-
-    return dict(load_model(model).spec.params)
-
-
 # ---- running it -----------------------------------------------------------------------------
 
 
 class Supervisor:
-    """The run's child processes, each in its own process group, with its log in ``log_dir``."""
+    """Starts the plan's processes in order, each in its own process group with its log in
+    ``log_dir``, and waits for each to be up; stops them all in the reverse order (sim_node
+    first, the recorder last, so that it flushes everything). ``spin`` lets the graph's
+    callbacks run while it waits; ``publishers(topic)`` counts a topic's publishers."""
 
-    def __init__(self, env: dict, log_dir: Path):
+    def __init__(self, env: dict, log_dir: Path, spin, publishers):
         self.env, self.log_dir = env, log_dir
-        self.procs: dict[str, object] = {}
+        self.spin, self.publishers = spin, publishers
+        self.procs: dict[str, object] = {}  # start order
 
-    def start(self, name: str, cmd: list[str]) -> None:
-        self.procs[name] = start_process(cmd, self.env, self.log_dir / f"{name}.log")
+    def start(self, process: Process) -> None:
+        self.procs[process.name] = start_process(process.argv(), self.env,
+                                                 self.log_dir / f"{process.name}.log")
+        ready = process.ready
+        if ready is None:
+            return
+        if ready.file is not None:
+            self.wait(ready.file.exists, ready.timeout, ready.what)
+        else:
+            self.wait(lambda: sum(self.publishers(t) for t in ready.topics) > 0,
+                      ready.timeout, ready.what)
+
+    def wait(self, pred, limit: float, what: str) -> None:
+        """Spin until ``pred()``; RuntimeError if a child exits, TimeoutError after ``limit`` s."""
+        end = time.monotonic() + limit
+        while not pred():
+            self.check()
+            if time.monotonic() > end:
+                raise TimeoutError(f"timed out after {limit:g} s waiting for {what}")
+            self.spin()
 
     def check(self) -> None:
         """RuntimeError (with the end of its log) if a child has exited."""
@@ -368,11 +173,9 @@ class Supervisor:
             return ""
         return "\n".join(text.splitlines()[-n:])
 
-    def stop_all(self, order) -> None:
-        """Stop the children in ``order`` (names), then any others."""
-        names = [n for n in order if n in self.procs]
-        for name in names + [n for n in self.procs if n not in names]:
-            stop_process_group(self.procs[name])
+    def stop_all(self) -> None:
+        for proc in reversed(list(self.procs.values())):
+            stop_process_group(proc)
 
 
 class EpisodeWatcher(Node):
@@ -420,39 +223,18 @@ def supervise(plan: Plan, env: dict, quiet: bool):
 
     for key in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID"):
         os.environ[key] = env[key]  # the watcher joins the same graph
-    procs = Supervisor(env, plan.out)
     t_begin = time.monotonic()
     context = rclpy.Context()
     rclpy.init(context=context)
     watcher = EpisodeWatcher(plan.namespace, context, keep=not plan.record)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(watcher)
+    procs = Supervisor(env, plan.out, lambda: executor.spin_once(timeout_sec=0.05),
+                       watcher.count_publishers)
     bar, rc = None, 0
-
-    def wait(pred, limit, what):
-        end = time.monotonic() + limit
-        while not pred():
-            procs.check()
-            if time.monotonic() > end:
-                raise TimeoutError(f"timed out after {limit:g} s waiting for {what}")
-            executor.spin_once(timeout_sec=0.05)
-
     try:
-        if plan.record:
-            procs.start("recorder", plan.commands["recorder"])
-            wait(plan.ready_file.exists, 60.0, "the recorder")
-        # Controller before sim_node: sim_node publishes step 0 as soon as its publishers
-        # exist, and a first command lost to discovery would stall lock-step for good (the
-        # controller drops re-sent stamps). Long-lived subscribers are matched in time.
-        procs.start("aicon_node", plan.commands["aicon_node"])
-        wait(lambda: sum(watcher.count_publishers(f"{plan.namespace}/{topic}")
-                         for topic, _ in COMMANDS.values()) > 0, 120.0,
-             "aicon_node to compile and come up")
-        if "vision" in plan.commands:
-            procs.start("vision", plan.commands["vision"])
-            wait(lambda: watcher.count_publishers(f"{plan.namespace}/visual_measurements") > 0,
-                 60.0, "aicon-vision to come up")
-        procs.start("sim_node", plan.commands["sim_node"])
+        for process in plan.processes:
+            procs.start(process)
         if not quiet:
             from tqdm import tqdm
 
@@ -463,7 +245,7 @@ def supervise(plan: Plan, env: dict, quiet: bool):
                 bar.update(min(watcher.steps, plan.steps) - bar.n)
             return watcher.episode_end
 
-        wait(progress, plan.timeout - (time.monotonic() - t_begin), "episode_end")
+        procs.wait(progress, plan.timeout - (time.monotonic() - t_begin), "episode_end")
         # episode_end may overtake the last steps' messages: take what is still in flight
         # until 0.2 s pass without any (at most 5 s).
         end = time.monotonic() + 5.0
@@ -481,8 +263,7 @@ def supervise(plan: Plan, env: dict, quiet: bool):
     finally:
         if bar is not None:
             bar.close()
-        # recorder last: it flushes
-        procs.stop_all(("sim_node", "vision", "aicon_node", "recorder"))
+        procs.stop_all()
         with contextlib.suppress(Exception):
             executor.shutdown()
             watcher.destroy_node()
@@ -517,10 +298,8 @@ def episode_run(plan: Plan, series: dict):
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    ours, ros_args = split_ros_args(argv)
-    args = build_parser().parse_args(ours)
     try:
-        plan = make_plan(args, ros_args)
+        plan, args = plan_from_argv(argv)
     except (FileNotFoundError, ValueError) as exc:
         print(f"aicon-run: {exc}", file=sys.stderr)
         return 2
