@@ -58,8 +58,6 @@ def test_msg_files_installed_unchanged(package):
 @pytest.mark.parametrize("subdir", ["config", "launch"])
 def test_config_and_launch_trees_installed(subdir):
     source = os.path.join(ROOT, subdir)
-    if not os.path.isdir(source):
-        pytest.skip(f"no {subdir}/ in this tree yet")
     installed = _files_below(os.path.join(_share("aicon_ros"), subdir))
     missing = _files_below(source) - installed
     assert not missing, f"not installed (run make): {sorted(missing)}"
@@ -75,8 +73,6 @@ def test_installed_python_packages_cover_the_source_tree():
         pytest.skip("aicon_ros is not installed (run make)")
     installed = {str(f) for f in dist.files or []}
     for top in ("aicon_ros", "sim_node"):
-        if not os.path.isdir(os.path.join(ROOT, top)):
-            continue
         for rel in _files_below(os.path.join(ROOT, top)):
             if rel.endswith(".py"):
                 path = f"{top}/{rel}"

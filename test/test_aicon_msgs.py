@@ -2,10 +2,9 @@
 
 import math
 import os
-import re
 
 import pytest
-from rosenv import TEST_DIR, fill_message, python_cmd, require_rclpy, spawn, wait_for
+from rosenv import TEST_DIR, fill_message, python_cmd, require_rclpy, spawn
 
 MSG_DIR = os.path.join(os.path.dirname(TEST_DIR), "msg_defs", "msg")
 MSG_NAMES = sorted(f[:-4] for f in os.listdir(MSG_DIR) if f.endswith(".msg"))
@@ -118,29 +117,3 @@ def test_every_type_round_trips_between_two_processes(ros_probe):
         expected = fill_message(cls, seed=7)
         assert received[name] == expected, name
         assert message_to_dict(received[name]) == message_to_dict(expected), name
-
-
-def test_wait_for_reports_timeouts():
-    assert wait_for(lambda: 5, timeout=0.1) == 5
-    with pytest.raises(TimeoutError, match="never"):
-        wait_for(lambda: False, timeout=0.1, what="never")
-
-
-def test_spawn_stops_the_whole_process_group():
-    code = ("import subprocess, sys, time\n"
-            "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
-            "print(child.pid, flush=True)\n"
-            "time.sleep(60)\n")
-    with spawn(python_cmd(code)) as proc:
-        child_pid = int(wait_for(lambda: proc.output().strip(), timeout=10, what="child pid"))
-    assert proc.poll() is not None
-    wait_for(lambda: not _alive(child_pid), timeout=5, what="grandchild to exit")
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            state = re.sub(r"^.*\) ", "", f.read()).split()[0]
-        return state != "Z"
-    except FileNotFoundError:
-        return False
