@@ -105,3 +105,16 @@ def test_a_namespace_in_the_ros_arguments_is_the_graphs():
         plan("base", "--no-record", "--namespace", "r1", "--ros-args", "-r", "__ns:=/r2")
     with pytest.raises(ValueError, match="unknown argument"):
         plan("base", "--no-record", "--ros-args", "-x")
+
+
+def test_the_plan_needs_no_ros():
+    import subprocess
+    import sys
+
+    code = ("import sys; from aicon_ros.tools.plan import make_plan; "
+            "make_plan('e4_fov', vision=True, record=False); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'rosidl_runtime_py', 'aicon_msgs', 'std_msgs')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert out.strip() == "[]"
