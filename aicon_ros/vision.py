@@ -46,8 +46,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from aicon_ros.nodes.inputs import StampGate
+from aicon_ros.messages import set_header
 from aicon_ros.params import ParamSpec
+from aicon_ros.stamps import StampGate
 
 P = ParamSpec
 VISION_PARAMS = (
@@ -123,8 +124,7 @@ class Pinhole:
 
     def fill_camera_info(self, info, stamp_ns: int, frame_id: str) -> None:
         """A CameraInfo of this camera (distortion-free cameras only: plumb_bob, D = 0)."""
-        info.header.stamp.sec, info.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        info.header.frame_id = frame_id
+        set_header(info.header, stamp_ns, frame_id)
         info.width, info.height = self.width, self.height
         info.distortion_model = "plumb_bob"
         info.d = [float(v) for v in (self.d or (0.0,) * 5)]
@@ -314,7 +314,7 @@ class VisionFrontEnd:
         self._gate = StampGate(cfg["reset_after_out_of_order"])
 
     def process(self, stamp_ns: int, box):
-        _, event = self._gate.check(stamp_ns, stamp_ns)  # aicon_node's stamp rule
+        _, event = self._gate.check(stamp_ns, stamp_ns)  # the stamp rule, as aicon_node applies it
         if event == "duplicate":
             self.counts["resent"] += 1
             return self.last[1]

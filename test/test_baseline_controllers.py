@@ -17,7 +17,13 @@ import numpy as np
 import pytest
 from rosenv import require_rclpy, ros_env, script, wait_for
 
-from aicon_ros.nodes.controllers import HAND, LEARNED, BaselineRuntime, controller_model
+from aicon_ros.nodes.controllers import (
+    HAND,
+    LEARNED,
+    BaselineRuntime,
+    baseline_runtime,
+    controller_model,
+)
 from aicon_ros.nodes.inputs import InputLimits, MeasurementAssembler, required_topics_for
 from aicon_ros.nodes.runtime import host_defaults
 
@@ -35,13 +41,13 @@ def within_limits(cmd) -> bool:
 
 @pytest.fixture(scope="module")
 def runtimes():
-    from aicon_ros.nodes.runtime import enable_compilation_cache
+    from aicon_ros.jaxsetup import enable_compilation_cache
 
     enable_compilation_cache(CACHE)  # what the node does; this process's later compiles too
     out = {}
     for name in BASELINES:
         m = controller_model(name)
-        rt = BaselineRuntime(name, m, host_defaults(m))
+        rt = baseline_runtime(name, m, host_defaults(m))
         rt.warm_up()
         out[name] = rt
     return out
@@ -57,19 +63,18 @@ def flat(rt, z_value=0.1, valid=True):
 def test_runtime_never_commands_non_finite_or_beyond_limits(runtimes, name):
     rt = runtimes[name]
     rt.reset()
-    assembler = MeasurementAssembler(
-        {ch: (() if n == 1 else (n,)) for ch, n in rt.model.channels.items()},
-        required_topics_for(rt.model.channels), InputLimits(100.0, 100.0, 100.0, 64))
+    assembler = MeasurementAssembler(rt.model.channels, required_topics_for(rt.model.channels),
+                                     InputLimits(100.0, 100.0, 100.0, 64))
     ok = dict(object_id=0, kind=0, visible=True, bearing=0.3, visual_angle=PHI,
               bearing_rate=0.01, visual_angle_rate=-0.01)
-    from aicon_ros.nodes.inputs import VisualObject
+    from aicon_ros.messages import VisualObject
 
     def tick(k, vel=(0.5, 0.0, 0.0), **visual):
         stamp = 1_000_000_000 + k * 50_000_000
         assembler.add_velocity(stamp, stamp, *vel)
         assembler.add_visual(stamp, stamp, [VisualObject(**dict(ok, **visual))])
         assert assembler.complete_stamp() == stamp
-        z, var, valid, _ = assembler.take_flat(stamp)
+        z, var, valid, _ = assembler.take(stamp)
         cmd, event, _, _ = rt.control(z, var, valid)
         return cmd, event, valid
 
@@ -260,8 +265,7 @@ def test_aicon_run_swaps_only_the_controller(tmp_path, capsys):
     from aicon_ros.tools import run
 
     def plan(*argv):
-        return run.make_plan(run.build_parser().parse_args([*argv, "--out", str(tmp_path)]),
-                             [])
+        return run.plan_from_argv([*argv, "--out", str(tmp_path)])[0]
 
     aicon, hand = plan("base"), plan("base", "--controller", "parallax_only")
     assert (aicon.controller, hand.controller, hand.model) == ("aicon", "parallax_only", "no_r4")

@@ -1,21 +1,19 @@
-"""aicon_node's runtime, free of ROS: the model, its parameters on the host, the prior, the
-compiled tick and the process-wide JAX settings.
+"""aicon_node's runtime, free of ROS: the model, its parameters on the host, the prior and the
+compiled tick (process-wide JAX settings: :mod:`aicon_ros.jaxsetup`, before the first compile).
 
 * **Parameters flow one way.** The runtime holds the model parameters as host values (a dict of
   numpy arrays, already validated by :mod:`aicon_ros.nodes.params`) and packs them ONCE into the
   core's single-leaf params at the device boundary. A runtime change replaces host values and
   packs again: same layout, so the compiled step is reused (no retrace).
-* **One tick** (:meth:`ControllerRuntime.control`): the compiled step on flat inputs, one
-  device->host transfer, then the final guard (:func:`aicon_ros.nodes.inputs.safe_command`)
-  with the limit groups of the current params. A non-finite command leaves a zero action in
-  the state, a clipped one the clipped action.
-* **Start-up** (:meth:`ControllerRuntime.warm_up`): compiles and runs the step twice on dummy
-  data; :attr:`ControllerRuntime.recompiled` tells whether it was traced again afterwards.
+* **One tick** (:meth:`TickRuntime.control`, the AICON model's and every baseline's): the
+  compiled step on flat inputs, one device->host transfer, then the final guard
+  (:func:`aicon_ros.nodes.command.safe_command`) with the limit groups of the current params.
+  A non-finite command leaves a zero action in the state, a clipped one the clipped action.
+* **Start-up** (:meth:`TickRuntime.warm_up`): compiles and runs the step twice on dummy
+  data; :attr:`TickRuntime.recompiled` tells whether it was traced again afterwards.
   The prior is built on the host (``model.init_state(values, xp=np)``): eager JAX ops
   would each compile at start-up (about 15 of them, 0.3-0.6 s with an empty cache).
-* **JAX settings** (:func:`configure_jax`, :func:`enable_compilation_cache`) must run before the
-  first compile.
-* **Install-time export** (:func:`export_tick`, run by :mod:`aicon_ros.nodes.precompile`): the
+* **Install-time export** (:func:`export_tick`, run by :mod:`aicon_ros.tools.precompile`): the
   tick of each shipped model serialised with ``jax.export`` under :func:`export_dir`, keyed by
   :func:`export_key` (the model's merged YAML, the source of the core and of this module, the
   JAX/jaxlib versions). A node whose key matches loads it instead of tracing the step (the
@@ -30,75 +28,12 @@ import os
 import pickle
 import sys
 import time
+from abc import ABC, abstractmethod
 from pathlib import Path
 
 import numpy as np
 
-from aicon_ros.nodes.inputs import safe_command
-
-
-XLA_THREAD_VARS = ("PJRT_NPROC", "NPROC")  # what XLA's CPU client reads for its pool size
-
-
-def configure_jax(xla_threads: int = 1) -> tuple[str, bool]:
-    """Process-wide JAX settings for a latency-bound node, unless the user set them. Returns
-    a line for the start-up log and whether it is a warning (the pool size came too late).
-
-    The node always waits for the step's result at once, so CPU async dispatch only adds a
-    thread hand-off (and a wake-up) per tick. `xla_threads` sizes XLA's CPU intra-op pool
-    (through ``PJRT_NPROC``, read when JAX's CPU backend starts; 0: XLA's default, one thread
-    per CPU). The step is a chain of tiny kernels: a second pool thread only adds hand-offs,
-    which after the idle time between ticks cost more than they give (docs/design.md,
-    "Latency after idle"). An environment that sets ``PJRT_NPROC`` or ``NPROC`` wins.
-    """
-    import jax
-
-    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
-        jax.config.update("jax_cpu_enable_async_dispatch", False)
-    for var in XLA_THREAD_VARS:
-        if var in os.environ:
-            return f"XLA CPU threads: {var}={os.environ[var]} from the environment", False
-    if xla_threads == 0:
-        return "XLA CPU threads: XLA's default (one per CPU)", False
-    if _cpu_backend_started():
-        return (f"XLA CPU threads: xla_threads={xla_threads} has no effect, JAX's CPU backend "
-                "already started in this process", True)
-    os.environ["PJRT_NPROC"] = str(int(xla_threads))
-    return f"XLA CPU threads: {int(xla_threads)}", False
-
-
-def _cpu_backend_started() -> bool:
-    # JAX has no public query for a started backend; its registry is private, so a JAX
-    # without it counts as started (nothing is changed then)
-    try:
-        from jax._src import xla_bridge
-    except ImportError:
-        return True
-    return bool(getattr(xla_bridge, "_backends", {"unknown": None}))
-
-
-def enable_compilation_cache(path: str, seed: bool = True) -> str | None:
-    """Turn on JAX's persistent compilation cache (before the first compile). Returns the dir.
-    With ``seed``, entries compiled at install time (:mod:`aicon_ros.nodes.precompile`) that the
-    dir lacks are copied in first: a first start does not compile."""
-    if not path:
-        return None
-    import jax
-
-    path = os.path.expanduser(path)
-    os.makedirs(path, exist_ok=True)
-    if seed:
-        from aicon_ros.nodes.precompile import seed_cache
-
-        seed_cache(path)
-    jax.config.update("jax_compilation_cache_dir", path)
-    # JAX's default also turns on a GPU autotune cache *inside this dir*, whose path then goes
-    # into every entry's key (measured: the same step got a new key per cache dir, so entries
-    # compiled at install time were never hit). CPU only: off, keys are path-free.
-    jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return path
+from aicon_ros.nodes.command import safe_command
 
 
 def process_age_s() -> float | None:
@@ -129,6 +64,13 @@ def channel_dicts(channels, z, var, valid):
         mask[ch] = valid[i]
         offset += n
     return meas, mask
+
+def dummy_inputs(model):
+    """Plausible flat inputs (z, var, valid) for warm-up and export: 0.1 on every channel, no
+    reported variances, every channel valid."""
+    z = np.concatenate([np.full(n, 0.1) for n in model.channels.values()])
+    return z, np.full(z.shape, np.nan), np.ones(len(model.channels), dtype=bool)
+
 
 def export_dir() -> Path:
     return Path(sys.prefix) / "share" / "aicon_ros" / "exported"
@@ -165,7 +107,7 @@ def export_tick(runtime: "ControllerRuntime", model_ref: str, directory: Path) -
     import jax
 
     tick = runtime.tick
-    args = tick.dummy_args(runtime)
+    args = (runtime.prior, *dummy_inputs(runtime.model), runtime.params)
     leaves, tree = jax.tree.flatten(args)
 
     def flat(*lv):
@@ -195,8 +137,8 @@ class CompiledTick:
 
     ``tick(state, z, var, valid, params) -> (new_state, out)`` wraps the core's step (the
     documented way: ``jax.jit`` with the core's compiler options around ``model.step_fn``):
-    ``z`` / ``var`` / ``valid`` are :meth:`MeasurementAssembler.take_flat`'s arrays (3 leaves
-    instead of 3 per channel),
+    ``z`` / ``var`` / ``valid`` are a :class:`~aicon_ros.nodes.inputs.MeasurementSet`'s arrays
+    (3 leaves instead of 3 per channel),
     ``new_state`` stays on the device for the next tick and ``out`` packs the action first, then
     the step's info and the posterior joint belief. :meth:`unpack` reads a host copy of ``out``.
     Measured: per-leaf transfers and dispatch were a third of the node's tick.
@@ -242,14 +184,6 @@ class CompiledTick:
         self.info_layout = None
         self.source = f"traced ({why})"
 
-    def dummy_args(self, runtime):
-        """Plausible inputs for warm-up and export: the prior, 0.1 on every channel."""
-        m = self.model
-        z = np.concatenate([np.full(n, 0.1) for n in m.channels.values()])
-        var = np.full(z.shape, np.nan)
-        valid = np.ones(len(m.channels), dtype=bool)
-        return runtime.prior, z, var, valid, runtime.params
-
     def _tick(self, state, z, var, valid, params):
         import jax.numpy as jnp
 
@@ -286,57 +220,58 @@ class CompiledTick:
         return host[:n_a], info, beliefs, cov
 
 
-class ControllerRuntime:
-    """The model with its host-side params, prior, compiled tick and current network state."""
+class TickRuntime(ABC):
+    """What aicon_node runs for any controller (the AICON model or a baseline): its model, the
+    host-side params, the prior, a compiled tick and the current state; the guard after every
+    step. A controller's runtime says how host values become the device params and the prior
+    (:meth:`_pack`), where its state keeps the action it commanded (:meth:`_with_action`) and
+    how traces of its tick are counted (:meth:`_trace_count`)."""
 
-    def __init__(self, model, values: dict, contributions: bool = False,
-                 model_ref: str | None = None, export_from: Path | None = None):
-        """`model_ref` (the name or path the model was loaded from): use the install-time
-        export of its tick when its key matches (`tick.source` says which was used)."""
+    def __init__(self, model, values: dict, tick):
         self.model = model
         self.n_action = len(model.action_labels)
         self.values = {k: np.asarray(v, dtype=np.float64) for k, v in values.items()}
-        self.tick = CompiledTick(model, contributions, model_ref=model_ref,
-                                 export_from=export_from)
+        self.tick = tick
         self._limit_params = [(tuple(lim.indices), lim.param) for lim in model.spec.limits]
         self._to_device()
         self.state = self.prior
         self.traces_after_warmup = None
 
+    @abstractmethod
+    def _pack(self, values: dict) -> tuple:
+        """(device params, prior state) from validated host values."""
+
+    @abstractmethod
+    def _with_action(self, state, action):
+        """``state`` with ``action`` as the command the controller predicts with."""
+
+    @abstractmethod
+    def _trace_count(self) -> int:
+        """How often the tick was traced so far."""
+
     def _to_device(self) -> None:
         """The device boundary: pack the host values once; derive what depends on them."""
-        self.params = self.model.pack_params(self.values)
+        self.params, self.prior = self._pack(self.values)  # the prior: reused on every reset
         self.limit_groups = [(idx, float(self.values[key])) for idx, key in self._limit_params]
-        # immutable, reused on every reset. Committed to the device like the step's own output:
-        # a compiled call specialises on that, and an uncommitted first state made the second
-        # tick compile again (5 s, measured with the export)
-        import jax
-
-        self.prior = jax.device_put(self.model.init_state(self.values, xp=np),
-                                    jax.devices()[0])
 
     def set_values(self, changed: dict) -> None:
         """Replace validated host values (same shapes: the compiled step is reused)."""
         self.values.update({k: np.asarray(v, dtype=np.float64) for k, v in changed.items()})
         self._to_device()
 
+    def _warm_call(self):
+        return self.tick(self.prior, *dummy_inputs(self.model), self.params)[1]
+
     def warm_up(self, runs: int = 2) -> None:
         """Compile and run the step on plausible dummy data (nothing of it is kept)."""
         for _ in range(runs):
-            try:
-                _, out = self.tick(*self.tick.dummy_args(self))
-            except Exception as exc:  # an export that loads but does not run: trace instead
-                if self.tick.source != "export":
-                    raise
-                self.tick.drop_export(f"install-time export failed to run: {exc}")
-                _, out = self.tick(*self.tick.dummy_args(self))
-            self.tick.unpack(np.asarray(out))
-        self.traces_after_warmup = self.model.trace_count
+            self.tick.unpack(np.asarray(self._warm_call()))
+        self.traces_after_warmup = self._trace_count()
 
     @property
     def recompiled(self) -> bool:
         return self.traces_after_warmup is not None and (
-            self.model.trace_count != self.traces_after_warmup)
+            self._trace_count() != self.traces_after_warmup)
 
     def reset(self) -> None:
         """Back to the prior (source restarted its clock)."""
@@ -344,7 +279,7 @@ class ControllerRuntime:
 
     def zero_action(self) -> None:
         """Forget the previous action (after zero commands, when control resumes)."""
-        self.state = self.state._replace(action=np.zeros(self.n_action))
+        self.state = self._with_action(self.state, np.zeros(self.n_action))
 
     def control(self, z, var, valid):
         """One tick: (command, guard event, host copy of the tick's output, step time in s)."""
@@ -353,9 +288,43 @@ class ControllerRuntime:
         host = np.asarray(out)  # the one device->host transfer of the tick
         step_time = time.perf_counter() - t0
         cmd, event = safe_command(host[:self.n_action], self.n_action, self.limit_groups)
-        if event == "non_finite":
-            state = state._replace(action=np.zeros(self.n_action))
-        elif event == "clipped":
-            state = state._replace(action=cmd)
+        if event != "ok":  # the controller predicts with what was published: zero or clipped
+            state = self._with_action(state, cmd)
         self.state = state
         return cmd, event, host, step_time
+
+
+class ControllerRuntime(TickRuntime):
+    """The AICON model's runtime: its compiled tick, possibly loaded from the install-time
+    export, on the model's params and NetworkState."""
+
+    def __init__(self, model, values: dict, contributions: bool = False,
+                 model_ref: str | None = None, export_from: Path | None = None):
+        """`model_ref` (the name or path the model was loaded from): use the install-time
+        export of its tick when its key matches (`tick.source` says which was used)."""
+        super().__init__(model, values, CompiledTick(model, contributions, model_ref=model_ref,
+                                                     export_from=export_from))
+
+    def _pack(self, values):
+        import jax
+
+        # Committed to the device like the step's own output: a compiled call specialises on
+        # that, and an uncommitted first state made the second tick compile again (5 s,
+        # measured with the export)
+        prior = jax.device_put(self.model.init_state(values, xp=np), jax.devices()[0])
+        return self.model.pack_params(values), prior
+
+    def _with_action(self, state, action):
+        return state._replace(action=action)
+
+    def _trace_count(self) -> int:
+        return self.model.trace_count
+
+    def _warm_call(self):
+        try:
+            return super()._warm_call()
+        except Exception as exc:  # an export that loads but does not run: trace instead
+            if self.tick.source != "export":
+                raise
+            self.tick.drop_export(f"install-time export failed to run: {exc}")
+            return super()._warm_call()
