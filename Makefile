@@ -172,12 +172,12 @@ PAPER_ARGS ?=
 paper: $(STAMPS)/package
 	$(VENV)/bin/aicon-experiment paper $(PAPER_ARGS)
 
-# Every benchmark under benchmarks/ prints its figures.
+# Every benchmark under benchmarks/ (each prints its figures and also runs alone), one after the
+# other; benchmarks/report.py writes their headline figures, targets, the date and the machine
+# to docs/benchmarks.md. Options: make bench BENCH_ARGS="--only bench_core bench_graph".
+BENCH_ARGS ?=
 bench: $(STAMPS)/package
-	@shopt -s nullglob; files=(benchmarks/*.py); \
-	if [ $${#files[@]} -eq 0 ]; then echo "no benchmarks under benchmarks/"; exit 0; fi; \
-	for f in "$${files[@]}"; do echo "== $$f"; \
-	    $(call with_shm_cleanup,$(PY) $$f); done
+	@$(call with_shm_cleanup,$(PY) benchmarks/report.py $(BENCH_ARGS))
 
 clean:
 	rm -rf $(VENV) build install log aicon_ros.egg-info
