@@ -212,7 +212,10 @@ def bench_recorder(rates, seconds, graph_msgs_per_s):
                     proc.wait()
             written = bag_info(bag).message_count
             lost = sent - written
-            where = missing_steps(bag, sent // 8) if lost > 0 else ''
+            try:  # where the losses are; a recorder killed before it closed leaves no metadata
+                where = missing_steps(bag, sent // 8) if lost > 0 else ''
+            except (OSError, ValueError) as exc:
+                where = f'(bag not readable: {exc})'
 
             dt = sent / 8 / achieved
             print(f'{rate:>14g} {achieved:>9.0f} {sent / dt:>9.0f} {nbytes / dt / 1e6:>7.2f} '
