@@ -262,6 +262,7 @@ def run_one(bench, quick):
     args = bench.quick if quick else bench.args
     cmd = [sys.executable, str(HERE / bench.script), *args]
     print(f"== {bench.script} {' '.join(args)}", flush=True)
+    started = f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC"
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -276,7 +277,7 @@ def run_one(bench, quick):
     if rc != 0:
         sys.stdout.write(err[-3000:])
     return {"script": bench.script, "args": args, "rc": rc, "wall_s": wall, "stdout": out,
-            "stderr_tail": err[-3000:], "load_after": load()}
+            "stderr_tail": err[-3000:], "load_after": load(), "started": started}
 
 
 def command_of(rec):
@@ -327,7 +328,7 @@ def paper_rows():
     return rows
 
 
-def write_page(records, out, started, wall, quick, load_start):
+def write_page(records, out, started, wall, quick, load_start, where):
     by_script = {b.script: b for b in BENCHMARKS}
     lines = [
         "# Benchmarks",
@@ -338,9 +339,9 @@ def write_page(records, out, started, wall, quick, load_start):
         "hour to hour: compare figures only within one page.",
         "",
         f"- date: {started:%Y-%m-%d %H:%M} UTC; {wall / 60:.0f} min for the whole page",
-        f"- machine: {machine()}",
-        f"- load average (1, 5, 15 min): {load_start} at the start, {load()} at the end",
-        f"- versions: {versions()}",
+        f"- machine: {where['machine']}",
+        f"- load average (1, 5, 15 min): {load_start} at the start, {where['load_end']} at the end",
+        f"- versions: {where['versions']}",
     ]
     if quick:
         lines.append("- **quick run** (`--quick`): small sizes, to try the generator; the figures "
@@ -357,8 +358,9 @@ def write_page(records, out, started, wall, quick, load_start):
     for rec in records:
         status = "" if rec["rc"] == 0 else f", exit status {rec['rc']}"
         text, sep, markdown = rec["stdout"].partition(MARKDOWN_MARK)
-        lines += [f"<details><summary>{command_of(rec).strip('`')} ({rec['wall_s']:.0f} s{status}; "
-                  f"load average after it {rec['load_after']})</summary>", "", "```text",
+        when = f"{rec['started']}, " if rec.get("started") else ""
+        lines += [f"<details><summary>{command_of(rec).strip('`')} ({when}{rec['wall_s']:.0f} s"
+                  f"{status}; load average after it {rec['load_after']})</summary>", "", "```text",
                   text.rstrip()]
         if rec["rc"] != 0:
             lines += ["---- stderr (end) ----", rec["stderr_tail"].rstrip()]
@@ -392,6 +394,7 @@ def main():
 
     started = datetime.datetime.now(datetime.timezone.utc)
     load_start = load()
+    where = {"machine": machine(), "versions": versions()}  # what is measured: now, not at the end
     t0 = time.perf_counter()
     records = []
     if args.from_logs:
@@ -400,6 +403,7 @@ def main():
             m = json.loads(meta.read_text())
             started = datetime.datetime.fromisoformat(m["started"])
             load_start, args.quick = m["load_start"], m["quick"]
+            where.update({k: m[k] for k in ("machine", "versions", "load_end") if k in m})
         for bench in benches:
             f = Path(args.from_logs) / f"{bench.name}.json"
             if f.exists():
@@ -409,16 +413,20 @@ def main():
         logs = Path(args.logs) if args.logs else None
         if logs:
             logs.mkdir(parents=True, exist_ok=True)
-            (logs / "page.json").write_text(json.dumps(
-                {"started": started.isoformat(), "load_start": load_start, "quick": args.quick}))
         for bench in benches:
             rec = run_one(bench, args.quick)
             records.append(rec)
             if logs:
                 (logs / f"{bench.name}.json").write_text(json.dumps(rec, indent=1))
         wall = time.perf_counter() - t0
+        where["load_end"] = load()
+        if logs:
+            (logs / "page.json").write_text(json.dumps(
+                {"started": started.isoformat(), "load_start": load_start, "quick": args.quick,
+                 **where}))
     out = Path(args.out)
-    write_page(records, out, started, wall, args.quick, load_start)
+    where.setdefault("load_end", load())
+    write_page(records, out, started, wall, args.quick, load_start, where)
     print(f"wrote {out} ({len(records)} scripts, {wall / 60:.0f} min)")
     for script, what in MISSING:  # a script's print changed, or it failed: say so
         print(f"report: {script} printed no figure for {what!r}", file=sys.stderr)
