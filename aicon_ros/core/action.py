@@ -1,4 +1,4 @@
-"""Gradient-descent action (paper Eq. (7)) with a leak and limits.
+"""Gradient-descent action (paper Eq. (3)) with a leak and limits.
 
     a_t = project(lambda * a_{t-1} - k * grad_a g(a_{t-1}))
 

@@ -154,7 +154,7 @@ _NONNEG = {"lo": 0.0}
 _FIXED = "read-only: filter and world must agree"
 
 PARAMS = (
-    # the robot, its task and the gradient step (paper Eqs. 7, 8)
+    # the robot, its task and the gradient step (paper Eqs. 3, 8)
     Param("dt", "s", "control period, " + _FIXED, **_POS, required=_always),
     Param("d_desired", "m", "desired distance to the target (goal)", **_POS, runtime=True),
     Param("gain", "action units per goal-gradient unit", "gradient-step gain k per action "

@@ -1,7 +1,7 @@
 """E5 camera-like measurements (paper Sec. "Systematic Variations", E5): a camera reports the
 image bearings of an object's right and left edges, theta -/+ phi/2, and their rates, which
 couples bearing and size. The one-to-one constraint replaces theta and phi; the combined
-interconnection joins R3 (Eq. 5) and R4 (Eq. 6) in one constraint over both edge rates:
+interconnection joins R3 (Eq. 6) and R4 (Eq. 7) in one constraint over both edge rates:
 
     c = z_edges_dot - [theta_dot - phi_dot/2, theta_dot + phi_dot/2],
     theta_dot = -v_lat/d - omega,  phi_dot = 2 eta / sqrt(1 - eta^2) * v_lon / d.

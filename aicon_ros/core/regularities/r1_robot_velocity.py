@@ -1,4 +1,4 @@
-"""R1 (constant velocity) for the robot: paper Eq. (3), f^R1(x^robot_t, a_t) = x^robot_t+1.
+"""R1 (constant velocity) for the robot: paper Eq. (4), f^R1(x^robot_t, a_t) = x^robot_t+1.
 
 State [v_x, v_y, omega] in the body frame. Three actuation variants share the estimator:
 velocity control (base), acceleration control (E1) and differential drive (E2).

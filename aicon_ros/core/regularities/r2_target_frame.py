@@ -1,4 +1,4 @@
-"""R1 + R2 for an object in the robot frame: paper Eq. (4), f^R2(x^target_t; x^robot_t).
+"""R1 + R2 for an object in the robot frame: paper Eq. (5), f^R2(x^target_t; x^robot_t).
 
 State [theta, d, v_x, v_y, r]: bearing, distance, the object's own (world-fixed) velocity
 expressed in the body frame, radius. Over dt the robot, holding its body velocity

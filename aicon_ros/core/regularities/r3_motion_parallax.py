@@ -1,4 +1,4 @@
-"""R3 motion parallax: paper Eq. (5), in REP-103 form (docs/design.md):
+"""R3 motion parallax: paper Eq. (6), in REP-103 form (docs/design.md):
 
     c^R3 = theta_dot + v_lat / d + omega = 0,
 

@@ -1,4 +1,4 @@
-"""R4 visual divergence: paper Eq. (6),
+"""R4 visual divergence: paper Eq. (7),
 
     c^R4 = phi_dot - 2 eta / sqrt(1 - eta^2) * v_lon / d = 0,  eta = r / d,
 
@@ -10,7 +10,7 @@ derivative of phi = 2 asin(r/d) is used:
 
     c^R4 = phi_dot - 2 / sqrt(1 - eta^2) * (r_dot + eta v_lon) / d = 0,
 
-which is the paper's Eq. (6) when r_dot = 0.
+which is the paper's Eq. (7) when r_dot = 0.
 """
 
 import jax.numpy as jnp
