@@ -350,7 +350,9 @@ _TOP_KEYS = {"name", "description", "extends", "seed", "dt", "actuation", "episo
              "desired_distance", "robot", "start", "target", "obstacles", "sensors",
              "disturbances", "criterion"}
 _CRITERION_KEYS = {"expect", "task_error", "window", "worst_seed", "collisions", "nees",
-                   "outside_3sigma", "unobservable"}
+                   "outside_3sigma", "honest", "unobservable"}
+# The estimated quantities whose honesty a criterion may judge (aicon_ros.experiments.scenarios)
+HONEST_STATES = ("d", "theta", "target_vel", "radius", "robot_vel")
 
 
 def _criterion(ctx, cfg, episode_steps):
@@ -378,8 +380,15 @@ def _criterion(ctx, cfg, episode_steps):
         "nees": nees,
         "outside_3sigma": _number(ctx, "criterion.outside_3sigma",
                                   cfg.get("outside_3sigma", 0.05), 0.0, 1.0),
+        "honest": _honest(ctx, cfg.get("honest", ["d", "target_vel"])),
         "unobservable": _bool(ctx, "criterion.unobservable", cfg.get("unobservable", False)),
     }
+
+
+def _honest(ctx, v):
+    if not isinstance(v, list) or any(x not in HONEST_STATES for x in v):
+        ctx.fail("criterion.honest", f"must be a list of {list(HONEST_STATES)}, got {v!r}")
+    return list(v)
 _SENSORS = {"fov_deg", "velocity", "visual", "camera", "target_velocity"}
 
 

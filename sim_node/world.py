@@ -677,3 +677,69 @@ def truth(state, params=None):
     if params is not None:
         out["in_fov"] = _in_fov(theta, params.fov)
     return out
+
+
+# ----------------------------------------------------------------------------- batches
+
+
+def _pad_rows(x, n, fill):
+    """x (rows first) with rows appended up to n, each `fill` (a row or a function of x)."""
+    import numpy as np
+
+    x = np.asarray(x)
+    extra = n - x.shape[0]
+    if extra <= 0:
+        return x
+    rows = fill(x, extra) if callable(fill) else np.broadcast_to(
+        np.asarray(fill, dtype=x.dtype), (extra,) + x.shape[1:])
+    return np.concatenate([x, rows.astype(x.dtype)], axis=0)
+
+
+def _never(width):
+    return [float("inf"), float("inf")] + [0.0] * (width - 2)
+
+
+def stack_params(params_list):
+    """One WorldParams with a leading axis over worlds of the same static configuration and
+    obstacle count: schedules (windows, kicks, segments, size profiles) padded with inactive
+    rows to the longest, so the worlds run batched (vmap over the axis) in one compiled loop."""
+    import numpy as np
+
+    if len({p.static for p in params_list}) != 1 or len(
+            {n_obstacles(p) for p in params_list}) != 1:
+        raise ValueError("stack_params needs worlds of one actuation and obstacle count")
+
+    def longest(get):
+        return max(np.shape(get(p))[0] for p in params_list)
+
+    def hold_last(x, extra):
+        return x[-1] + 1e9 * np.arange(1, extra + 1)
+
+    padded = []
+    sensors = ("vel_sensor", "visual_sensor", "camera_sensor", "target_vel_sensor")
+    rows = {s: {f: longest(lambda p, s=s, f=f: getattr(getattr(p, s), f))
+                for f in ("dropout_windows", "noise_windows", "bias_windows")} for s in sensors}
+    n_seg = longest(lambda p: p.target.seg_times)
+    n_size = longest(lambda p: p.target.size_times)
+    n_drift = longest(lambda p: p.disturbances.drift_windows)
+    n_kick = longest(lambda p: p.disturbances.kicks)
+    for p in params_list:
+        changes = {}
+        for s in sensors:
+            sp = getattr(p, s)
+            changes[s] = sp._replace(**{
+                f: _pad_rows(getattr(sp, f), rows[s][f], _never(np.shape(getattr(sp, f))[1]))
+                for f in rows[s]})
+        tp = p.target
+        changes["target"] = tp._replace(
+            seg_times=_pad_rows(tp.seg_times, n_seg, np.inf),
+            seg_vel=_pad_rows(tp.seg_vel, n_seg, [0.0, 0.0]),
+            seg_frame=_pad_rows(tp.seg_frame, n_seg, 0),
+            size_times=_pad_rows(tp.size_times, n_size, hold_last),
+            size_values=_pad_rows(tp.size_values, n_size, lambda x, e: np.repeat(x[-1:], e)))
+        dp = p.disturbances
+        changes["disturbances"] = dp._replace(
+            drift_windows=_pad_rows(dp.drift_windows, n_drift, _never(4)),
+            kicks=_pad_rows(dp.kicks, n_kick, _never(5)))
+        padded.append(p._replace(**changes))
+    return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *padded)

@@ -176,6 +176,82 @@ def cmd_scenarios(args) -> int:
     return 1 if failed else 0
 
 
+def worlds_markdown(split, seeds, summary, results, wall_s, verdict):
+    """The random-world report: per family the pass share, median task error, median NEES per
+    honesty block, confident failures; then every failing world with why."""
+    from aicon_ros.experiments.scenarios import HONESTY_BLOCKS
+
+    blocks = [b for b, _, _ in HONESTY_BLOCKS]
+    n = len(results)
+    passed = sum(r["passed"] for r in results)
+    lines = [f"# Drawn worlds: {split} split ({n} worlds x {seeds} seeds, {wall_s:.0f} s)", "",
+             f"{passed} of {n} worlds ({100 * passed / max(n, 1):.1f} %) meet their criterion. "
+             + verdict, "",
+             "NEES: median over the family's worlds of the mean NEES per dimension over each "
+             "world's window (seeds and steps); >3σ: mean share of steps beyond the 3-sigma "
+             "tail. Judged: d and the target's velocity.", "",
+             "| family | worlds | pass | task error (median) [m] | "
+             + " | ".join(f"NEES {b}" for b in blocks) + " | >3σ d | >3σ target_vel | "
+             "confident failures |",
+             "|---|---|---|---|" + "---|" * len(blocks) + "---|---|---|"]
+    for row in summary:
+        lines.append(
+            f"| {row['family']} | {row['worlds']} | {100 * row['share']:.0f} % | "
+            f"{row['task_error_median']:.3f} | "
+            + " | ".join(f"{row['nees'][b]:.2f}" for b in blocks)
+            + f" | {100 * row['outside_3sigma']['d']:.1f} % | "
+            f"{100 * row['outside_3sigma']['target_vel']:.1f} % | {row['confident_failures']} |")
+    failing = [r for r in results if not r["passed"]]
+    if failing:
+        lines += ["", "## Worlds that miss", "",
+                  "| world | model | task error [m] | criterion [m] | NEES d | why |",
+                  "|---|---|---|---|---|---|"]
+        for r in failing:
+            lines.append(f"| {r['scenario']} | {r['model']} | {r['task_error']:.3f} | "
+                         f"{r['criterion']['task_error']:g} | {r['nees']:.2f} | {r['why']} |")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_random(args) -> int:
+    from tqdm import tqdm
+
+    from aicon_ros.experiments import worlds as Wd
+
+    out = Path(args.out)
+    worlds = Wd.draw(args.split, args.per_family, args.families or None)
+    paths = Wd.write(worlds, out / args.split)
+    print(f"drew {len(worlds)} worlds ({args.split} split, {args.per_family} per family); "
+          f"scenario files under {out / args.split}/")
+    if args.write_only:
+        return 0
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(worlds), unit="world", file=sys.stderr, disable=None)
+
+    def progress(done, total):
+        bar.n = done
+        bar.refresh()
+
+    results = Wd.run(worlds, seeds=args.seeds, progress=progress)
+    bar.close()
+    wall = time.perf_counter() - t0
+    for r, path in zip(results, paths):
+        r["file"] = path
+    summary = Wd.summarise(results)
+    verdict_ok, verdict = Wd.verdict(results, summary)
+    (out / f"worlds-{args.split}.json").write_text(
+        json.dumps({"split": args.split, "seeds": args.seeds, "wall_s": wall,
+                    "summary": summary, "results": results}, indent=1, default=str) + "\n")
+    md = worlds_markdown(args.split, args.seeds, summary, results, wall, verdict)
+    (out / f"worlds-{args.split}.md").write_text(md)
+    for row in summary:
+        print(f"{row['family']:<20} {row['passed']:>3}/{row['worlds']:<3} "
+              f"task {row['task_error_median']:.3f} m  NEES d {row['nees']['d']:.2f}  "
+              f"v {row['nees']['target_vel']:.2f}  confident {row['confident_failures']}")
+    print(verdict)
+    print(f"wrote {out}/worlds-{args.split}.json and .md ({wall:.0f} s)")
+    return 0 if verdict_ok else 1
+
+
 def _cache(args):
     if args.cache_dir:
         from aicon_ros.jaxsetup import enable_compilation_cache
@@ -251,8 +327,29 @@ def main(argv=None) -> int:
             c.add_argument("--doc", default="docs/results.md", help="results document")
             c.add_argument("--all-scenarios", action="store_true",
                            help="part C on every scenario, not only the paper's figure")
+    r = sub.add_parser("random", help="worlds drawn from distributions (tuning/evaluation split)")
+    r.add_argument("--split", choices=("tune", "eval"), default="tune",
+                   help="which generator seeds: tune (tests and sweeps) or eval (report only)")
+    r.add_argument("--per-family", type=int, default=15, help="worlds per family (default 15)")
+    r.add_argument("--families", nargs="*", default=[], help="only these families")
+    r.add_argument("--seeds", type=int, default=20, help="episodes per world (default 20)")
+    r.add_argument("--out", default="results/worlds", help="output directory")
+    r.add_argument("--write-only", action="store_true",
+                   help="write the scenario files, run nothing")
+    r.add_argument("--cache-dir", default="~/.cache/aicon_ros/jax",
+                   help='JAX compilation cache ("" = off)')
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
+    if args.command == "random":
+        if args.per_family < 1 or args.seeds < 1:
+            p.error("--per-family and --seeds must be >= 1")
+        from aicon_ros.experiments.worlds import FAMILY_BY_NAME
+
+        unknown = [f for f in args.families if f not in FAMILY_BY_NAME]
+        if unknown:
+            p.error(f"unknown families {unknown} (known: {', '.join(FAMILY_BY_NAME)})")
+        _cache(args)
+        return cmd_random(args)
     if args.command != "scenarios":
         if args.trials < 2 or args.steps < 2:
             p.error("--trials and --steps must be >= 2")

@@ -80,17 +80,63 @@ def prepare(name, model=None, allow_mismatch=False, **param_overrides) -> Prepar
 _RUNNERS: dict = {}
 _COMPILED_LOCK = threading.Lock()
 
+# Honesty blocks (name, estimator, labels, angle): the estimate against the truth, per step, as
+# NEES per dimension (mean ((x_hat - x)^T P^-1 (x_hat - x)) / k) and the share of steps beyond
+# the 3-sigma tail (chi^2_k at the 1-D 3-sigma probability, 0.27 %).
+HONESTY_BLOCKS = (("d", "target", ("d",)), ("theta", "target", ("theta",)),
+                  ("target_vel", "target", ("vx", "vy")), ("radius", "target", ("r",)),
+                  ("robot_vel", "robot", ("vx", "vy", "wz")))
+CHI2_3SIGMA = {1: 9.0, 2: 11.829, 3: 14.156}
 
-def _runner(model, steps, sample_every):
-    """Jitted f(keys, params, world_params) -> per-step records (seeds first)."""
-    key = (id(model), steps, sample_every)
+
+def _runner(model, steps, sample_every, per_trial=False):
+    """Jitted f(keys, params, world_params) -> per-step records (seeds first). `per_trial`:
+    params and world params carry one entry per trial (a leading axis like keys) instead of
+    one for all."""
+    key = (id(model), steps, sample_every, per_trial)
     with _COMPILED_LOCK:  # one jit object per key, also when prefetch threads ask at once
         if key not in _RUNNERS:
-            _RUNNERS[key] = _make_runner(model, steps, sample_every)
+            _RUNNERS[key] = _make_runner(model, steps, sample_every, per_trial)
         return _RUNNERS[key]
 
 
-def _make_runner(model, steps, sample_every):
+def _truth_blocks(tr, ws):
+    """The true value of every honesty block (robot velocity over ground, in its body frame:
+    what R3/R4 need, a current included)."""
+    import jax.numpy as jnp
+
+    yaw = tr["robot_pose"][2]
+    c, s = jnp.cos(yaw), jnp.sin(yaw)
+    drift_body = jnp.stack([c * ws.drift[0] + s * ws.drift[1], -s * ws.drift[0] + c * ws.drift[1]])
+    robot = tr["robot_vel_body"] + jnp.concatenate([drift_body, jnp.zeros(1)])
+    return {"d": tr["target_distance"][None], "theta": tr["target_theta"][None],
+            "target_vel": tr["target_vel_body"], "radius": tr["target_radius"][None],
+            "robot_vel": robot}
+
+
+def _honesty(model, st, truth):
+    """Per block: (NEES per dimension, beyond the 3-sigma tail) of the posterior against the
+    truth."""
+    import jax.numpy as jnp
+
+    from aicon_ros.core.gaussian import wrap_angle
+
+    out = {}
+    for name, est, labels in HONESTY_BLOCKS:
+        s0 = model.slices[est][0]
+        idx = [s0 + model.labels[est].index(lab) for lab in labels]
+        err = st.mean[np.asarray(idx)] - truth[name]
+        if name == "theta":
+            err = wrap_angle(err)
+        p = st.cov[np.ix_(idx, idx)]
+        q = jnp.sum(err * jnp.linalg.solve(p, err))
+        k = len(idx)
+        out[f"nees_{name}"] = q / k
+        out[f"out_{name}"] = q > CHI2_3SIGMA[k]
+    return out
+
+
+def _make_runner(model, steps, sample_every, per_trial=False):
     import jax
     import jax.numpy as jnp
 
@@ -100,14 +146,15 @@ def _make_runner(model, steps, sample_every):
     d_index = model.slices["target"][0] + model.labels["target"].index("d")
     r0 = model.slices["robot"][0]
     n_blocks = -(-steps // sample_every)
+    axis = 0 if per_trial else None
 
     def episodes(keys, params, wp):
         # vmap inside the scan, not around it: batching a traced scan body traces the step a
         # second time (JAX's scan batching rule), which doubled the trace time
-        ws = jax.vmap(W.init_world, (0, None))(keys, wp)
-        meas, mask = jax.vmap(W.observe, (0, None))(ws, wp)
+        ws = jax.vmap(W.init_world, (0, axis))(keys, wp)
+        meas, mask = jax.vmap(W.observe, (0, axis))(ws, wp)
 
-        def tick(ws, st, meas, mask):
+        def tick(ws, st, meas, mask, params, wp):
             tr = W.truth(ws)
             st, action, info = model.step_fn(st, meas, mask, params)
             out = {
@@ -126,21 +173,25 @@ def _make_runner(model, steps, sample_every):
                 "speed": jnp.linalg.norm(st.mean[r0:r0 + 2]),
                 "reset": jnp.any(info["reset"]),
                 "information": info["information"],
+                **_honesty(model, st, _truth_blocks(tr, ws)),
             }
             ws, meas, mask = W.world_step(ws, action, wp)
             return (ws, st, meas, mask), out
 
-        batched_tick = jax.vmap(tick)
+        batched_tick = jax.vmap(tick, (0, 0, 0, 0, axis, axis))
 
         def body(carry, _):
-            return batched_tick(*carry)
+            return batched_tick(*carry, params, wp)
 
         def block(carry, _):
             carry, out = jax.lax.scan(body, carry, None, length=sample_every)
             information = jnp.sum(out.pop("information"), axis=0)
             return carry, (out, jnp.stack([carry[1].cov, information], axis=1))
 
-        st0 = jax.vmap(lambda _: model.init_state(params))(keys)
+        if per_trial:
+            st0 = jax.vmap(model.init_state)(params)
+        else:
+            st0 = jax.vmap(lambda _: model.init_state(params))(keys)
         _, (out, covs) = jax.lax.scan(block, (ws, st0, meas, mask), None, length=n_blocks)
         # (blocks, ticks, seeds, ...) -> (seeds, steps, ...); covs (seeds, blocks, 2, n, n)
         out = jax.tree.map(lambda x: jnp.moveaxis(
@@ -290,6 +341,9 @@ def evaluate(prep: Prepared, out, covs, wall_s=float("nan")) -> dict:
         "collisions": int(out["collided"][:, -1].sum()),
         "unobservable": None if unobs is None else {"t": unobs[0], "direction": unobs[1]},
         "mean_speed": float(np.linalg.norm(out["action"][:, a:b, :2], axis=-1).mean()),
+        "honesty": {name: {"nees": float(out[f"nees_{name}"][:, a:b].mean()),
+                           "outside_3sigma": float(out[f"out_{name}"][:, a:b].mean())}
+                    for name, _, _ in HONESTY_BLOCKS},
         "criterion": crit,
         "wall_s": wall_s,
     }
@@ -321,6 +375,15 @@ def judge(res, crit):
     if res["frac_outside_3sigma"] > crit["outside_3sigma"]:
         why.append(f"{100 * res['frac_outside_3sigma']:.1f} % of steps outside 3 sigma "
                    f"(allowed {100 * crit['outside_3sigma']:g} %)")
+    for name in crit.get("honest", ()):
+        if name == "d" or name not in res.get("honesty", {}):
+            continue  # d: the two checks above
+        h = res["honesty"][name]
+        if not lo <= h["nees"] <= hi:
+            why.append(f"NEES of {name} {h['nees']:.2f} outside [{lo:g}, {hi:g}]")
+        if h["outside_3sigma"] > crit["outside_3sigma"]:
+            why.append(f"{100 * h['outside_3sigma']:.1f} % of steps with {name} outside "
+                       f"3 sigma (allowed {100 * crit['outside_3sigma']:g} %)")
     if res["unobservable"] is not None:
         why.append(f"unobservable direction reported: {res['unobservable']['direction']}")
     return not why, "; ".join(why) or "ok"
