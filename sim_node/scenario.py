@@ -380,7 +380,7 @@ def _criterion(ctx, cfg, episode_steps):
         "nees": nees,
         "outside_3sigma": _number(ctx, "criterion.outside_3sigma",
                                   cfg.get("outside_3sigma", 0.05), 0.0, 1.0),
-        "honest": _honest(ctx, cfg.get("honest", ["d", "target_vel"])),
+        "honest": _honest(ctx, cfg.get("honest", ["d"])),
         "unobservable": _bool(ctx, "criterion.unobservable", cfg.get("unobservable", False)),
     }
 

@@ -52,9 +52,9 @@ def _header():
                     for i, ((k, _), w) in enumerate(zip(COLUMNS, widths))) + "  result"
 
 
-def markdown(results, seeds, wall_s, overrides=None):
+def markdown(results, seeds, wall_s, overrides=None, first_seed=0):
     lines = [
-        f"# Scenario suite ({seeds} seeds per scenario, {wall_s:.0f} s)",
+        f"# Scenario suite ({seeds} seeds per scenario from seed {first_seed}, {wall_s:.0f} s)",
         "",
     ]
     if overrides:
@@ -156,7 +156,8 @@ def cmd_scenarios(args) -> int:
         for name, prep, mine in bar:
             bar.set_description(name)
             t = time.perf_counter()
-            rec, covs = S.run(prep, args.seeds, compiler_options=options)
+            rec, covs = S.run(prep, args.seeds, compiler_options=options,
+                              first_seed=args.first_seed)
             res = S.evaluate(prep, rec, covs, wall_s=time.perf_counter() - t)
             res["overrides"] = mine
             res["records"] = rec
@@ -167,7 +168,8 @@ def cmd_scenarios(args) -> int:
     figures.suite_grid(results, out / "scenarios.png", scs)
     plain = [{k: v for k, v in r.items() if k != "records"} for r in results]
     (out / "scenarios.json").write_text(json.dumps(plain, indent=1) + "\n")
-    (out / "scenarios.md").write_text(markdown(plain, args.seeds, wall, overrides))
+    (out / "scenarios.md").write_text(markdown(plain, args.seeds, wall, overrides,
+                                                   args.first_seed))
     failed = [r["scenario"] for r in plain if not r["passed"]]
     print(f"{len(plain) - len(failed)}/{len(plain)} scenarios meet their criterion "
           f"({wall:.0f} s); wrote {out}/scenarios.json, scenarios.md, scenarios.png")
@@ -302,6 +304,9 @@ def main(argv=None) -> int:
     s = sub.add_parser("scenarios", help="the scenario suite (every scenario with its model)")
     s.add_argument("names", nargs="*", help="scenario names or files (default: all)")
     s.add_argument("--seeds", type=int, default=20, help="episodes per scenario (default 20)")
+    s.add_argument("--first-seed", type=int, default=0,
+                   help="first episode seed (default 0; the tests use 0-9: an out-of-sample "
+                   "report starts beyond, e.g. --first-seed 100)")
     s.add_argument("--out", default="results/scenarios", help="output directory")
     s.add_argument("--model", default=None,
                    help="run every scenario with this model (must cover it)")
@@ -359,8 +364,8 @@ def main(argv=None) -> int:
         if args.command == "landscape":
             return cmd_landscape(args)
         return cmd_paper(args, argv)
-    if args.seeds < 1:
-        p.error("--seeds must be >= 1")
+    if args.seeds < 1 or args.first_seed < 0:
+        p.error("--seeds must be >= 1 and --first-seed >= 0")
     if args.allow_mismatch and not args.model:
         p.error("--allow-mismatch only makes sense with --model")
     _cache(args)

@@ -247,25 +247,26 @@ def _runner_key(prep: Prepared, steps=None):
             float(prep.scenario.params.dt))
 
 
-def runner_and_args(prep: Prepared, seeds=20, steps=None):
+def runner_and_args(prep: Prepared, seeds=20, steps=None, first_seed=0):
     """(jitted runner, its arguments) for `seeds` episodes of `prep`: the scenario's own
-    episode length unless `steps`; the seeds' PRNG keys come from the scenario's seed."""
+    episode length unless `steps`; the PRNG keys are 1000 * the scenario's seed + first_seed
+    + 0..seeds-1 (the tests use first_seed 0; an out-of-sample report another range)."""
     import jax
 
     sc = prep.scenario
     steps = int(steps or sc.episode_steps)
     every = max(1, int(round(SAMPLE_PERIOD_S / float(sc.params.dt))))
-    keys = jax.vmap(jax.random.PRNGKey)(np.arange(seeds) + 1000 * sc.seed)
+    keys = jax.vmap(jax.random.PRNGKey)(np.arange(seeds) + 1000 * sc.seed + int(first_seed))
     return _runner(prep.model, steps, every), (keys, prep.params, sc.params)
 
 
-def compiled(prep: Prepared, seeds=20, steps=None, compiler_options=None):
+def compiled(prep: Prepared, seeds=20, steps=None, compiler_options=None, first_seed=0):
     """(executable, args) of `run`: the runner lowered and compiled for these argument types,
     once per process (thread-safe: a second caller waits for the first one's compile, so
     `run_suite` can compile the next models in worker threads while one runs)."""
     import jax
 
-    fn, args = runner_and_args(prep, seeds, steps)
+    fn, args = runner_and_args(prep, seeds, steps, first_seed)
     options = dict(_options(compiler_options, prep, steps) or {})
     signature = (id(fn), jax.tree.structure(args),
                  tuple(str(jax.typeof(x)) for x in jax.tree.leaves(args)),
@@ -286,13 +287,13 @@ def compiled(prep: Prepared, seeds=20, steps=None, compiler_options=None):
     return future.result(), args
 
 
-def run(prep: Prepared, seeds=20, steps=None, compiler_options=None):
+def run(prep: Prepared, seeds=20, steps=None, compiler_options=None, first_seed=0):
     """Records of `seeds` episodes (numpy): per-step arrays (seeds, steps, ...) and, once per
     SAMPLE_PERIOD_S, the joint covariance and the measurements' information summed over the
     period (seeds, samples, 2, n, n)."""
     import jax
 
-    exe, args = compiled(prep, seeds, steps, compiler_options)
+    exe, args = compiled(prep, seeds, steps, compiler_options, first_seed)
     out, covs = exe(*args)
     out = jax.tree.map(np.asarray, out)
     return out, np.asarray(covs)
@@ -428,7 +429,7 @@ def prefetch(preps, seeds, workers=1, compiler_options=None, steps=None, biggest
 
 
 def run_suite(names=None, seeds=20, model=None, allow_mismatch=False, progress=None,
-              keep_records=False, workers=0, compiler_options=None):
+              keep_records=False, workers=0, compiler_options=None, first_seed=0):
     """Run scenarios (None: every file in config/scenarios). Returns the list of result dicts
     in the order of `names` (with "records" if keep_records).
 
@@ -442,7 +443,8 @@ def run_suite(names=None, seeds=20, model=None, allow_mismatch=False, progress=N
 
     def one(i):
         t0 = time.perf_counter()
-        out, covs = run(preps[i], seeds, compiler_options=compiler_options)
+        out, covs = run(preps[i], seeds, compiler_options=compiler_options,
+                        first_seed=first_seed)
         res = evaluate(preps[i], out, covs, wall_s=time.perf_counter() - t0)
         if keep_records:
             res["records"] = out

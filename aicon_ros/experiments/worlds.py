@@ -35,6 +35,7 @@ SPLITS = {"tune": 1, "eval": 2}
 # Episode seeds of world k in split s: scenario seed = SEED_BASE * s + k (keys 1000x that).
 SEED_BASE = 100_000
 FAST = 0.9 * V_MAX  # the fastest target drawn
+JUDGED = ("d", "target_vel")  # the estimates whose honesty a drawn world's criterion judges
 # Episode lengths: few distinct ones, since each is a compiled runner of its own.
 STEP_BUCKETS = (300, 400, 600, 900, 1200)
 
@@ -367,8 +368,8 @@ def draw_world(family: Family, split: str, index: int, base: dict):
         "seed": SEED_BASE * SPLITS[split] + 1000 * f_index + index, "episode_steps": steps,
     })
     mapping["criterion"] = _merge(base["criterion"], {
-        "task_error": round((0.01 if _plain(mapping) else 0.05) * d_star, 6),
-        "window": [steps - 200, steps]})
+        "task_error": (0.01 if _plain(mapping) else 0.05) * d_star,
+        "window": [steps - 200, steps], "honest": list(JUDGED)})
     return name, mapping
 
 

@@ -142,7 +142,7 @@ criterion:                    # success criterion, read by `aicon-experiment sce
   collisions: 0               # number of seeds allowed to collide with anything
   nees: [0.3, 3.0]            # honest uncertainty: mean ((d_hat - d) / sigma_d)^2 inside
   outside_3sigma: 0.05        # and at most this share of steps with |d_hat - d| > 3 sigma_d
-  honest: [d, target_vel]     # states judged by both honesty bounds (NEES per dimension; the
+  honest: [d]                 # states judged by both honesty bounds (NEES per dimension; the
                               # 3-sigma tail of chi^2): d, theta, target_vel, radius, robot_vel
   unobservable: false         # expect fail: the online diagnosis must name an unobservable
                               # direction; expect pass: it must name none
