@@ -8,12 +8,15 @@
    process (two DDS hops and this process's executor on top; targets median <= 2 ms, p99
    <= 5 ms), also split at the subscriber's middleware receive timestamp (what the Python
    executor adds), for trigger=measurements (default) and, for comparison, trigger=timer;
-3. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
+3. unsynchronised sensors: nav_msgs/Odometry at 50 Hz and visual measurements at 30 Hz with
+   unaligned stamps, aicon_node on trigger=visual: camera stamp -> command at a subscriber
+   (targets median <= 5 ms, p99 <= 10 ms, issue 35);
+4. cold start: aicon-node process start -> first command, with an empty JAX compilation cache
    (which the node seeds from the install-time cache of `make setup`, if there is one) and with
    a warm one (target <= 5 s).
 
     .venv/bin/python benchmarks/bench_graph.py [--steps 300] [--seconds 10] [--skip-lockstep]
-        [--skip-cold] [--skip-timer] [--node-param NAME:=VALUE ...]
+        [--skip-cold] [--skip-timer] [--skip-unsync] [--node-param NAME:=VALUE ...]
 
 ``--node-param`` goes to aicon_node in the latency runs (A/B runs of node settings under one
 load).
@@ -226,6 +229,80 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
     return lat_ms
 
 
+def bench_unsynchronised(seconds, cache, logdir, node_params=()):
+    """A robot's sensors: nav_msgs/Odometry at 50 Hz and the camera's visual measurements at
+    30 Hz, each stamped at its own send time (unaligned), aicon_node on trigger=visual with
+    velocity_input=odometry; latency from the camera stamp to the command at a subscriber."""
+    from aicon_msgs.msg import VisualMeasurement, VisualMeasurementArray
+    from nav_msgs.msg import Odometry
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    ns = "/lat_unsync"
+    ctx, node, ex = make_probe("bench_unsync")
+    qos = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
+    odom_pub = node.create_publisher(Odometry, f"{ns}/velocity", qos)
+    vis_pub = node.create_publisher(VisualMeasurementArray, f"{ns}/visual_measurements", qos)
+    lat, sent = [], set()
+
+    def on_cmd(m):
+        key = (m.header.stamp.sec, m.header.stamp.nanosec)
+        if key in sent:  # commands answering a camera frame (not the watchdog's)
+            lat.append((node.get_clock().now().nanoseconds - key[0] * 1_000_000_000 - key[1])
+                       * 1e-9)
+
+    node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100)
+    cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
+           "-p", f"jax_cache_dir:={cache}", "-p", "trigger:=visual",
+           "-p", "velocity_input:=odometry", *(a for p in node_params for a in ("-p", p))]
+    n_odom = n_cam = 0
+    try:
+        with child(cmd, logdir / "latency_unsync.log") as pn:
+            spin_until(ex, lambda: (node.count_subscribers(f"{ns}/visual_measurements") > 0
+                                    and node.count_publishers(f"{ns}/cmd_vel") > 0) or pn.poll(),
+                       120, "aicon_node up")
+            t0 = time.monotonic()
+            next_odom, next_cam = t0, t0 + 0.0137  # no common phase
+            end = t0 + seconds + 1.0
+            while time.monotonic() < end:
+                now = time.monotonic()
+                if now >= next_odom:
+                    o = Odometry()
+                    o.child_frame_id = "base_link"
+                    o.twist.twist.linear.x = 0.1
+                    o.header.stamp = node.get_clock().now().to_msg()
+                    odom_pub.publish(o)
+                    n_odom += 1
+                    next_odom += 0.02
+                if now >= next_cam:
+                    a = VisualMeasurementArray()
+                    m = VisualMeasurement(object_id=0, kind=0, visible=True, bearing=0.2,
+                                          visual_angle=2 * math.asin(1 / (15 - 0.005 * n_cam)))
+                    a.measurements = [m]
+                    stamp = node.get_clock().now().to_msg()  # at capture, as a driver does
+                    a.header.stamp = m.header.stamp = stamp
+                    if now - t0 >= 1.0:  # the first second only warms up the graph
+                        sent.add((stamp.sec, stamp.nanosec))
+                    vis_pub.publish(a)
+                    n_cam += 1
+                    next_cam += 1.0 / 30.0
+                wait = min(next_odom, next_cam) - time.monotonic()
+                ex.spin_once(timeout_sec=max(0.0, min(0.005, wait)))
+            ex.spin_once(timeout_sec=0.1)
+    finally:
+        close_probe(ctx, node, ex)
+    lat_ms = np.asarray(lat) * 1e3
+    if not lat_ms.size:
+        print("unsynchronised sensors: no command answered a camera frame")
+        return lat_ms
+    print(f"unsynchronised sensors (odometry 50 Hz, camera 30 Hz, unaligned stamps), "
+          f"trigger=visual: {len(lat_ms)}/{len(sent)} camera frames answered "
+          f"({n_odom} odometry messages); latency camera stamp->command received median "
+          f"{np.median(lat_ms):.2f} ms, p99 {np.percentile(lat_ms, 99):.2f} ms, max "
+          f"{lat_ms.max():.2f} ms  [targets median <= 5 ms, p99 <= 10 ms]")
+    return lat_ms
+
+
 def bench_cold_start(cache, logdir, label):
     from aicon_msgs.msg import VisualMeasurement, VisualMeasurementArray
     from geometry_msgs.msg import TwistStamped
@@ -274,6 +351,8 @@ def main():
     ap.add_argument("--skip-lockstep", action="store_true")
     ap.add_argument("--skip-cold", action="store_true")
     ap.add_argument("--skip-timer", action="store_true")
+    ap.add_argument("--skip-unsync", action="store_true",
+                    help="skip the unsynchronised-sensor run (odometry 50 Hz, camera 30 Hz)")
     ap.add_argument("--node-param", action="append", default=[],
                     help="NAME:=VALUE for aicon_node in the latency runs (repeatable)")
     args = ap.parse_args()
@@ -294,6 +373,8 @@ def main():
         if not args.skip_lockstep:
             bench_lockstep(args.steps, cache, logdir)
         bench_latency(args.seconds, cache, logdir, "measurements", args.node_param)
+        if not args.skip_unsync:
+            bench_unsynchronised(args.seconds, cache, logdir, args.node_param)
         if not args.skip_timer:
             bench_latency(min(args.seconds, 5.0), cache, logdir, "timer", args.node_param)
     finally:

@@ -20,12 +20,15 @@
     # > 0, as the measurement noise). (read-only)
     velocity_input: twist_stamped
     # what starts a control tick: 'measurements' (a complete measurement set with one stamp; lock-
-    # step and lowest latency) or 'timer' (fixed rate on the node clock). (read-only)
+    # step and lowest latency), 'visual' (each visual measurement set; velocity and target
+    # velocity sampled at its stamp: sensors not stamped together, a robot) or 'timer' (fixed
+    # rate on the node clock). (read-only)
     trigger: measurements
-    # message type on 'velocity': 'twist_stamped' (geometry_msgs/TwistStamped, body frame) or
-    # 'odometry' (nav_msgs/Odometry: the twist, in the child frame, which must be the robot body
-    # frame; its covariance diagonal, where > 0, as the measurement noise). (read-only)
-    velocity_input: twist_stamped
+    # s of stamp, trigger 'visual': a tick's velocity is interpolated between the messages just
+    # before and after the visual stamp when both are at most this far from it, else the nearer
+    # one within it is used; none within it: the tick runs without a velocity measurement.
+    # Range [0.0001, 10].
+    velocity_max_age: 0.1
     # Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise. Range [0.1, 1000].
     # (read-only)
     rate: 20.0

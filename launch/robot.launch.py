@@ -10,8 +10,9 @@ detector publishes the target's box (sensor_msgs/RegionOfInterest) per image of 
 (sensor_msgs/CameraInfo) looking along the body x axis. aicon-vision turns the boxes into
 visual measurements; aicon_node (model e4_fov: the camera's restricted field of view) closes the
 loop on cmd_vel (TwistStamped, frame base_link; stamped:=false for a Twist base), on the
-timer trigger because the two inputs come at their own rates. Topic contract: README, "Using it
-on your robot".
+visual trigger: the two inputs come at their own rates, so each camera frame's measurements run
+a tick with the odometry sampled at the frame's stamp. Topic contract: README, "Using it on
+your robot".
 """
 
 from launch import LaunchDescription
@@ -47,7 +48,7 @@ def generate_launch_description():
     aicon = Node(
         package="aicon_ros", executable="aicon-node", name="aicon_node",
         parameters=[str(find_config("params", "aicon_node")),
-                    {"model": cfg("model"), "velocity_input": "odometry", "trigger": "timer",
+                    {"model": cfg("model"), "velocity_input": "odometry", "trigger": "visual",
                      "stamped": cfg("stamped"), "model_params.half_fov": cfg("half_fov"),
                      "model_params.d_desired": cfg("d_desired")}],
         remappings=[("velocity", cfg("odom")), ("cmd_vel", cfg("cmd_vel"))],

@@ -6,7 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from aicon_ros.messages import CAMERA, VELOCITY, VISUAL, CameraObject, VisualObject
+from aicon_ros.messages import (
+    CAMERA,
+    TARGET_VELOCITY,
+    VELOCITY,
+    VISUAL,
+    CameraObject,
+    VisualObject,
+)
 from aicon_ros.nodes.inputs import InputWatchdog, MeasurementAssembler
 from aicon_ros.nodes.runtime import channel_dicts
 
@@ -169,6 +176,64 @@ def test_optional_topics_and_partial_sets():
     meas, mask, stamp = take(a, a.pending_stamp())
     assert stamp == 100 * MS and mask["vel"] and not mask["target/theta"]
     assert mask["target/vel"] and meas["target/vel"][0] == 9.0
+
+
+def visual_trigger(max_age_ms=30):
+    """An assembler as aicon_node builds it with trigger visual (velocity held)."""
+    return MeasurementAssembler(dict(BASE, **{"target/vel": 2}), held=(VELOCITY, TARGET_VELOCITY),
+                                max_age_ns=max_age_ms * MS)
+
+
+def test_visual_trigger_interpolates_the_velocity_to_the_visual_stamp():
+    a = visual_trigger()
+    # odometry at 50 Hz (20 ms), camera at 30 Hz, stamps unaligned
+    a.add_velocity(100 * MS, 1, 1.0, 0.0, 0.2, (0.01, 0.01, 0.001))
+    a.add_velocity(120 * MS, 2, 2.0, -1.0, 0.4, (0.03, 0.01, float("nan")))
+    assert a.complete_stamp() is None  # velocity alone never completes a set
+    a.add_visual(105 * MS, 3, [target()])
+    assert a.complete_stamp() == 105 * MS and a.pending_stamp() == 105 * MS
+    meas, mask, stamp = take(a, 105 * MS)
+    assert stamp == 105 * MS and mask["vel"] and mask["target/theta"]
+    np.testing.assert_allclose(meas["vel"], [1.25, -0.25, 0.25])  # a quarter of the way
+    np.testing.assert_allclose(meas["vel:var"][:2], [0.015, 0.01])
+    assert np.isnan(meas["vel:var"][2])  # not reported on one side: not reported
+    assert not mask["target/vel"]  # never received: invalid, not invented
+
+
+def test_visual_trigger_takes_the_nearer_velocity_within_the_age_else_none():
+    a = visual_trigger(max_age_ms=30)
+    a.add_velocity(100 * MS, 1, 1.0, 0.0, 0.0)
+    a.add_visual(125 * MS, 2, [target()])  # only an older odometry, 25 ms old: used as is
+    meas, mask, _ = take(a, a.complete_stamp())
+    assert mask["vel"] and meas["vel"][0] == 1.0
+    a.add_velocity(200 * MS, 3, 3.0, 0.0, 0.0)
+    a.add_visual(160 * MS, 4, [target()])  # 60 ms after one and 40 ms before the other
+    meas, mask, stamp = take(a, a.complete_stamp())
+    assert stamp == 160 * MS and not mask["vel"] and mask["target/theta"]
+    assert a.reject_counts()[VELOCITY]["no_sample"] == 1
+    a.add_visual(180 * MS, 5, [target()])  # 20 ms before the newest: within the age, no pair
+    meas, mask, _ = take(a, a.complete_stamp())
+    assert mask["vel"] and meas["vel"][0] == 3.0
+    # held messages are not consumed: the same odometry serves the next visual set too
+    a.add_visual(190 * MS, 6, [target()])
+    meas, mask, _ = take(a, a.complete_stamp())
+    assert mask["vel"] and meas["vel"][0] == 3.0
+
+
+def test_visual_trigger_interpolates_each_channel_from_its_own_valid_samples():
+    a = visual_trigger(max_age_ms=50)
+    a.add_velocity(100 * MS, 1, 1.0, 0.0, 0.0)
+    a.add_velocity(110 * MS, 2, float("nan"), 0.0, 0.0)  # a dropped reading
+    a.add_velocity(140 * MS, 3, 5.0, 0.0, 0.0)
+    a.add_visual(120 * MS, 4, [target()])
+    meas, mask, _ = take(a, a.complete_stamp())
+    assert mask["vel"]
+    np.testing.assert_allclose(meas["vel"], [3.0, 0.0, 0.0])  # between 100 and 140 ms
+
+
+def test_visual_trigger_needs_a_topic_that_completes_sets():
+    with pytest.raises(ValueError, match="complete a set"):
+        MeasurementAssembler({"vel": 3}, required_topics=(VELOCITY,), held=(VELOCITY,))
 
 
 def test_camera_channels():

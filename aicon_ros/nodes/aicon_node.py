@@ -10,10 +10,12 @@ default; publishes the command on ``cmd_vel`` (TwistStamped, or Twist with ``sta
 ``controller:=NAME`` runs one of the paper's baselines instead of the AICON model
 (:mod:`aicon_ros.nodes.controllers`) behind the same inputs, watchdog and guard.
 
-A control tick runs when the measurement set of one stamp is complete (``trigger:=measurements``,
-the default; this is what lock-step simulation needs and gives the lowest latency; a set missing a
-topic runs after ``partial_set_timeout``), or on a timer on the node clock
-(``trigger:=timer``, follows ``use_sim_time``). Every command carries the stamp of the
+A control tick runs when the measurement set of one stamp is complete
+(``trigger:=measurements``, the default; this is what lock-step simulation needs and gives the
+lowest latency; a set missing a topic runs after ``partial_set_timeout``), on each visual
+measurement set with the velocity sampled at its stamp (``trigger:=visual``: sensors not stamped
+together, a robot), or on a timer on the node clock (``trigger:=timer``, follows
+``use_sim_time``). Every command carries the stamp of the
 measurement set it answers (sim_node's lock-step relies on it); a tick with no new measurement is
 stamped with the node clock.
 
@@ -133,8 +135,13 @@ class AiconNode(Node):
                 raise ValueError(f"required_inputs: unknown topic {t!r}, known {msgs.TOPICS}")
         limits = inp.InputLimits(self.p["max_input_speed"], self.p["max_input_yaw_rate"],
                                  self.p["max_input_angle_rate"], self.p["max_objects"])
+        # trigger visual: the sensors with their own rate and clock are sampled at each visual
+        # set's stamp instead of completing sets (inputs.py, "Held topics")
+        held = ((msgs.VELOCITY, msgs.TARGET_VELOCITY) if self.p["trigger"] == "visual"
+                else ())
         self.assembler = inp.MeasurementAssembler(
-            m.channels, self.required, limits, self.p["reset_after_out_of_order"])
+            m.channels, self.required, limits, self.p["reset_after_out_of_order"],
+            held=held, max_age_ns=int(self.p["velocity_max_age"] * 1e9))
         self._time_resets = 0
         self.watchdog = inp.InputWatchdog(
             self.p["input_timeout"], self.p["stop_speed"], self.p["stop_ticks"])
@@ -253,7 +260,7 @@ class AiconNode(Node):
             self.get_logger().warning("input stamps jumped back: source restarted its clock;"
                                       " filter reset to the prior")
             self.runtime.reset()
-        if self.p["trigger"] != "measurements":
+        if self.p["trigger"] == "timer":
             return
         stamp = self.assembler.complete_stamp()
         if stamp is not None:
@@ -394,6 +401,7 @@ class AiconNode(Node):
         """Hand the runtime-changeable node parameters to the watchdog and diagnostics."""
         self.watchdog.configure(self.p["input_timeout"], self.p["stop_speed"],
                                 self.p["stop_ticks"])
+        self.assembler.max_age_ns = int(self.p["velocity_max_age"] * 1e9)
         self.diag.set_step_bands(self.p["step_time_warn"], self.p["step_time_error"])
 
     def _on_set_parameters(self, params):

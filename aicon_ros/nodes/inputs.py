@@ -26,6 +26,15 @@ Rules (documented in docs/design.md, section "aicon_node"):
   every required topic has delivered that stamp; optional topics contribute their newest entry not
   newer than the tick's stamp. Every entry is used at most once: taken into a set, or
   discarded with the set when it is too old to act on.
+* **Held topics** (``held``; aicon_node's ``trigger: visual``: ``velocity`` and
+  ``target/velocity``, sensors with their own rate and clock): they never complete a set and
+  are not consumed; the set's stamp is that of the other required topics (the visual
+  measurements). Each of their channels is sampled at that stamp from the accepted messages
+  (:func:`sample_at`): interpolated linearly between the newest message not newer and the oldest
+  one newer than the stamp when both lie within ``max_age_ns`` of it, else the one of the two
+  nearer in stamp within ``max_age_ns``, else the channel is invalid for this tick (counted
+  ``no_sample``). An interpolated variance is the same linear blend (never smaller than the
+  smaller of the two). A sample may serve several ticks (a camera faster than the odometry).
 * **Timeout** (:class:`InputWatchdog`): no message on a required topic for ``input_timeout`` ->
   one zero command per tick until the robot has stopped (measured speed below ``stop_speed`` or
   ``stop_ticks`` zero commands), then silence; control resumes when all required inputs are fresh.
@@ -61,7 +70,9 @@ REJECT_REASONS = (
     "oversize",
     "out_of_order",
     "duplicate",
+    "no_sample",
 )
+HELD_HISTORY = 32  # messages kept per held topic (0.64 s of odometry at 50 Hz)
 
 
 @dataclass(frozen=True)
@@ -131,6 +142,49 @@ class TopicState:
     last_stamp_ns: int | None = None
 
 
+def _blend(a, b, w: float):
+    """(1 - w) * a + w * b for floats and arrays."""
+    return (1.0 - w) * np.asarray(a, dtype=np.float64) + w * np.asarray(b, dtype=np.float64)
+
+
+def sample_at(entries: dict[int, _Entry], stamp: int, max_age_ns: int) -> _Entry:
+    """One held topic's channels at ``stamp`` from its messages ``entries`` (stamp -> entry):
+    per channel, interpolated between the newest valid entry not newer than ``stamp`` and the
+    oldest valid one newer, when both are within ``max_age_ns`` of it; else the nearer of the
+    two within ``max_age_ns``; else not valid (the rule of "Held topics" above)."""
+    out = _Entry({}, {})
+    names = {n for e in entries.values() for n, ok in e.valid.items() if ok}
+    for name in names:
+        before = after = None
+        for s, e in entries.items():
+            if not e.valid.get(name):
+                continue
+            if s <= stamp:
+                if before is None or s > before:
+                    before = s
+            elif after is None or s < after:
+                after = s
+        near_b = before is not None and stamp - before <= max_age_ns
+        near_a = after is not None and after - stamp <= max_age_ns
+        if near_b and near_a and before != stamp:
+            eb, ea = entries[before], entries[after]
+            w = (stamp - before) / (after - before)
+            out.values[name] = _blend(eb.values[name], ea.values[name], w)
+            if name in eb.var or name in ea.var:  # NaN (not reported) stays NaN
+                out.var[name] = _blend(eb.var.get(name, math.nan), ea.var.get(name, math.nan), w)
+        elif near_b or near_a:
+            use = before if near_b and (not near_a or stamp - before <= after - stamp) else after
+            e = entries[use]
+            out.values[name] = e.values[name]
+            if name in e.var:
+                out.var[name] = e.var[name]
+        else:
+            out.valid[name] = False
+            continue
+        out.valid[name] = True
+    return out
+
+
 class MeasurementSet(NamedTuple):
     """One control tick's measurements, flat in the channel table's order (one array each
     crosses into the compiled step, not one per channel): ``z`` the values of every channel
@@ -149,7 +203,9 @@ class MeasurementAssembler:
 
     ``channels`` is the model's channel table (name -> size, see docs/design.md; a channel of
     size 1 is a scalar). Every set has exactly these channels in this order, invalid ones
-    zero and not valid, so the jitted step never retraces.
+    zero and not valid, so the jitted step never retraces. ``held``: required or optional
+    topics sampled at each set's stamp instead of completing sets ("Held topics" above), within
+    ``max_age_ns`` of it.
     """
 
     def __init__(
@@ -159,6 +215,8 @@ class MeasurementAssembler:
         limits: InputLimits | None = None,
         reset_after: int = 5,
         max_pending: int = 8,
+        held: tuple[str, ...] = (),
+        max_age_ns: int = 100_000_000,
     ):
         self.channels = tuple((k, int(n)) for k, n in channels.items())
         self.shapes = {k: (() if n == 1 else (n,)) for k, n in self.channels}
@@ -169,6 +227,13 @@ class MeasurementAssembler:
             offset += n
         self._size = offset
         self.required = tuple(required_topics)
+        self.held = tuple(held)
+        self.max_age_ns = int(max_age_ns)
+        # the topics whose common stamp makes a set (all required ones without held topics)
+        self.set_topics = tuple(t for t in self.required if t not in self.held)
+        if not self.set_topics:
+            raise ValueError(f"no required topic left to complete a set: required "
+                             f"{list(self.required)}, held {list(self.held)}")
         self.limits = limits or InputLimits()
         self._object_checks = _object_checks(self.limits)
         self.max_pending = max_pending
@@ -200,7 +265,8 @@ class MeasurementAssembler:
     def _store(self, topic: str, stamp: int, entry: _Entry) -> None:
         entries = self.topics[topic].entries
         entries[stamp] = entry
-        while len(entries) > self.max_pending:  # a topic nobody pairs with must not grow forever
+        keep = HELD_HISTORY if topic in self.held else self.max_pending
+        while len(entries) > keep:  # a topic nobody pairs with must not grow forever
             del entries[min(entries)]
 
     def _put(self, topic, entry, name, value, ok_range) -> None:
@@ -323,7 +389,7 @@ class MeasurementAssembler:
     def complete_stamp(self) -> int | None:
         """Newest stamp that every required topic has delivered and nobody consumed yet."""
         common = None
-        for t in self.required:
+        for t in self.set_topics:
             stamps = set(self.topics[t].entries)
             common = stamps if common is None else common & stamps
             if not common:
@@ -332,7 +398,7 @@ class MeasurementAssembler:
 
     def pending_stamp(self) -> int | None:
         """Oldest unconsumed stamp on any required topic (a set that may still complete)."""
-        stamps = [s for t in self.required for s in self.topics[t].entries]
+        stamps = [s for t in self.set_topics for s in self.topics[t].entries]
         return min(stamps) if stamps else None
 
     def _consume(self, stamp: int | None):
@@ -340,7 +406,9 @@ class MeasurementAssembler:
         answered stamp. Returns (entries, answered_stamp or None)."""
         chosen = []
         answered = None
-        for ts in self.topics.values():
+        for topic, ts in self.topics.items():
+            if topic in self.held:  # sampled at the stamp by take(), never consumed
+                continue
             usable = [s for s in ts.entries if stamp is None or s <= stamp]
             if not usable:
                 continue
@@ -349,7 +417,9 @@ class MeasurementAssembler:
             answered = s if answered is None else max(answered, s)
         cut = answered if stamp is None else stamp
         if cut is not None:
-            for ts in self.topics.values():
+            for topic, ts in self.topics.items():
+                if topic in self.held:
+                    continue
                 for s in [s for s in ts.entries if s <= cut]:
                     del ts.entries[s]
         return chosen, answered
@@ -362,6 +432,15 @@ class MeasurementAssembler:
         var = np.full(self._size, np.nan)
         valid = np.zeros(len(self.channels), dtype=bool)
         entries, answered = self._consume(stamp)
+        if self.held and answered is not None:
+            for topic in self.held:
+                ts = self.topics[topic]
+                if not ts.entries:
+                    continue
+                entry = sample_at(ts.entries, answered, self.max_age_ns)
+                if not any(entry.valid.values()):
+                    ts.counts["no_sample"] += 1
+                entries.append(entry)
         for entry in entries:
             for name, ok in entry.valid.items():
                 if ok:

@@ -42,8 +42,14 @@ NODE_PARAMS = (
       "in the child frame; its covariance diagonal, where > 0, as the measurement noise)",
       choices=("twist_stamped", "odometry"), read_only=True),
     P("trigger", "measurements", "what starts a control tick: 'measurements' (a complete "
-      "measurement set with one stamp; lock-step and lowest latency) or 'timer' (fixed rate on "
-      "the node clock)", choices=("measurements", "timer"), read_only=True),
+      "measurement set with one stamp; lock-step and lowest latency), 'visual' (each visual "
+      "measurement set, for sensors not stamped together: velocity and target velocity sampled "
+      "at its stamp, see velocity_max_age) or 'timer' (fixed rate on the node clock)",
+      choices=("measurements", "visual", "timer"), read_only=True),
+    P("velocity_max_age", 0.1, "s of stamp, trigger 'visual': the velocity (and target "
+      "velocity) of a tick is interpolated between the messages just before and after the "
+      "visual stamp when both are at most this far from it, else the nearer one within it is "
+      "used; none within it: the tick runs without that measurement", 1e-4, 10.0),
     P("rate", 20.0, "Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise",
       0.1, 1000.0, read_only=True),
     P("partial_set_timeout", 0.05, "s (wall clock): how long a measurement set may wait for its "
