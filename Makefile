@@ -24,7 +24,10 @@ ROS_DOMAIN_ID := $(shell echo $$(( $$$$ % 100 + 1 )))
 export ROS_DOMAIN_ID
 unexport ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
 
-MSG_SOURCES := msg_defs/CMakeLists.txt msg_defs/package.xml $(wildcard msg_defs/msg/*.msg)
+MSG_SOURCES := msg_defs/CMakeLists.txt msg_defs/package.xml $(wildcard msg_defs/msg/*.msg) \
+	msg_defs/cmake/wheel_include_dirs.cmake
+TF2_SOURCES := $(wildcard msg_defs/tf2_msgs/*) $(wildcard msg_defs/tf2_msgs/msg/*.msg) \
+	msg_defs/cmake/wheel_include_dirs.cmake
 PKG_SOURCES := setup.py setup.cfg package.xml resource/aicon_ros \
 	$(shell find aicon_ros sim_node config launch -type f \
 	    -not -name '*.pyc' -not -path '*/__pycache__/*' 2>/dev/null)
@@ -50,19 +53,40 @@ $(STAMPS)/requirements: requirements.txt constraints.txt $(STAMPS)/venv
 	$(PY) -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
 	touch $@
 
-# aicon_msgs: plain CMake into the venv prefix (colcon does the same on a real ROS install).
-$(STAMPS)/msgs: $(MSG_SOURCES) $(STAMPS)/requirements
+# An interface package (source dir $(1), build dir $(2)): plain CMake into the venv prefix
+# (colcon does the same on a real ROS install).
+define build_interfaces
 	@for tool in cmake c++; do command -v $$tool >/dev/null \
 	    || { echo "need $$tool (apt-get install cmake g++)"; exit 1; }; done
-	mkdir -p $(MSG_BUILD); gen=$$(command -v ninja >/dev/null && echo Ninja || echo "Unix Makefiles"); \
-	cmake -S msg_defs -B $(MSG_BUILD) -G "$$gen" -Wno-dev \
+	mkdir -p $(2); gen=$$(command -v ninja >/dev/null && echo Ninja || echo "Unix Makefiles"); \
+	cmake -S $(1) -B $(2) -G "$$gen" -Wno-dev \
 	    -DCMAKE_INSTALL_PREFIX=$(VENV_ABS) -DPython3_EXECUTABLE=$(VENV_ABS)/bin/python \
-	    -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF > $(MSG_BUILD).configure.log 2>&1 \
-	    || { cat $(MSG_BUILD).configure.log; exit 1; }
-	cmake --build $(MSG_BUILD) --parallel 2 > $(MSG_BUILD).build.log 2>&1 \
-	    || { tail -50 $(MSG_BUILD).build.log; exit 1; }
-	cmake --install $(MSG_BUILD) > $(MSG_BUILD).install.log
+	    -DCMAKE_BUILD_TYPE=Release -DBUILD_TESTING=OFF > $(2).configure.log 2>&1 \
+	    || { cat $(2).configure.log; exit 1; }
+	cmake --build $(2) --parallel 2 > $(2).build.log 2>&1 \
+	    || { tail -50 $(2).build.log; exit 1; }
+	cmake --install $(2) > $(2).install.log
+endef
+
+$(STAMPS)/msgs: $(MSG_SOURCES) $(STAMPS)/requirements
+	$(call build_interfaces,msg_defs,$(MSG_BUILD))
 	touch $@
+
+# tf2_msgs/msg/TFMessage (/tf, /tf_static) only where no tf2_msgs is installed (the wheels have
+# none); one without our marker file is the system's and always wins.
+TF2_CHECK := import importlib.util as u, os, sys; s = u.find_spec("tf2_msgs"); \
+	sys.exit(0 if s is None or os.path.exists(os.path.join(sys.prefix, "share", "tf2_msgs", \
+	"aicon_ros_fallback")) else 1)
+$(STAMPS)/tf2_msgs: $(TF2_SOURCES) $(STAMPS)/requirements
+	@if $(PY) -c '$(TF2_CHECK)'; then \
+	    echo "tf2_msgs: none installed (or ours): building msg_defs/tf2_msgs"; \
+	    $(MAKE) --no-print-directory _tf2_build; \
+	else echo "tf2_msgs: the installed one is used"; fi
+	touch $@
+
+.PHONY: _tf2_build
+_tf2_build:
+	$(call build_interfaces,msg_defs/tf2_msgs,build/tf2_msgs)
 
 # The venv is the ROS prefix, for hand use too: `source .venv/bin/activate` alone must do (like
 # `source install/setup.bash`). The activate script prepends the venv to AMENT_PREFIX_PATH (for
@@ -82,7 +106,8 @@ $(STAMPS)/rosprefix: $(STAMPS)/venv Makefile
 # Stale build/lib would resurrect deleted modules, hence its removal first.
 # ROS-style executables: pip puts console scripts into .venv/bin; lib/aicon_ros/ gets links to
 # them, the place where `ros2 run` / launch_ros look on a real install.
-$(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs $(STAMPS)/rosprefix
+$(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs \
+	$(STAMPS)/tf2_msgs $(STAMPS)/rosprefix
 	rm -rf build/lib build/bdist.* aicon_ros.egg-info
 	$(PY) -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
 	    --force-reinstall .

@@ -50,11 +50,15 @@
     # cmd_vel type: TwistStamped (true) or geometry_msgs/Twist (false; in lockstep an unstamped
     # command answers the current step). (read-only)
     stamped: true
-    # frame of ground truth (nav_msgs/Odometry) and parent of the TF. (read-only)
+    # frame of ground truth (nav_msgs/Odometry) and root of the TF tree. (read-only)
     world_frame: world
-    # robot body frame: frame_id of the measurements, child of the TF. (read-only)
+    # robot body frame: frame_id of the measurements, child of odom_frame in the TF. (read-only)
     base_frame: base_link
-    # publish /tf world -> base_link every step (only when tf2_msgs is installed). (read-only)
+    # odometry frame: /tf world_frame -> odom_frame -> base_frame. (read-only)
+    odom_frame: odom
+    # publish /tf world_frame -> odom_frame -> base_frame every step (odom -> base_link: dead
+    # reckoning of the velocity sensor's readings; world -> odom: the rest, so world -> base_link
+    # is the ground truth) and /tf_static base_frame -> camera_frame (optical axes). (read-only)
     publish_tf: true
     # publish ground_truth/markers (visualization_msgs/MarkerArray in world_frame: robot, target,
     # obstacles with their radii) every step. (read-only)

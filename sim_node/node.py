@@ -7,9 +7,13 @@ Publishes (relative names, docs/design.md), every step, all stamped with the sim
 ``velocity`` (TwistStamped, ``base_frame``), ``visual_measurements``, ``camera_measurements``
 (E5) and ``target/velocity`` (E3), each only when its sensor is enabled in the scenario;
 ``ground_truth/markers`` (visualization_msgs/MarkerArray in ``world_frame``: robot, target,
-obstacles with their radii; :mod:`aicon_ros.markers`); ``/tf`` world → base_link when
-tf2_msgs is installed; with ``camera:=true`` a virtual pinhole camera's ``camera/camera_info``
-and ``camera/detection`` (the input of ``aicon-vision``); ``episode_end`` (std_msgs/UInt64, the
+obstacles with their radii; :mod:`aicon_ros.markers`); ``/tf`` ``world_frame`` →
+``odom_frame`` → ``base_frame`` (odom → base_link: dead reckoning of the velocity sensor's
+readings, the true body velocity where none is delivered; world → odom: the rest, so world →
+base_link is the ground truth; :mod:`aicon_ros.frames`) and ``/tf_static`` ``base_frame`` →
+``camera_frame`` (the camera at the body origin looking along body x, optical axes); with
+``camera:=true`` a virtual pinhole camera's ``camera/camera_info`` and ``camera/detection``
+(the input of ``aicon-vision``); ``episode_end`` (std_msgs/UInt64, the
 episode index, reliable + transient local) after ``episode_steps`` steps, preceded by
 ``episode_stats`` (diagnostic_msgs/DiagnosticStatus, reliable + transient local): the node's own
 count of the episode (keys ``episode``, ``steps``, ``first_stamp_ns``, ``dt_ns`` and the
@@ -76,8 +80,9 @@ from sensor_msgs.msg import CameraInfo, RegionOfInterest
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from aicon_ros import markers
+from aicon_ros import frames, markers
 from aicon_ros import messages as msgs
+from aicon_ros.frames import PlanarOdometry
 from aicon_ros.params import ParamSpec, check_specs, declare_params
 from aicon_ros.vision import Pinhole
 from sim_node.runtime import SimCore
@@ -86,8 +91,11 @@ from sim_node.scenario import load_scenario, resolve_scenario_path
 try:
     from geometry_msgs.msg import TransformStamped
     from tf2_msgs.msg import TFMessage
-except ImportError:  # /tf only when tf2_msgs is installed
+except ImportError:  # /tf only when tf2_msgs is installed (make builds it where it is missing)
     TFMessage = None
+
+# The optical frame (z forward, x right, y down) of a camera looking along body x: (x, y, z, w).
+OPTICAL_ROTATION = (-0.5, 0.5, -0.5, 0.5)
 
 P = ParamSpec
 SIM_PARAMS = (
@@ -121,7 +129,10 @@ SIM_PARAMS = (
     P("stamped", True, "cmd_vel is TwistStamped (true) or Twist (false)", read_only=True),
     P("world_frame", "world", "frame of ground truth and TF parent", read_only=True),
     P("base_frame", "base_link", "robot body frame (measurements, TF child)", read_only=True),
-    P("publish_tf", True, "publish /tf world -> base_link (when tf2_msgs is installed)",
+    P("odom_frame", "odom", "odometry frame: /tf world_frame -> odom_frame -> base_frame",
+      read_only=True),
+    P("publish_tf", True, "publish /tf world_frame -> odom_frame -> base_frame every step (odom: "
+      "dead reckoning of the velocity sensor) and /tf_static base_frame -> camera_frame",
       read_only=True),
     P("publish_markers", True, "publish ground_truth/markers (visualization_msgs/MarkerArray in "
       "world_frame: robot, target, obstacles with their radii) every step", read_only=True),
@@ -224,11 +235,24 @@ class SimNode(Node):
         self._robot_radius = float(prm.robot.radius)
         self.stats_pub = self.create_publisher(DiagnosticStatus, "episode_stats", latched)
         self.tf_pub = None
+        self._odom = PlanarOdometry()
+        self._odom_step = None  # (episode, k, body velocity) of the step last published
         if self.p["publish_tf"]:
             if TFMessage is None:
                 self.get_logger().info("tf2_msgs not installed: no /tf")
             else:
-                self.tf_pub = self.create_publisher(TFMessage, "/tf", qos)
+                # tf2's broadcaster QoS: /tf reliable depth 100; /tf_static latched, depth 1
+                self.tf_pub = self.create_publisher(
+                    TFMessage, "/tf", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+                self.tf_static_pub = self.create_publisher(TFMessage, "/tf_static", QoSProfile(
+                    depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL))
+                cam = TransformStamped()
+                msgs.set_header(cam.header, self.core.now_ns, self.p["base_frame"])
+                cam.child_frame_id = self.p["camera_frame"]
+                r = cam.transform.rotation
+                r.x, r.y, r.z, r.w = OPTICAL_ROTATION
+                self.tf_static_pub.publish(TFMessage(transforms=[cam]))
         typ = COMMAND_TYPES[self.core.actuation]
         if self.core.actuation == "velocity" and not self.p["stamped"]:
             typ = Twist
@@ -394,12 +418,35 @@ class SimNode(Node):
                                   float(tr["target_radius"]), obstacles)
             self.markers_pub.publish(arr)
         if self.tf_pub is not None:
-            tf = TransformStamped()
-            msgs.set_header(tf.header, ns, wf)
-            tf.child_frame_id = bf
-            tf.transform.translation.x, tf.transform.translation.y = x, y
-            msgs.set_yaw(tf.transform.rotation, yaw)
-            self.tf_pub.publish(TFMessage(transforms=[tf]))
+            body_vel = (c * vw[0] + s * vw[1], -s * vw[0] + c * vw[1], vw[2])
+            odom = self._odometry(body_vel)
+            world_odom = frames.compose((x, y, yaw), frames.inverse(odom))
+            tfs = []
+            for parent, child, pose in ((wf, self.p["odom_frame"], world_odom),
+                                        (self.p["odom_frame"], bf, odom)):
+                tf = TransformStamped()
+                msgs.set_header(tf.header, ns, parent)
+                tf.child_frame_id = child
+                tf.transform.translation.x, tf.transform.translation.y = pose[0], pose[1]
+                msgs.set_yaw(tf.transform.rotation, pose[2])
+                tfs.append(tf)
+            self.tf_pub.publish(TFMessage(transforms=tfs))
+
+    def _odometry(self, true_body_vel):
+        """The odometry pose of the current step: identity at an episode's step 0, else the
+        last one advanced by the previous step's velocity reading (its true body velocity
+        where the sensor delivered none) over dt."""
+        meas, mask, _ = self.core.last
+        k, episode = self.core.k, self.core.episode
+        prev = self._odom_step
+        if k == 0 or prev is None or prev[0] != episode:
+            self._odom.reset()
+        elif prev[1] == k - 1:
+            self._odom.advance(prev[2], self.core.dt_ns * 1e-9)
+        measured = "vel" in meas and bool(mask.get("vel", False))
+        self._odom_step = (episode, k, np.asarray(meas["vel"], dtype=float) if measured
+                           else np.asarray(true_body_vel, dtype=float))
+        return self._odom.pose
 
     def _publish_measurements(self):
         meas, mask, _ = self.core.last

@@ -117,3 +117,21 @@ def test_every_type_round_trips_between_two_processes(ros_probe):
         expected = fill_message(cls, seed=7)
         assert received[name] == expected, name
         assert message_to_dict(received[name]) == message_to_dict(expected), name
+
+
+def test_tf2_msgs_has_the_standard_type_hash():
+    # Where the install lacked tf2_msgs, make built msg_defs/tf2_msgs: its TFMessage must hash
+    # as the real one (rosbags' Jazzy store carries the standard definitions), or /tf would
+    # not match real tf2 nodes.
+    import json
+
+    from rosbags.typesys import Stores, get_typestore
+
+    require_rclpy()
+    from ament_index_python.packages import get_package_share_directory
+
+    share = get_package_share_directory("tf2_msgs")
+    with open(os.path.join(share, "msg", "TFMessage.json")) as f:
+        hashes = {h["type_name"]: h["hash_string"] for h in json.load(f)["type_hashes"]}
+    standard = get_typestore(Stores.ROS2_JAZZY).hash_rihs01("tf2_msgs/msg/TFMessage")
+    assert hashes["tf2_msgs/msg/TFMessage"] == standard

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from bagutil import STEP_NS, synthetic_run, twist_stamped, visual_array
+from bagutil import STEP_NS, header, synthetic_run, twist_stamped, visual_array
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -347,3 +347,41 @@ def test_cli_info_repair_export(run_bag, tmp_path, capsys):
     assert cli.main(['export', str(path), '/cmd_vel', '-o', str(out)]) == 0
     assert out.exists()
     assert cli.main(['info', str(tmp_path / 'nope')]) == 1
+
+
+def _tf_message(ts, stamps):
+    tfm = ts.types['tf2_msgs/msg/TFMessage']
+    tst = ts.types['geometry_msgs/msg/TransformStamped']
+    tr = ts.types['geometry_msgs/msg/Transform']
+    v3, quat = ts.types['geometry_msgs/msg/Vector3'], ts.types['geometry_msgs/msg/Quaternion']
+    return tfm(transforms=[tst(header=header(ts, t, 'world'), child_frame_id='odom',
+                               transform=tr(translation=v3(x=1.0, y=2.0, z=0.0),
+                                            rotation=quat(x=0.0, y=0.0, z=0.0, w=1.0)))
+                           for t in stamps])
+
+
+@pytest.mark.parametrize('little_endian', [True, False])
+def test_tf_log_time_is_its_first_transforms_stamp(ts, little_endian):
+    from aicon_ros.bag.writer import stamp_offset
+
+    assert stamp_offset(ts, 'tf2_msgs/msg/TFMessage') == 8  # after the sequence length
+    assert stamp_offset(ts, 'nav_msgs/msg/Odometry') == 4
+    assert stamp_offset(ts, 'std_msgs/msg/UInt64') is None
+    assert stamp_offset(ts, 'std_msgs/msg/Float64MultiArray') is None  # a sequence, no stamps
+    t = 1_700_000_000_123_456_789
+    raw = ts.serialize_cdr(_tf_message(ts, [t, t + 5]), 'tf2_msgs/msg/TFMessage',
+                           little_endian=little_endian)
+    assert header_stamp_ns(raw, 8) == t and log_time_ns(raw, 8, 5) == t
+    empty = ts.serialize_cdr(_tf_message(ts, []), 'tf2_msgs/msg/TFMessage',
+                             little_endian=little_endian)
+    assert header_stamp_ns(empty, 8) is None and log_time_ns(empty, 8, 5) == 5
+
+
+def test_tf_topics_are_recorded_whatever_the_selection():
+    from aicon_ros.bag.recorder import TopicSelection
+
+    sel = TopicSelection(['/cmd_vel:geometry_msgs/msg/TwistStamped'])
+    assert sel('/tf') and sel('/tf_static') and not sel('/other')
+    assert sel.typed['/tf_static'] == 'tf2_msgs/msg/TFMessage'
+    assert not TopicSelection(['/cmd_vel'], tf=False)('/tf')
+    assert not TopicSelection(['/cmd_vel'], exclude='^/tf')('/tf_static')

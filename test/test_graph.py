@@ -40,6 +40,51 @@ def test_lockstep_episode_reaches_and_holds_desired_distance(tmp_path):
     assert (out / "run.png").stat().st_size > 10_000
     assert (out / "bag" / "metadata.yaml").exists(), text
     assert f"plot {out / 'run.png'}" in text
+    markers_resolve_through_recorded_tf(out / "bag")
+
+
+def markers_resolve_through_recorded_tf(bag):
+    """The bag's /tf and /tf_static (read with rosbags) take aicon_node's markers from base_link
+    into the world exactly where the ground-truth robot pose puts them (1 mm), at every stamp;
+    the camera's static frame hangs below base_link."""
+    from rosbags.highlevel import AnyReader
+
+    from aicon_ros.frames import TfBuffer
+
+    tf, robot, markers, n_static = TfBuffer(), {}, [], 0
+    with AnyReader([bag]) as reader:
+        topics = {c.topic for c in reader.connections}
+        assert {"/tf", "/tf_static"} <= topics, topics
+        for conn, _, raw in reader.messages():
+            if conn.topic in ("/tf", "/tf_static", "/ground_truth/robot", "/aicon/markers"):
+                msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic in ("/tf", "/tf_static"):
+                n = tf.add_message(msg, static=conn.topic == "/tf_static")
+                n_static += n if conn.topic == "/tf_static" else 0
+            elif conn.topic == "/ground_truth/robot":
+                robot[msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec] = msg.pose.pose
+            elif conn.topic == "/aicon/markers":
+                markers.extend(m for m in msg.markers if m.header.frame_id == "base_link"
+                               and m.action == 0)
+    assert n_static >= 1 and tf.edges["camera_optical"].parent == "base_link"
+    assert tf.edges["base_link"].parent == "odom" and tf.edges["odom"].parent == "world"
+    assert len(markers) >= 300
+    errors = []
+    for m in markers:
+        stamp = m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        local = (m.pose.position.x, m.pose.position.y, m.pose.position.z)
+        world = tf.transform_point("world", "base_link", stamp, local)
+        pose = robot[stamp]
+        yaw = 2 * np.arctan2(pose.orientation.z, pose.orientation.w)
+        c, s = np.cos(yaw), np.sin(yaw)
+        truth = (pose.position.x + c * local[0] - s * local[1],
+                 pose.position.y + s * local[0] + c * local[1])
+        errors.append(np.hypot(world[0] - truth[0], world[1] - truth[1]))
+    assert max(errors) < 1e-3, max(errors)
+    # the optical axis (camera z) is the body's x axis
+    axis = (tf.transform_point("base_link", "camera_optical", stamp, (0, 0, 1))
+            - tf.transform_point("base_link", "camera_optical", stamp, (0, 0, 0)))
+    np.testing.assert_allclose(axis, [1, 0, 0], atol=1e-12)
 
 
 def test_two_robots_under_namespaces_in_one_graph(tmp_path):

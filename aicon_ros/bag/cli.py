@@ -25,6 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument('-a', '--all', action='store_true', help='record all topics (default)')
     rec.add_argument('-e', '--regex', help='record topics matching this regex')
     rec.add_argument('-x', '--exclude', help='do not record topics matching this regex')
+    rec.add_argument('--no-tf', action='store_true',
+                     help='do not add /tf and /tf_static (recorded by default, whatever the '
+                     'selection)')
     rec.add_argument('--no-compress', action='store_true', help='uncompressed chunks')
     rec.add_argument('--flush-interval', type=float, default=1.0,
                      help='close and flush a chunk at least this often, s (bounds SIGKILL loss)')

@@ -3,8 +3,8 @@
 - Raw (serialized) subscriptions: messages go to disk as received, never deserialized. The log
   time is read from the bytes: for a Header-first (or Time-first, e.g. /clock) type the stamp is
   the int32 sec + uint32 nanosec right after the 4-byte CDR encapsulation header
-  (`writer.header_stamp_ns`); other types (or a zero stamp) get the receive time on the node
-  clock, i.e. simulated time under `use_sim_time`.
+  (`writer.header_stamp_ns`; /tf: its first transform's); other types (or a zero stamp) get
+  the receive time on the node clock, i.e. simulated time under `use_sim_time`.
 - Typed names (`TOPIC:TYPE`) are subscribed at start, before any publisher exists, so nothing
   a later publisher sends is missed. Topic discovery on a steady-clock timer adds every topic
   that matches the selection (names, regex, all) and has exactly one type on the graph, whether
@@ -35,6 +35,11 @@ from .writer import BagWriter, header_stamp_ns, make_qos, normalize_type
 _INFINITE_NS = 2**63 - 1
 # Every node publishes these; recorded only when named.
 NOISE_TOPICS = ('/rosout', '/parameter_events')
+# Recorded by default whatever the selection (unless --no-tf or excluded): without them no
+# viewer can relate the frames of a bag's topics. Subscribed at start, /tf_static reliable and
+# transient local (static broadcasters publish once, latched: a volatile reader misses it).
+TF_TOPICS = {'/tf': 'tf2_msgs/msg/TFMessage', '/tf_static': 'tf2_msgs/msg/TFMessage'}
+LATCHED_TOPICS = ('/tf_static',)
 
 
 def qos_from_rclpy(profile) -> object:
@@ -96,7 +101,7 @@ class TopicSelection:
     """Which topics to record: explicit names (optionally typed), a regex, or all; minus an
     exclude regex. Typed names (`TOPIC:TYPE`) are subscribed at once, before any publisher."""
 
-    def __init__(self, names=(), regex=None, exclude=None, record_all=False):
+    def __init__(self, names=(), regex=None, exclude=None, record_all=False, tf=True):
         self.typed: dict[str, str] = {}
         self.names: set[str] = set()
         for item in names:
@@ -107,6 +112,11 @@ class TopicSelection:
         self.regex = re.compile(regex) if regex else None
         self.exclude = re.compile(exclude) if exclude else None
         self.record_all = record_all or (not self.names and self.regex is None)
+        if tf:
+            for name, msgtype in TF_TOPICS.items():
+                if self.exclude is None or not self.exclude.search(name):
+                    self.names.add(name)
+                    self.typed.setdefault(name, msgtype)
 
     def __call__(self, topic: str) -> bool:
         if self.exclude is not None and self.exclude.search(topic):
@@ -202,6 +212,10 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
             listen before the publisher exists; over loopback with depth 1000 best effort
             loses nothing at the graph's rates (tested by counts).
             """
+            if topic in LATCHED_TOPICS:
+                return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=qos_depth,
+                                  reliability=ReliabilityPolicy.RELIABLE,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             offered = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
             reliable = bool(offered) and all(
                 q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
@@ -288,7 +302,8 @@ def make_recorder_node(writer: BagWriter, selection: TopicSelection, *, qos_dept
                 self.first_receive[topic] = now
                 if topic not in writer.topics:  # subscribed before its first publisher
                     self._add_to_bag(topic)
-            stamp = header_stamp_ns(data) if writer.has_stamp(topic) else None
+            offset = writer.stamp_offset(topic)
+            stamp = header_stamp_ns(data, offset) if offset else None
             if stamp is None:
                 stamp = self.get_clock().now().nanoseconds
             writer.write(topic, stamp, data)
@@ -374,7 +389,8 @@ def main(args, ros_args: list[str]) -> int:
         print(f'aicon-bag record: error: {output} exists already', file=sys.stderr)
         return 1
     try:
-        selection = TopicSelection(args.topics, args.regex, args.exclude, args.all)
+        selection = TopicSelection(args.topics, args.regex, args.exclude, args.all,
+                                   tf=not args.no_tf)
     except re.error as exc:
         print(f'aicon-bag record: error: bad regex: {exc}', file=sys.stderr)
         return 1

@@ -7,7 +7,8 @@ What it adds to rosbags:
 - real offered QoS profiles per topic;
 - chunks closed at least every `flush_interval_s` and flushed to disk, so a recorder killed
   with SIGKILL loses at most that much (see `repair.py`);
-- the log-time rule: header stamp where there is one, else the receive time (`log_time_ns`).
+- the log-time rule: header stamp where there is one (or the first element's of a leading
+  sequence of stamped messages: /tf), else the receive time (`log_time_ns`).
 Pure Python, no rclpy.
 """
 
@@ -53,26 +54,51 @@ def stamp_first(typestore: Typestore, msgtype: str) -> bool:
     return isinstance(sub, str) and sub in _STAMP_FIRST_TYPES
 
 
-def header_stamp_ns(data: bytes | memoryview) -> int | None:
-    """Stamp of a Header-first (or Time-first) CDR message without deserializing it.
+def stamp_offset(typestore: Typestore, msgtype: str) -> int | None:
+    """Byte offset of the stamp the log time is read from: 4 for a Header-first (or
+    Time-first) type; 8 for a type whose first field is a sequence of such messages (its first
+    element's stamp, after the uint32 length: tf2_msgs/TFMessage, MarkerArray); else None."""
+    if stamp_first(typestore, msgtype):
+        return 4
+    fields = typestore.get_msgdef(msgtype).fields
+    if not fields:
+        return None
+    _, (kind, sub) = fields[0]
+    if kind.name != 'SEQUENCE':
+        return None
+    (inner_kind, inner), _bound = sub
+    if inner_kind.name == 'NAME' and stamp_first(typestore, inner):
+        return 8
+    return None
+
+
+def header_stamp_ns(data: bytes | memoryview, offset: int = 4) -> int | None:
+    """Stamp of a Header-first (or Time-first) CDR message without deserializing it; with
+    ``offset`` 8, of the first element of a leading sequence of such messages.
 
     Layout: 4 bytes encapsulation header (byte 1: 0x01 little endian, 0x00 big endian), then
-    int32 sec and uint32 nanosec at CDR offset 0 (4-aligned, so no padding). Returns None for a
-    zero or invalid stamp, so the caller falls back to the receive time.
+    int32 sec and uint32 nanosec at CDR offset 0 (4-aligned, so no padding); for a sequence its
+    uint32 length first (0: no stamp). Returns None for a zero or invalid stamp, so the caller
+    falls back to the receive time.
     """
-    if len(data) < 12:
+    if len(data) < offset + 8:
         return None
-    fmt = _TIME_LE if data[1] & 1 else _TIME_BE
-    sec, nsec = fmt.unpack_from(data, 4)
+    little = bool(data[1] & 1)
+    fmt = _TIME_LE if little else _TIME_BE
+    if offset == 8 and struct.unpack_from('<I' if little else '>I', data, 4)[0] == 0:
+        return None
+    sec, nsec = fmt.unpack_from(data, offset)
     if sec < 0 or nsec >= 1_000_000_000 or (sec == 0 and nsec == 0):
         return None
     return sec * 1_000_000_000 + nsec
 
 
-def log_time_ns(data: bytes | memoryview, has_stamp: bool, receive_time_ns: int) -> int:
-    """The log-time rule: header stamp where the type has one and it is set, else receive time."""
+def log_time_ns(data: bytes | memoryview, has_stamp: bool | int | None,
+                receive_time_ns: int) -> int:
+    """The log-time rule: the stamp where the type has one (``has_stamp``: True or the offset
+    :func:`stamp_offset` gives) and it is set, else the receive time."""
     if has_stamp:
-        stamp = header_stamp_ns(data)
+        stamp = header_stamp_ns(data, 4 if has_stamp is True else has_stamp)
         if stamp is not None:
             return stamp
     return receive_time_ns
@@ -149,7 +175,7 @@ class BagWriter:
         for key, value in (custom_data or {}).items():
             self._writer.set_custom_data(key, str(value))
         self._connections: dict[str, Connection] = {}
-        self._has_stamp: dict[str, bool] = {}
+        self._has_stamp: dict[str, int | None] = {}  # topic -> stamp offset
         self.counts: dict[str, int] = {}
         self.total = 0  # messages written, all topics
         self._open = False
@@ -225,18 +251,22 @@ class BagWriter:
             conn = self._writer.add_connection(
                 topic, msgtype, typestore=self.typestore, offered_qos_profiles=list(qos)
             )
-            self._has_stamp[topic] = stamp_first(self.typestore, msgtype)
+            self._has_stamp[topic] = stamp_offset(self.typestore, msgtype)
         else:
             conn = self._writer.add_connection(
                 topic, msgtype, msgdef=msgdef, rihs01=rihs01 or '', offered_qos_profiles=list(qos)
             )
             known = msgtype in self.typestore.fielddefs
-            self._has_stamp[topic] = known and stamp_first(self.typestore, msgtype)
+            self._has_stamp[topic] = stamp_offset(self.typestore, msgtype) if known else None
         self._connections[topic] = conn
         self.counts[topic] = 0
         return conn
 
     def has_stamp(self, topic: str) -> bool:
+        return self._has_stamp[topic] is not None
+
+    def stamp_offset(self, topic: str) -> int | None:
+        """Where the topic's log time is read from (:func:`stamp_offset`; None: receive time)."""
         return self._has_stamp[topic]
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:

@@ -180,7 +180,7 @@ def graph_topics(sc, namespace="", stamped=True):
     try:
         import tf2_msgs.msg  # noqa: F401 - sim_node publishes /tf only when it is installed
 
-        topics.append(("/tf", "tf2_msgs/msg/TFMessage"))
+        topics += [("/tf", "tf2_msgs/msg/TFMessage"), ("/tf_static", "tf2_msgs/msg/TFMessage")]
     except ImportError:
         pass
     return topics
