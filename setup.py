@@ -20,6 +20,8 @@ CONSOLE_SCRIPTS = [
     "aicon-experiment = aicon_ros.experiments.cli:main",
     "aicon-train = aicon_ros.baselines.train:main",
     "aicon-vision = aicon_ros.nodes.vision_node:main",
+    "aicon-param = aicon_ros.tools.param:main",
+    "aicon-lifecycle = aicon_ros.tools.lifecycle:main",
 ]
 
 

@@ -12,6 +12,10 @@
     # sigma_explore, k_lon, sigma_soft, k_yaw; read-only; defaults per baseline from
     # aicon_ros/baselines/hand.py DEFAULT_POLICY, so not set here). (read-only)
     controller: aicon
+    # a managed (lifecycle) node: starts unconfigured and is configured, activated, deactivated,
+    # cleaned up and shut down through the standard lifecycle services (aicon-lifecycle); false: a
+    # plain node, commanding from the start. (read-only)
+    managed: false
     # AICON model: a name from config/models/ (base, no_r3, no_r4, extensions) or a path to a model
     # YAML. (read-only)
     model: base

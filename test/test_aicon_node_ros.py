@@ -12,7 +12,7 @@ import tempfile
 import time
 
 import pytest
-from rosenv import require_rclpy, ros_node, script, spawn, wait_for
+from rosenv import require_rclpy, ros_env, ros_node, script, spawn, wait_for
 
 rclpy = require_rclpy()
 
@@ -327,3 +327,48 @@ def test_wheel_commands_with_diffdrive_model(tmp_path):
         # no velocity-command publisher for a wheel model
         assert probe.node.count_publishers(f"{ns}/cmd_vel") == 0
         wait_for(lambda: proc.poll() is None, 1.0)
+
+
+def test_param_tool_lists_gets_sets_and_dumps_a_running_node(base_node, capsys, tmp_path):
+    # aicon-param (what `ros2 param` does) against the plain node; its main() in this
+    # process, the console script itself once
+    import subprocess
+
+    import yaml
+
+    from aicon_ros.tools import param
+
+    _, _, _, ns = base_node
+    node = f"{ns}/aicon_node"
+
+    def run(*args):
+        capsys.readouterr()
+        code = param.main(list(args))
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    code, out, _ = run("list", node)
+    assert code == 0 and {"input_timeout", "model_params.d_desired", "use_sim_time"} <= set(
+        out.split())
+    proc = subprocess.run([script("aicon-param"), "get", node, "stop_ticks"], env=ros_env(),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.strip() == "5", proc.stderr
+    code, out, err = run("set", node, "model_params.gain", "[6, 6, 1.5]")
+    assert code == 0, err
+    code, out, _ = run("get", node, "model_params.gain")
+    assert yaml.safe_load(out) == [6.0, 6.0, 1.5]
+    for name, value, reason in (("model_params.dt", "0.1", "read-only"),
+                                ("input_timeout", "-1", "out of range"),
+                                ("model_params.gain", "[1, 2]", "2 values, expected 3")):
+        code, _, err = run("set", node, name, value)
+        assert code == 1 and reason in err and len(err.strip().splitlines()) == 1, err
+    code, _, err = run("get", node, "no_such_parameter")
+    assert code == 1 and "no parameter 'no_such_parameter'" in err
+    code, _, err = run("get", "/nobody/here", "x", "--timeout", "0.5")
+    assert code == 1 and "not available" in err, err
+    out_file = tmp_path / "dump.yaml"
+    code, _, err = run("dump", node, "-o", str(out_file))
+    assert code == 0, err
+    dumped = yaml.safe_load(out_file.read_text())[node]["ros__parameters"]
+    assert dumped["model_params"]["gain"] == [6.0, 6.0, 1.5] and dumped["stop_ticks"] == 5
+    assert dumped["input_timeout"] == 0.3 and dumped["model"] == "base"

@@ -50,6 +50,7 @@ from geometry_msgs.msg import AccelStamped, Point, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import Marker, MarkerArray
@@ -63,6 +64,7 @@ from aicon_ros.nodes.controllers import baseline_runtime, controller_model
 from aicon_ros.nodes.diagnostics import NodeDiagnostics, to_msg
 from aicon_ros.nodes.params import (
     MODEL_PREFIX,
+    NODE_PARAM_BY_NAME,
     NODE_PARAMS,
     POLICY_PREFIX,
     check_changes,
@@ -75,7 +77,7 @@ from aicon_ros.nodes.params import (
     validate_node_set,
 )
 from aicon_ros.nodes.runtime import ControllerRuntime, host_defaults, process_age_s
-from aicon_ros.params import declare_params
+from aicon_ros.params import check_specs, declare_params, descriptor
 
 # Message type per measurement topic and per command (actuation).
 INPUT_TYPES = {msgs.VELOCITY: TwistStamped, msgs.VISUAL: VisualMeasurementArray,
@@ -84,27 +86,47 @@ COMMAND_TYPES = {"velocity": TwistStamped, "acceleration": AccelStamped,
                  "diffdrive": WheelCommandStamped}
 
 
-class AiconNode(Node):
-    """The controller node. ``AiconNode(**node_kwargs)`` (rclpy Node keyword arguments);
-    raises ValueError on invalid start-up parameters."""
+class AiconController:
+    """What the plain and the managed node share: parameters, the compiled tick, intake,
+    ticks and outputs. :meth:`_declare_node_params` in the constructor; :meth:`_configure`
+    builds the rest (compile, publishers, subscriptions, timers), :meth:`_teardown` destroys
+    it; commands go out only while :attr:`_commanding`."""
 
-    def __init__(self, **node_kwargs):
-        node_kwargs.setdefault("node_name", "aicon_node")
-        super().__init__(**node_kwargs)
-        t_start = time.perf_counter()
-        self.p = declare_params(self, NODE_PARAMS)
+    _commanding = False
+    _declaring = False  # rclpy runs the set-parameter callbacks for declarations too
+    model = None  # None: not configured (the managed node before configure / after cleanup)
+
+    def _declare_node_params(self):
+        self.p = declare_params(self, NODE_PARAMS)  # before the callbacks: nothing to log
         reason = validate_node_set(self.p)
         if reason:
             raise ValueError(reason)
+        self._staged = ({}, {})  # validated by the on-set callback, applied by the post-set one
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
 
+    def _declare_once(self, name, default, descriptor):
+        """A parameter's value, declared on the first configure (kept over a cleanup)."""
+        if self.has_parameter(name):
+            return self.get_parameter(name).value
+        self._declaring = True
+        try:
+            return self.declare_parameter(name, default, descriptor).value
+        finally:
+            self._declaring = False
+
+    def _configure(self):
+        """Model, compiled tick, intake, publishers, subscriptions, timers; ValueError on
+        invalid parameters."""
+        t_start = time.perf_counter()
         # ---- model, its params and the compiled tick (before any subscription or timer) -
         threads, late = configure_jax(self.p["xla_threads"])
-        (self.get_logger().warning if late else self.get_logger().info)(threads)
         self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
         self.controller = self.p["controller"]
         baseline = self.controller != "aicon"
-        self.model = m = controller_model(self.controller) if baseline else load_model(
-            self.p["model"])
+        m = controller_model(self.controller) if baseline else load_model(self.p["model"])
+        # after the model (a bad model file is the one error a user then sees)
+        (self.get_logger().warning if late else self.get_logger().info)(threads)
         self.kind = msgs.actuation_for(m.action_labels)
         self.n_action = len(m.action_labels)
         # One way: the model file's host values, each declared and validated once, packed
@@ -112,19 +134,21 @@ class AiconNode(Node):
         safe = safe_model_keys(m)
         values = host_defaults(m)
         for key in sorted(values):
-            value = self.declare_parameter(MODEL_PREFIX + key, model_param_default(values[key]),
-                                           model_descriptor(key, key in safe)).value
+            value = self._declare_once(MODEL_PREFIX + key, model_param_default(values[key]),
+                                       model_descriptor(key, key in safe))
             values[key], reason = validate_model_param(m, values, key, value)
             if reason:
                 raise ValueError(reason)
         if baseline:
-            declared = declare_params(self, policy_specs(self.controller))
+            declared = {spec.name: self._declare_once(spec.name, spec.default, descriptor(spec))
+                        for spec in policy_specs(self.controller)}
             policy = {k.removeprefix(POLICY_PREFIX): v for k, v in declared.items()}
             self.runtime = baseline_runtime(self.controller, m, values, policy)
         else:
             self.runtime = ControllerRuntime(m, values, self.p["contributions"],
                                              model_ref=self.p["model"])
         self.runtime.warm_up()
+        self.model = m
         self.warmup_s = time.perf_counter() - t_start
 
         # ---- input handling ------------------------------------------------------------
@@ -153,7 +177,6 @@ class AiconNode(Node):
             unobservable_growth=self.p["unobservable_growth"],
             unobservable_error_variance=self.p["unobservable_error_variance"],
             unobservable_sample_period=self.p["diagnostics_period"])
-        self._staged = ({}, {})  # validated by the on-set callback, applied by the post-set one
         self.ticks = 0
         self.reanswered = 0  # commands repeated for re-sent measurements (lost command)
         self._last_answer = None  # (stamp answered, command) of the newest tick
@@ -199,8 +222,6 @@ class AiconNode(Node):
         self.partial_timer.cancel()
         self._partial_stamp = None
 
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.add_post_set_parameters_callback(self._post_set_parameters)
         # Start-up made ~10^6 long-lived objects (JAX, rclpy, traced code); a full GC pass
         # over them takes tens of ms and would land inside some tick. Freeze them out of
         # the collector; later garbage is still collected.
@@ -215,6 +236,35 @@ class AiconNode(Node):
             f"{what}model {m.name!r} ({self.kind} commands), trigger {self.p['trigger']}, "
             f"inputs {list(self.required)}; compiled and warmed up in "
             f"{self.warmup_s:.2f} s{step}{cache}{ready}")
+
+    def _teardown(self):
+        """Destroy what :meth:`_configure` made (the declared parameters stay)."""
+        self._commanding = False
+        for sub in getattr(self, "subs", []):
+            self.destroy_subscription(sub)
+        for timer in (getattr(self, name, None) for name in
+                      ("tick_timer", "diag_timer", "partial_timer")):
+            if timer is not None:
+                self.destroy_timer(timer)
+        for pub in (getattr(self, name, None) for name in
+                    ("cmd_pub", "beliefs_pub", "status_pub", "markers_pub", "diag_pub")):
+            if pub is not None:
+                self.destroy_publisher(pub)
+        self.subs = []
+        self.tick_timer = self.diag_timer = self.partial_timer = None
+        self.cmd_pub = self.beliefs_pub = self.status_pub = None
+        self.markers_pub = self.diag_pub = None
+        self.model = self.runtime = None
+
+    def _start_commanding(self):
+        """From inactive to active: a fresh filter (the robot was not ours while inactive) and
+        watchdog, buffered sets dropped; the next complete set is answered."""
+        self.runtime.reset()
+        self.runtime.zero_action()
+        self.watchdog.reset()
+        self.assembler.discard()
+        self._last_answer = None
+        self._commanding = True
 
     # ---- helpers -------------------------------------------------------------------------
     def _now_ns(self) -> int:
@@ -245,7 +295,7 @@ class AiconNode(Node):
         (lock-step would stall for ever): publish the same command again, without
         re-filtering. At most once per 0.2 s, as the sender re-sends every topic."""
         last = self._last_answer
-        if last is None or stamp != last[0]:
+        if last is None or stamp != last[0] or not self._commanding:
             return
         now = time.monotonic()
         if now - self._reanswered_at < 0.2:
@@ -260,8 +310,8 @@ class AiconNode(Node):
             self.get_logger().warning("input stamps jumped back: source restarted its clock;"
                                       " filter reset to the prior")
             self.runtime.reset()
-        if self.p["trigger"] == "timer":
-            return
+        if self.p["trigger"] == "timer" or not self._commanding:
+            return  # (inactive: the buffers stay bounded, activation drops them)
         stamp = self.assembler.complete_stamp()
         if stamp is not None:
             if self._partial_stamp is not None:  # armed (an rcl call: skip it otherwise)
@@ -275,6 +325,8 @@ class AiconNode(Node):
 
     def _on_partial(self):
         self.partial_timer.cancel()
+        if not self._commanding:
+            return
         pending = self.assembler.pending_stamp()
         if pending is None:
             self._partial_stamp = None
@@ -293,6 +345,8 @@ class AiconNode(Node):
                                   a.last_velocity, a.last_velocity_receive_ns)
 
     def _on_timer(self):
+        if not self._commanding:
+            return
         decision = self._watchdog()
         if decision == "zero":
             self._publish_zero()
@@ -405,8 +459,14 @@ class AiconNode(Node):
         self.diag.set_step_bands(self.p["step_time_warn"], self.p["step_time_error"])
 
     def _on_set_parameters(self, params):
-        reason, *self._staged = check_changes(self.p, self.model, self.runtime.values,
-                                              [(prm.name, prm.value) for prm in params])
+        changes = [(prm.name, prm.value) for prm in params]
+        if self.model is None:  # not configured: node parameters only (model ones come later)
+            reason, node_up = check_specs(NODE_PARAM_BY_NAME, changes)
+            reason = reason or validate_node_set({**self.p, **node_up})
+            self._staged = (node_up, {}) if reason is None else ({}, {})
+        else:
+            reason, *self._staged = check_changes(self.p, self.model, self.runtime.values,
+                                                  changes)
         return SetParametersResult(successful=reason is None, reason=reason or "")
 
     def _post_set_parameters(self, params):
@@ -414,9 +474,104 @@ class AiconNode(Node):
         self.p.update(node_up)
         if model_up:  # same layout, new values: the compiled step is reused
             self.runtime.set_values(model_up)
-        self._apply_node_params()
-        self.get_logger().info("parameters changed: " + ", ".join(
-            f"{prm.name}={prm.value}" for prm in params))
+        if self.model is not None:
+            self._apply_node_params()
+        if not self._declaring:
+            self.get_logger().info("parameters changed: " + ", ".join(
+                f"{prm.name}={list(v) if hasattr(v, 'typecode') else v}"
+                for prm in params for v in [prm.value]))
+
+
+class AiconNode(AiconController, Node):
+    """The controller node. ``AiconNode(**node_kwargs)`` (rclpy Node keyword arguments);
+    raises ValueError on invalid start-up parameters. Configured and commanding from the
+    constructor on."""
+
+    def __init__(self, **node_kwargs):
+        node_kwargs.setdefault("node_name", "aicon_node")
+        Node.__init__(self, **node_kwargs)
+        self._declare_node_params()
+        self._configure()
+        self._commanding = True
+
+
+class ManagedAiconNode(AiconController, LifecycleNode):
+    """aicon_node as a managed (lifecycle) node (``managed:=true``), driven through the standard
+    lifecycle services (``<node>/change_state``, ``get_state``, ...; ``aicon-lifecycle``):
+
+    * unconfigured: parameters declared (node parameters only), nothing else;
+    * configure -> inactive: model loaded, tick compiled, subscribed and publishing
+      diagnostics, no ticks and no commands;
+    * activate -> active: a fresh filter, the next complete set is answered;
+    * deactivate -> inactive: one zero command (the robot must not keep our last command),
+      then none;
+    * cleanup -> unconfigured: everything but the parameters destroyed;
+    * shutdown (from any state) -> finalized: the process exits 0.
+
+    A transition that raises (e.g. a bad model file) is logged and fails, leaving the state."""
+
+    def __init__(self, **node_kwargs):
+        name = node_kwargs.pop("node_name", "aicon_node")
+        LifecycleNode.__init__(self, name, **node_kwargs)
+        self._declare_node_params()
+        from rclpy.task import Future
+
+        self.finished = Future()  # done on shutdown: run_node then exits
+
+    def _transition(self, what, action):
+        try:
+            action()
+        except Exception as exc:  # reported here: rclpy swallows the exception
+            self.get_logger().error(f"{what} failed: {type(exc).__name__}: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.get_logger().info(f"{what}: done")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_configure(self, state):
+        def configure():
+            try:
+                self._configure()
+            except Exception:
+                self._teardown()
+                raise
+        return self._transition("configure", configure)
+
+    def on_activate(self, state):
+        return self._transition("activate", self._start_commanding)
+
+    def on_deactivate(self, state):
+        def deactivate():
+            self._publish_zero()
+            self._commanding = False
+        return self._transition("deactivate", deactivate)
+
+    def on_cleanup(self, state):
+        return self._transition("cleanup", self._teardown)
+
+    def on_shutdown(self, state):
+        def shutdown():
+            if self.model is not None:
+                self._teardown()
+            if not self.finished.done():
+                self.finished.set_result(0)
+        return self._transition("shutdown", shutdown)
+
+    def on_error(self, state):
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS  # back to unconfigured
+
+
+def node_class(argv: list[str]):
+    """AiconNode, or ManagedAiconNode when the ROS arguments set ``managed`` true (``-p`` or a
+    params file, as rcl reads them)."""
+    from aicon_ros.rosargs import parse_ros_args, split_ros_args
+
+    ros = parse_ros_args(split_ros_args(list(argv[1:]))[1])
+    ns = ros.remap("__ns") or ""
+    node = ros.remap("__node") or "aicon_node"
+    managed = ros.param("managed", node, "/" + ns.strip("/") if ns.strip("/") else "")
+    return ManagedAiconNode if managed is True else AiconNode
+
 
 def main(args: list[str] | None = None) -> int:
     from aicon_ros.params import help_requested
@@ -426,7 +581,7 @@ def main(args: list[str] | None = None) -> int:
     if help_requested(argv):
         print(node_help("aicon-node", "\n\n".join(__doc__.split("\n\n")[:3])))
         return 0
-    return run_node(AiconNode, argv)
+    return run_node(node_class(argv), argv)
 
 
 if __name__ == "__main__":

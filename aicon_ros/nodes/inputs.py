@@ -484,6 +484,12 @@ class InputWatchdog:
         self.timeouts = 0  # how many times the inputs went stale
         self._stopping_since_ns: int | None = None
 
+    def reset(self) -> None:
+        """Back to ``waiting`` (a managed node's activation): silent until inputs are fresh."""
+        self.state = "waiting"
+        self.zero_ticks = 0
+        self._stopping_since_ns = None
+
     def configure(self, timeout_s: float, stop_speed: float, stop_ticks: int) -> None:
         """Set the timeout (seconds, kept in ns), stop speed and stop ticks; the state stays."""
         self.timeout_ns = int(timeout_s * 1e9)

@@ -35,6 +35,10 @@ NODE_PARAMS = (
       "guard: 'aicon' (the model) or a baseline of the paper (parallax_only, fixed_strategy: "
       "their filter model + hand-made policy; ppo, recurrent_ppo: the shipped learned "
       "policies); baselines fix the model themselves", choices=CONTROLLERS, read_only=True),
+    P("managed", False, "a managed (lifecycle) node: starts unconfigured and is configured, "
+      "activated, deactivated, cleaned up and shut down through the standard lifecycle "
+      "services (aicon-lifecycle); false: a plain node, commanding from the start",
+      read_only=True),
     P("model", "base", "AICON model: a name from config/models/ (base, no_r3, no_r4, "
       "extensions) or a path to a model YAML", read_only=True),
     P("velocity_input", "twist_stamped", "message type on 'velocity': 'twist_stamped' "

@@ -1,0 +1,84 @@
+"""Calling a running node's services from a command-line tool (``aicon-param``,
+``aicon-lifecycle``): one short-lived node in its own rclpy context, and errors a user can read.
+
+:func:`node_name` normalises a node name as the tools take it (``aicon_node``,
+``/robot1/aicon_node``). :class:`ServiceCaller` waits for a service (``ToolError`` naming the
+node when it does not appear: not running, wrong name, another ROS_DOMAIN_ID) and calls it with a
+timeout. Arguments after ``--ros-args`` go to rclpy, as with any ROS executable.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+
+class ToolError(Exception):
+    """A failure the tool reports as one line and a non-zero exit."""
+
+
+def node_name(name: str) -> str:
+    """``/ns/node`` from ``node``, ``ns/node`` or ``/ns/node`` (ToolError when empty)."""
+    name = name.strip()
+    if not name.strip("/"):
+        raise ToolError("no node name given")
+    return "/" + name.strip("/")
+
+
+class ServiceCaller:
+    """A tool's node in a context of its own; use as a context manager."""
+
+    def __init__(self, tool: str, ros_args: list[str] | None = None):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.tool = tool
+        self.context = rclpy.Context()
+        rclpy.init(args=[tool, *(ros_args or [])], context=self.context)
+        self.node = rclpy.create_node(f"{tool.replace('-', '_')}_{os.getpid()}",
+                                      context=self.context,
+                                      start_parameter_services=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def __enter__(self) -> ServiceCaller:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+    def call(self, srv_type, name: str, request, timeout: float, what: str):
+        """The response of service ``name``; ToolError if it is not there within ``timeout``
+        s or does not answer within ``timeout`` s more."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise ToolError(f"{what}: service {name} not available within {timeout:g} s "
+                                "(is the node running, with this name and ROS_DOMAIN_ID?)")
+            future = client.call_async(request)
+            end = time.monotonic() + timeout
+            while not future.done() and time.monotonic() < end:
+                self.executor.spin_once(timeout_sec=0.05)
+            if not future.done():
+                raise ToolError(f"{what}: no answer from {name} within {timeout:g} s")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def services(self, settle: float = 1.0, limit: float = 5.0) -> list[tuple[str, list[str]]]:
+        """The graph's services once discovery has settled: no change for ``settle`` s after
+        another node appeared (at most ``limit`` s; none appearing: what there is)."""
+        own = self.node.get_fully_qualified_name()
+        start = time.monotonic()
+        last, stable_since = None, start
+        while time.monotonic() - start < limit:
+            now = sorted((n, sorted(t)) for n, t in self.node.get_service_names_and_types()
+                         if not n.startswith(own + "/"))
+            if now != last:
+                last, stable_since = now, time.monotonic()
+            elif now and time.monotonic() - stable_since >= settle:
+                break
+            self.executor.spin_once(timeout_sec=0.05)
+        return last or []
