@@ -199,3 +199,45 @@ def test_episode_summary_counts_gaps_against_sim_nodes_own_count(tmp_path):
     assert (s['missing_sets'], s['unexpected_sets'], s['complete']) == (0, 1, False)
     (run,) = load_runs(write_messages(tmp_path / 'none', msgs))
     assert 'sim_steps' not in run.episode_summary()  # no count: nothing claimed
+
+
+def test_runs_are_named_after_their_run_folder_and_never_share_a_figure(tmp_path):
+    # aicon-run writes results/<run>/bag, with episode_end after its one episode
+    ts = build_typestore()
+    end = ts.types['std_msgs/msg/UInt64'](data=0)
+    bags = []
+    for where in ('a/base-base-1', 'a/base-no_r4-2', 'b/base-base-1'):
+        msgs, _ = synthetic_run(20, t0_ns=10**9)
+        msgs.append(('/episode_end', 'std_msgs/msg/UInt64', 10**9 + 20 * STEP_NS, end))
+        bags.append(write_messages(tmp_path / where / 'bag', msgs))
+    (first,) = load_runs(bags[0])  # one episode with data: no "#0"
+    assert first.name == 'base-base-1'
+    mcap = next(bags[0].glob('*.mcap'))
+    assert load_runs(mcap)[0].name == 'base-base-1'  # the bag named by one of its files too
+    result = analyze(bags, tmp_path / 'out', run_plots=True)
+    names = [r.name for r in result.runs]
+    assert names == ['base-base-1', 'base-no_r4-2', 'base-base-1-2']
+    figures = sorted(f.name for f in result.files if f.name.startswith('run_'))
+    assert figures == sorted(f'run_{n}.png' for n in names)
+    rows = list(csv.DictReader(open(tmp_path / 'out' / 'runs.csv', encoding='utf8')))
+    assert [r['run'] for r in rows] == names
+
+
+def test_log_scale_bands_stay_above_zero():
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from aicon_ros.analysis.plots import draw_band
+
+    grid = np.linspace(0.0, 10.0, 50)
+    mean = np.exp(-grid)  # positive: a log axis
+    half = 2.0 * mean  # the band reaches far below zero
+    fig, ax = plt.subplots()
+    draw_band(ax, grid, mean, half)
+    assert ax.get_yscale() == 'log'
+    ys = np.concatenate([p.vertices[:, 1] for c in ax.collections for p in c.get_paths()])
+    assert ys.size and np.all(ys[np.isfinite(ys)] > 0)
+    assert ax.get_ylim()[0] > 0
+    plt.close(fig)

@@ -59,16 +59,23 @@ def _refilter_all(args, out: Path) -> int:
     from .plots import plot_refilter
     from .refilter import refilter
 
+    from .runs import bag_label, unique_names
+
     code = 0
     rows = []
+    labels = []
     for bag in args.bags:
+        try:
+            labels.append(bag_label(bag))
+        except FileNotFoundError:
+            labels.append(Path(bag).name)
+    for bag, name in zip(args.bags, unique_names(labels), strict=True):
         try:
             res = refilter(bag, args.refilter, namespace=args.namespace)
         except Exception as exc:  # noqa: BLE001 - report per bag
             print(f'aicon-analyze: refilter {bag}: {type(exc).__name__}: {exc}', file=sys.stderr)
             code = 1
             continue
-        name = Path(bag).name
         plot_refilter(res, out / f'refilter_{name}.png')
         with open(out / f'refilter_{name}.csv', 'w', newline='', encoding='utf8') as fh:
             w = csv.writer(fh)

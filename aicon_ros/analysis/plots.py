@@ -146,18 +146,30 @@ def plot_bands(grid: np.ndarray, bands: dict[str, tuple], n_runs: int, path: Pat
     fig, axes = plt.subplots(len(bands), 1, figsize=(8, 2.6 * len(bands)), sharex=True,
                              squeeze=False)
     for ax, (label, (mean, half, _)) in zip(axes[:, 0], bands.items(), strict=True):
-        ax.plot(grid, mean, 'C0')
-        ok = np.isfinite(half)
-        ax.fill_between(grid, np.where(ok, mean - half, np.nan), np.where(ok, mean + half, np.nan),
-                        color='C0', alpha=0.25)
+        draw_band(ax, grid, mean, half)
         ax.set_ylabel(label)
-        _log_if_positive(ax)
     axes[0, 0].set_title(f'mean over {n_runs} runs, {confidence:.0%} confidence band')
     axes[-1, 0].set_xlabel('time [s]')
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def draw_band(ax, grid, mean, half) -> None:
+    """The mean and its band; on a log axis (every finite mean > 0) the band's lower edge is
+    kept above zero: where mean - half <= 0 it is drawn at a tenth of the smallest mean, the
+    axis' bottom (a band reaching down to zero, which a log axis cannot show)."""
+    mean, half = np.asarray(mean, dtype=float), np.asarray(half, dtype=float)
+    ax.plot(grid, mean, 'C0')
+    _log_if_positive(ax)
+    ok = np.isfinite(half)
+    lo, hi = np.where(ok, mean - half, np.nan), np.where(ok, mean + half, np.nan)
+    if ax.get_yscale() == 'log':
+        floor = 0.1 * float(np.nanmin(mean))
+        lo = np.where(np.isfinite(lo) & (lo <= floor), floor, lo)
+        ax.set_ylim(bottom=floor)
+    ax.fill_between(grid, lo, hi, color='C0', alpha=0.25)
 
 
 def plot_refilter(result, path: Path) -> Path:

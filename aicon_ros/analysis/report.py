@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .runs import Run, load_runs
+from .runs import Run, load_runs, unique_names
 from .stats import common_grid, mean_band, resample, scalar_band
 
 METRICS = ('duration_s', 'steps', 'task_error_settled', 'task_error_final',
@@ -60,6 +60,8 @@ def analyze(bags: list[str | os.PathLike[str]], out_dir: str | os.PathLike[str] 
             runs += load_runs(bag, d_star=d_star, namespace=namespace)
         except Exception as exc:  # noqa: BLE001 - one broken bag must not stop 99 others
             failed[str(bag)] = f'{type(exc).__name__}: {exc}'
+    for run, name in zip(runs, unique_names([r.name for r in runs]), strict=True):
+        run.name = name  # two runs of one name would share a table row and a figure file
     metrics = [{'run': r.name, **r.metrics(settle_s)} for r in runs]
     across = {k: scalar_band([m[k] for m in metrics], confidence) for k in METRICS}
     grid = common_grid([r.t_est if r.t_est.size else r.t_gt for r in runs])

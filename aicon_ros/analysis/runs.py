@@ -172,12 +172,40 @@ def bag_custom_data(path: str | os.PathLike[str]) -> dict:
     return info['rosbag2_bagfile_information'].get('custom_data') or {}
 
 
+def bag_label(path: str | os.PathLike[str]) -> str:
+    """A bag's name in tables and figure files: the bag directory's own name, or its run
+    folder's when the directory is called ``bag`` (aicon-run's ``results/<run>/bag``)."""
+    from aicon_ros.bag.reader import bag_dir
+
+    directory = bag_dir(path).resolve()
+    return directory.parent.name if directory.name == 'bag' else directory.name
+
+
+def unique_names(names: list[str]) -> list[str]:
+    """``names`` with repeats told apart (``name``, ``name-2``, ...), first ones unchanged."""
+    seen: dict[str, int] = {}
+    taken = set(names)
+    out = []
+    for name in names:
+        n = seen.get(name, 0) + 1
+        seen[name] = n
+        label = name
+        while n > 1 and (label := f'{name}-{n}') in taken:
+            n += 1
+        seen[name] = n
+        taken.add(label)
+        out.append(label)
+    return out
+
+
 def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, namespace: str = '',
               estimator: str = 'target', label: str = 'd',
               split_episodes: bool = True) -> list[Run]:
     """Runs of one bag (one per episode when it has `episode_end` messages, unless not
-    ``split_episodes``)."""
+    ``split_episodes``), named by :func:`bag_label`, with ``#k`` (k from 0) when the bag holds
+    more than one episode with data."""
     path = Path(path)
+    base = bag_label(path)
     meta = bag_custom_data(path)
     if d_star is None:
         d_star = float(meta.get('d_star', DEFAULT_D_STAR))
@@ -192,13 +220,15 @@ def load_runs(path: str | os.PathLike[str], *, d_star: float | None = None, name
     ends = [stamp for stamp, _ in series[EPISODE_END]] if split_episodes else []
     bounds = _episode_bounds(series, ends)
     runs = []
-    for k, (lo, hi) in enumerate(bounds):
-        name = path.name if len(bounds) == 1 else f'{path.name}#{k}'
-        run = build_run(name, d_star, {key: [(s, m) for s, m in v if lo <= s < hi]
+    for lo, hi in bounds:
+        run = build_run(base, d_star, {key: [(s, m) for s, m in v if lo <= s < hi]
                                        for key, v in series.items()}, estimator, label)
         if run.t_gt.size or run.t_est.size:
             run.meta = dict(meta)
             runs.append(run)
+    if len(runs) > 1:
+        for k, run in enumerate(runs):
+            run.name = f'{base}#{k}'
     return runs
 
 
