@@ -122,10 +122,13 @@ $(STAMPS)/package: $(PKG_SOURCES) $(wildcard msg_defs/msg/*.msg) $(STAMPS)/msgs 
 # .venv/share/aicon_ros/jax_cache); a node seeds its own cache from it, so a first start does
 # not compile. Keys hash model, options and JAX version: a change is a miss, never a wrong hit.
 # Default: the base model (≈ 10 s); PRECOMPILE_MODELS="" compiles every config/models file
-# (≈ 2-3 min on 2 cores).
+# (≈ 2-3 min on 2 cores). PRECOMPILE_CONTRIBUTIONS: models also compiled with contributions on
+# (the demo's aicon_node).
 PRECOMPILE_MODELS ?= base
+PRECOMPILE_CONTRIBUTIONS ?= base
 $(STAMPS)/precompiled: $(STAMPS)/package
-	$(PY) -m aicon_ros.tools.precompile $(PRECOMPILE_MODELS)
+	$(PY) -m aicon_ros.tools.precompile $(PRECOMPILE_MODELS) \
+	    --contributions $(PRECOMPILE_CONTRIBUTIONS)
 	touch $@
 
 lint: $(STAMPS)/requirements
@@ -175,8 +178,9 @@ stress-test: $(STAMPS)/package
 	[ $$fails -eq 0 ]
 
 # The demo: one lock-step episode of the whole graph (sim_node <-> aicon_node, recorded) on the
-# base scenario; prints where the bag and the plot are. Options: make demo DEMO_ARGS="...".
-DEMO_ARGS ?= base
+# base scenario, with the per-regularity contributions in the plot; prints where the bag and
+# the plot are. Options: make demo DEMO_ARGS="...".
+DEMO_ARGS ?= base --contributions
 demo: $(STAMPS)/package
 	@$(call with_shm_cleanup,$(VENV)/bin/aicon-run $(DEMO_ARGS))
 

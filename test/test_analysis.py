@@ -241,3 +241,20 @@ def test_log_scale_bands_stay_above_zero():
     assert ys.size and np.all(ys[np.isfinite(ys)] > 0)
     assert ax.get_ylim()[0] > 0
     plt.close(fig)
+
+
+def test_run_plot_leaves_out_the_contributions_panel_when_none_were_recorded(bags, tmp_path,
+                                                                           monkeypatch):
+    from aicon_ros.analysis import plots
+
+    figures = []
+    monkeypatch.setattr(plots.plt, 'close', figures.append)
+    (run,) = load_runs(bags[0][0])
+    assert run.contribution_names  # the synthetic runs record them
+    plots.plot_run(run, tmp_path / 'with.png')
+    run.contribution_names, run.contributions = (), np.zeros((run.t_act.size, 0, 0))
+    plots.plot_run(run, tmp_path / 'without.png')
+    with_panel, without = (len(f.axes) for f in figures)
+    assert with_panel == without + 1
+    labels = [ax.get_ylabel() for ax in figures[1].axes]
+    assert '|gradient contribution|' not in labels and 'action' in labels

@@ -118,3 +118,21 @@ def test_the_plan_needs_no_ros():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_the_demo_runs_aicon_node_with_contributions():
+    # `make demo` = aicon-run $(DEMO_ARGS): the plot's contributions panel needs them on
+    import os
+    import shlex
+    import subprocess
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run(["make", "-s", "--no-print-directory", "-C", root,
+                          "--eval=_demo_args: ; @echo $(DEMO_ARGS)", "_demo_args"],
+                         capture_output=True, text=True, timeout=60)
+    args = shlex.split(out.stdout)
+    assert args and args[0] == "base", (out.stdout, out.stderr)
+    assert plan(*args, "--no-record").process("aicon_node").params["contributions"] is True
+    assert "contributions" not in plan("base", "--no-record").process("aicon_node").params
+    with pytest.raises(ValueError, match="no regularities"):
+        plan("base", "--controller", "ppo", "--contributions", "--no-record")

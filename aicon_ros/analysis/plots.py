@@ -18,11 +18,13 @@ from .trajectory import Scene, draw_trajectory, scene_from_scenario  # noqa: E40
 
 def plot_run(run: Run, path: Path, title: str | None = None, scene: Scene | None = None) -> Path:
     """One run: trajectory panel (world frame; ``scene``, default :func:`run_scene`); over time
-    distance true vs d̂ ± 2σ, errors, σ_d, action, per-regularity gradient contributions."""
-    fig = plt.figure(figsize=(13, 12))
-    grid = fig.add_gridspec(5, 2, width_ratios=(1.6, 1.0))
+    distance true vs d̂ ± 2σ, errors, σ_d, action, and the per-regularity gradient
+    contributions when the run recorded them (else that panel is left out)."""
+    rows = 5 if run.contribution_names else 4
+    fig = plt.figure(figsize=(13, 12 if rows == 5 else 10))
+    grid = fig.add_gridspec(rows, 2, width_ratios=(1.6, 1.0))
     axes = [fig.add_subplot(grid[0, 0])]
-    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, 5)]
+    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, rows)]
     draw_trajectory(fig.add_subplot(grid[0:3, 1]), run_scene(run) if scene is None else scene,
                     title='trajectory (world frame)', fontsize=7)
     ax = axes[0]
@@ -60,16 +62,14 @@ def plot_run(run: Run, path: Path, title: str | None = None, scene: Scene | None
     if run.action.size:
         ax.legend(loc='upper right', fontsize=8)
 
-    ax = axes[4]
-    norms = run.contribution_norms
-    for r, name in enumerate(run.contribution_names):
-        ax.plot(run.t_act, norms[:, r], label=name)
-    ax.set_ylabel('|gradient contribution|')
-    _log_if_positive(ax)
     if run.contribution_names:
+        ax = axes[4]
+        norms = run.contribution_norms
+        for r, name in enumerate(run.contribution_names):
+            ax.plot(run.t_act, norms[:, r], label=name)
+        ax.set_ylabel('|gradient contribution|')
+        _log_if_positive(ax)
         ax.legend(loc='upper right', fontsize=8)
-    else:
-        ax.text(0.5, 0.5, 'no contributions recorded', transform=ax.transAxes, ha='center')
     axes[-1].set_xlabel('time [s]')
     fig.tight_layout()
     fig.savefig(path, dpi=90)

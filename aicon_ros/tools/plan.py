@@ -9,6 +9,8 @@ says each is up (:func:`make_plan`). :mod:`aicon_ros.tools.run` supervises them.
   velocity-actuated scenario; aicon_node is then told only the controller. A model with a
   ``half_fov`` gets the field of view the run sees: the scenario's, or the camera's with
   ``vision``. The model is loaded once.
+* **Contributions** (``contributions``): aicon_node computes each regularity's contribution to
+  the action (the plot's last panel); AICON only.
 * **ROS arguments** (:mod:`aicon_ros.rosargs`) go to aicon_node after the runner's own, so they
   win. The plan reads two of them: ``stamped`` (false: the recorder expects a plain Twist on
   ``cmd_vel``) and ``model_params.d_safety`` (the margin the trajectory panel draws); a
@@ -211,7 +213,7 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
               allow_mismatch: bool = False, steps: int | None = None, realtime: bool = False,
               out: str | None = None, record: bool = True, timeout: float | None = None,
               namespace: str = "", vision: bool = False, camera_fov: float = 120.0,
-              ros: RosArgs | None = None) -> Plan:
+              contributions: bool = False, ros: RosArgs | None = None) -> Plan:
     """The plan of one run by the rules above (the options are aicon-run's). Raises
     FileNotFoundError / ValueError with a message for the user."""
     from aicon_ros import coverage
@@ -273,6 +275,10 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
     # A baseline declares no other model (the node rejects one): name only the controller.
     params = {"model": model} if controller == "aicon" else {"controller": controller}
     params.update({"use_sim_time": use_sim, "model_params.d_desired": plan.d_star})
+    if contributions:
+        if controller != "aicon":
+            raise ValueError(f"--contributions: the {controller} baseline has no regularities")
+        params["contributions"] = True
     if m is not None and "half_fov" in m.spec.params:
         params["model_params.half_fov"] = camera_half if vision else coverage.half_fov(sc)
     plan.processes.append(Process(

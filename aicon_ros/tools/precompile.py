@@ -21,9 +21,10 @@ from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache, install_
 
 
 def precompile(models: list[str], cache_dir: Path, add: bool = False,
-               exports: Path | None = None) -> None:
+               exports: Path | None = None, contributions: list[str] = ()) -> None:
     """Compile each model's tick into `cache_dir` and export it into `exports` (default
-    runtime.export_dir(); add=False empties both first)."""
+    runtime.export_dir(); add=False empties both first); the models in `contributions` also
+    with the per-regularity contributions on (aicon_node's `contributions:=true`, the demo)."""
     from aicon_ros.core import load_model
     from aicon_ros.nodes.runtime import ControllerRuntime, export_dir, export_tick, host_defaults
 
@@ -33,13 +34,16 @@ def precompile(models: list[str], cache_dir: Path, add: bool = False,
         shutil.rmtree(exports, ignore_errors=True)
     configure_jax()
     enable_compilation_cache(str(cache_dir), seed=False)
-    for name in models:
+    for name, with_contributions in [(m, False) for m in models] + [
+            (m, True) for m in contributions]:
         t0 = time.perf_counter()
         model = load_model(name)
-        runtime = ControllerRuntime(model, host_defaults(model))
+        runtime = ControllerRuntime(model, host_defaults(model), with_contributions)
         runtime.warm_up()
         export_tick(runtime, name, exports)
-        print(f"precompiled and exported {name} in {time.perf_counter() - t0:.1f} s", flush=True)
+        what = f"{name} with contributions" if with_contributions else name
+        print(f"precompiled and exported {what} in {time.perf_counter() - t0:.1f} s",
+              flush=True)
 
 
 def main(argv=None) -> int:
@@ -51,11 +55,13 @@ def main(argv=None) -> int:
     p.add_argument("--cache-dir", default=str(install_cache_dir()))
     p.add_argument("--export-dir", default=None, help="where the exported ticks go (default "
                    "<prefix>/share/aicon_ros/exported)")
+    p.add_argument("--contributions", nargs="*", default=[], metavar="MODEL",
+                   help="models to compile with contributions on as well")
     p.add_argument("--add", action="store_true",
                    help="add to the cache instead of emptying it first (e.g. other XLA_FLAGS)")
     args = p.parse_args(argv)
     precompile(args.models or list(config_names("models")), Path(args.cache_dir), args.add,
-               args.export_dir)
+               args.export_dir, args.contributions)
     return 0
 
 

@@ -94,6 +94,9 @@ def build_parser():
                    help="visual measurements through a camera: sim_node's virtual pinhole "
                         "camera -> aicon-vision -> aicon_node (model default: e4_fov, its "
                         "half_fov set to the camera's)")
+    p.add_argument("--contributions", action="store_true",
+                   help="aicon_node computes each regularity's contribution to the action "
+                        "(aicon/status; the plot's last panel); a slower step")
     p.add_argument("--camera-fov", type=float, default=120.0,
                    help="deg, horizontal opening of the virtual camera with --vision "
                         "(default 120)")
@@ -109,7 +112,8 @@ def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
                      allow_mismatch=args.allow_mismatch, steps=args.steps,
                      realtime=args.realtime, out=args.out, record=not args.no_record,
                      timeout=args.timeout, namespace=args.namespace, vision=args.vision,
-                     camera_fov=args.camera_fov, ros=parse_ros_args(ros))
+                     camera_fov=args.camera_fov, contributions=args.contributions,
+                     ros=parse_ros_args(ros))
     return plan, args
 
 
