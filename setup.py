@@ -17,7 +17,8 @@ CONSOLE_SCRIPTS = [
     "aicon-bag = aicon_ros.bag.cli:main",
     "aicon-analyze = aicon_ros.analysis.cli:main",
     "aicon-sim = sim_node.node:main",
-    "aicon-experiment = aicon_ros.experiments.cli:main",
+    # behind aicon_ros.errors.guarded: bad input gives one line and exit code 1
+    "aicon-experiment = aicon_ros.errors:experiment_main",
     "aicon-train = aicon_ros.baselines.train:main",
     "aicon-vision = aicon_ros.nodes.vision_node:main",
     "aicon-param = aicon_ros.tools.param:main",

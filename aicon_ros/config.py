@@ -77,6 +77,19 @@ def find_config(kind: str, name: str | os.PathLike[str]) -> Path:
     raise FileNotFoundError(f"no {what} {str(name)!r} (looked in {[str(d) for d in dirs]})")
 
 
+def load_config(kind: str, name, loader):
+    """``loader(name)`` with errors as :class:`aicon_ros.errors.InputError` of the file ``name``
+    resolves to (or of ``name`` itself when it resolves to none): one line naming the file."""
+    from aicon_ros.errors import reading
+
+    try:
+        path = str(find_config(kind, name))
+    except (FileNotFoundError, ValueError):
+        path = str(name)
+    with reading(path):
+        return loader(name)
+
+
 def config_names(kind: str) -> list[str]:
     """Every bare name of ``kind`` that :func:`find_config` resolves."""
     return sorted({f.stem for d in config_dirs(kind) for f in d.iterdir()

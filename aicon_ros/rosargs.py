@@ -103,6 +103,40 @@ def _read_params_file(path: Path) -> dict[str, dict]:
             for k, v in doc.items() if isinstance(v, dict)}
 
 
+def check_params_file(path) -> None:
+    """Raise :class:`aicon_ros.errors.InputError` (one line naming the file) for a params file
+    rcl would refuse: missing, not YAML, or not ``NODE: {ros__parameters: {...}}`` (namespaces
+    may nest above the node; empty is no parameters); rcl's own message for these takes two
+    lines and no position."""
+    from aicon_ros.errors import InputError, reading
+
+    with reading(path):
+        with open(path) as f:
+            doc = yaml.safe_load(f)
+
+    def walk(tree, where):
+        if "ros__parameters" in tree:
+            if not isinstance(tree["ros__parameters"], dict):
+                raise InputError(path, f"{where}ros__parameters is not a mapping")
+            return
+        for key, value in tree.items():
+            if not isinstance(value, dict):
+                raise InputError(path, f"{where}{key}: a value before ros__parameters "
+                                 "(expected NODE: {ros__parameters: {...}})")
+            walk(value, f"{where}{key}: ")
+
+    if doc is None:  # empty: rcl takes it (no parameters)
+        return
+    if not isinstance(doc, dict):
+        raise InputError(path, "not a params file (expected NODE: {ros__parameters: {...}})")
+    walk(doc, "")
+
+
+def params_files_in(args: list[str]) -> list[str]:
+    """The files of every ``--params-file FILE`` among ``args``."""
+    return [args[i + 1] for i, tok in enumerate(args[:-1]) if tok == "--params-file"]
+
+
 def _rule(token: str, what: str) -> tuple[str | None, str, str]:
     """(node or None, left, right) of ``[NODE:]LEFT:=RIGHT``."""
     left, sep, right = token.partition(":=")

@@ -58,13 +58,26 @@ def run_node(node_factory: Callable[[], object], args: list[str] | None = None,
 
     The node may carry `finished`, an rclpy Future: spinning then stops when it completes and
     its int result is the exit code. Otherwise the node spins until Ctrl-C / SIGTERM (exit 0).
-    A factory that raises (bad parameters, ...) is reported on stderr and gives exit code 1.
+    A factory that raises (bad parameters, a bad model or scenario file, ...), or rclpy.init on
+    bad ROS arguments (a missing or malformed ``--params-file``), is reported as one line on
+    stderr (:func:`aicon_ros.errors.summary`) and gives exit code 1.
     `executor_factory` overrides the executor (default: `make_executor()`).
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init(args=args)
+    from aicon_ros.errors import summary
+
+    prog = os.path.basename(args[0]) if args else "node"
+    try:
+        from aicon_ros.rosargs import check_params_file, params_files_in
+
+        for path in params_files_in(list(args or [])):
+            check_params_file(path)
+        rclpy.init(args=args)
+    except Exception as exc:  # bad ROS arguments, a missing or malformed --params-file
+        print(f"{prog}: error: {summary(exc)}", file=sys.stderr)
+        return 1
     node = None
     executor = None
     code = 0
@@ -79,9 +92,8 @@ def run_node(node_factory: Callable[[], object], args: list[str] | None = None,
             code = int(result) if result is not None else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
-    except Exception as exc:  # report cleanly instead of a traceback dump
-        name = getattr(node, "get_name", lambda: "node")()
-        print(f"[{name}] error: {type(exc).__name__}: {exc}", file=sys.stderr)
+    except Exception as exc:  # report cleanly instead of a traceback dump: one line
+        print(f"{prog}: error: {summary(exc)}", file=sys.stderr)
         code = 1
     finally:
         if executor is not None:

@@ -83,6 +83,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from aicon_ros import frames, markers
 from aicon_ros import messages as msgs
 from aicon_ros.frames import PlanarOdometry
+from aicon_ros.errors import reading
 from aicon_ros.params import ParamSpec, check_specs, declare_params
 from aicon_ros.vision import Pinhole
 from sim_node.runtime import SimCore
@@ -173,7 +174,10 @@ class SimNode(Node):
         node_kwargs.setdefault("node_name", "sim_node")
         super().__init__(**node_kwargs)
         self.p = declare_params(self, SIM_PARAMS)
-        sc = load_scenario(resolve_scenario_path(self.p["scenario"]))
+        with reading(self.p["scenario"]):  # one line naming the file on errors
+            path = resolve_scenario_path(self.p["scenario"])
+        with reading(path):
+            sc = load_scenario(path)
         self.scenario = sc
         self.episode_steps = self.p["episode_steps"] or sc.episode_steps
         seed = sc.seed if self.p["seed"] < 0 else self.p["seed"]

@@ -142,4 +142,5 @@ def test_message_dict_helpers_round_trip():
 def test_pub_rejects_non_yaml_values():
     with spawn([script("aicon-topic"), "pub", "/x", "std_msgs/msg/String", "{data: [}"]) as proc:
         assert proc.wait(timeout=20) == 2, proc.output()
-        assert "not YAML" in proc.output() and "Traceback" not in proc.output()
+        assert "field values: not valid YAML" in proc.output()
+        assert "Traceback" not in proc.output()

@@ -11,6 +11,8 @@ import csv
 import sys
 from pathlib import Path
 
+from aicon_ros.errors import summary
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='aicon-analyze', description=__doc__.splitlines()[0])
@@ -39,20 +41,21 @@ def main(argv: list[str] | None = None) -> int:
         result = analyze(args.bags, out, d_star=args.d_star, settle_s=args.settle,
                          namespace=args.namespace, confidence=args.confidence,
                          run_plots=run_plots, progress=sys.stderr.isatty())
-    except ValueError as exc:
-        print(f'aicon-analyze: error: {exc}', file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - one line, whatever went wrong
+        print(f'aicon-analyze: error: {summary(exc)}', file=sys.stderr)
         return 1
-    for bag, why in result.failed.items():
-        print(f'aicon-analyze: skipped {bag}: {why}', file=sys.stderr)
+    for bag, why in result.failed.items():  # one line each, naming the bag's file
+        print(f'aicon-analyze: error: {why if bag in why else f"{bag}: {why}"}',
+              file=sys.stderr)
     if not result.runs:
-        print('aicon-analyze: error: no run found in the given bags', file=sys.stderr)
+        if not result.failed:
+            print('aicon-analyze: error: no run found in the given bags', file=sys.stderr)
         return 1
     print((out / 'summary.md').read_text(encoding='utf8'))
+    code = 1 if result.failed else 0  # the others were analysed; the failures still count
     if args.refilter:
-        code = _refilter_all(args, out)
-        if code:
-            return code
-    return 0
+        code = _refilter_all(args, out) or code
+    return code
 
 
 def _refilter_all(args, out: Path) -> int:
@@ -73,7 +76,7 @@ def _refilter_all(args, out: Path) -> int:
         try:
             res = refilter(bag, args.refilter, namespace=args.namespace)
         except Exception as exc:  # noqa: BLE001 - report per bag
-            print(f'aicon-analyze: refilter {bag}: {type(exc).__name__}: {exc}', file=sys.stderr)
+            print(f'aicon-analyze: error: refilter {bag}: {summary(exc)}', file=sys.stderr)
             code = 1
             continue
         plot_refilter(res, out / f'refilter_{name}.png')

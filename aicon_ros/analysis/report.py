@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from aicon_ros.errors import summary
+
 from .runs import Run, load_runs, unique_names
 from .stats import common_grid, mean_band, resample, scalar_band
 
@@ -59,7 +61,7 @@ def analyze(bags: list[str | os.PathLike[str]], out_dir: str | os.PathLike[str] 
         try:
             runs += load_runs(bag, d_star=d_star, namespace=namespace)
         except Exception as exc:  # noqa: BLE001 - one broken bag must not stop 99 others
-            failed[str(bag)] = f'{type(exc).__name__}: {exc}'
+            failed[str(bag)] = summary(exc)
     for run, name in zip(runs, unique_names([r.name for r in runs]), strict=True):
         run.name = name  # two runs of one name would share a table row and a figure file
     metrics = [{'run': r.name, **r.metrics(settle_s)} for r in runs]

@@ -163,13 +163,11 @@ def _topic_key(topic: str, namespace: str) -> str | None:
 
 
 def bag_custom_data(path: str | os.PathLike[str]) -> dict:
-    meta = Path(path) / 'metadata.yaml'
-    if not meta.exists():
-        return {}
-    from ruamel.yaml import YAML
+    from aicon_ros.bag.reader import bag_dir, read_metadata
 
-    info = YAML(typ='safe').load(meta.read_text(encoding='utf8'))
-    return info['rosbag2_bagfile_information'].get('custom_data') or {}
+    if not (bag_dir(path) / 'metadata.yaml').exists():
+        return {}
+    return read_metadata(path).get('custom_data') or {}
 
 
 def bag_label(path: str | os.PathLike[str]) -> str:

@@ -86,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     ours, ros_args = split_ros_args(argv)
     args = build_parser().parse_args(ours)
     try:
+        from aicon_ros.rosargs import check_params_file, params_files_in
+
+        for path in params_files_in(ros_args):  # rcl's own report takes two lines
+            check_params_file(path)
         if args.command == 'record':
             from .recorder import main as record_main
 
@@ -97,7 +101,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == 'info':
             from .info import bag_info
 
-            print(bag_info(args.bag).text())
+            info = bag_info(args.bag)
+            print(info.text())
+            if info.problems:  # what could be read is shown; the damage is the error
+                (where, why), more = info.problems[0], len(info.problems) - 1
+                print(f'aicon-bag info: error: {where}: {why}'
+                      + (f' (and {more} more file(s))' if more else ''), file=sys.stderr)
+                return 1
             return 0
         if args.command == 'repair':
             from .repair import needs_repair, repair
@@ -115,8 +125,10 @@ def main(argv: list[str] | None = None) -> int:
             name = args.topic.strip('/').replace('/', '_') + '.csv'
             print(export_topic(args.bag, args.topic, args.output or name))
             return 0
-    except (FileNotFoundError, FileExistsError, KeyError, ValueError, RuntimeError) as exc:
-        print(f'aicon-bag {args.command}: error: {exc}', file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - bad input of any kind: one line naming it
+        from aicon_ros.errors import summary
+
+        print(f'aicon-bag {args.command}: error: {summary(exc)}', file=sys.stderr)
         return 1
     return 2
 

@@ -12,9 +12,8 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 from rosbags.rosbag2.metadata import parse_qos
-from ruamel.yaml import YAML
 
-from .reader import bag_dir, mcap_files
+from .reader import bag_dir, check_mcap, mcap_files, read_metadata
 
 
 @dataclass
@@ -41,6 +40,8 @@ class BagInfo:
     compression: str
     source: str  # 'metadata.yaml', 'mcap summary' or 'mcap scan'
     custom_data: dict = field(default_factory=dict)
+    # (file, what is wrong): MCAP files missing, not MCAP or truncated (reader.check_mcap)
+    problems: list = field(default_factory=list)
 
     @property
     def duration_s(self) -> float:
@@ -100,31 +101,46 @@ def _chunk_compression(files: list[Path]) -> str:
 
 
 def bag_info(path: str | os.PathLike[str]) -> BagInfo:
+    """What ``aicon-bag info`` prints; InputError (one line naming the file) for a
+    metadata.yaml that is not YAML or lacks a key; damaged MCAP files are listed in
+    ``problems``."""
+    from aicon_ros.errors import reading
+
     directory = bag_dir(path)
     files = mcap_files(directory)
-    size = sum(f.stat().st_size for f in files)
     meta_path = directory / 'metadata.yaml'
     if meta_path.exists():
-        info = YAML(typ='safe').load(meta_path.read_text(encoding='utf8'))
-        info = info['rosbag2_bagfile_information']
-        start = info['starting_time']['nanoseconds_since_epoch']
-        topics = [
-            TopicInfo(
-                t['topic_metadata']['name'],
-                t['topic_metadata']['type'],
-                t['message_count'],
-                parse_qos(t['topic_metadata'].get('offered_qos_profiles') or []),
-                t['topic_metadata'].get('serialization_format', 'cdr'),
+        info = read_metadata(directory)
+        listed = [directory / n for n in info.get('relative_file_paths') or []]
+        problems = [(f, 'listed in metadata.yaml but missing') for f in listed
+                    if not f.exists()]
+        files = [f for f in files if f.exists()]
+        problems += [(f, why) for f in files for why in [check_mcap(f)] if why]
+        size = sum(f.stat().st_size for f in files)
+        with reading(meta_path):
+            start = info['starting_time']['nanoseconds_since_epoch']
+            topics = [
+                TopicInfo(
+                    t['topic_metadata']['name'],
+                    t['topic_metadata']['type'],
+                    t['message_count'],
+                    parse_qos(t['topic_metadata'].get('offered_qos_profiles') or []),
+                    t['topic_metadata'].get('serialization_format', 'cdr'),
+                )
+                for t in info['topics_with_message_count']
+            ]
+            return BagInfo(
+                directory, files, size, info.get('storage_identifier', ''), info.get('version'),
+                info.get('ros_distro', ''), start, start + info['duration']['nanoseconds'],
+                info['message_count'], topics, _chunk_compression(files), 'metadata.yaml',
+                info.get('custom_data') or {}, problems,
             )
-            for t in info['topics_with_message_count']
-        ]
-        return BagInfo(
-            directory, files, size, info.get('storage_identifier', ''), info.get('version'),
-            info.get('ros_distro', ''), start, start + info['duration']['nanoseconds'],
-            info['message_count'], topics, _chunk_compression(files), 'metadata.yaml',
-            info.get('custom_data') or {},
-        )
-    return _info_from_mcap(directory, files, size)
+    size = sum(f.stat().st_size for f in files)
+    out = _info_from_mcap(directory, files, size)
+    out.problems = [(f, why) for f in files for why in [check_mcap(f)] if why]
+    if not files:
+        out.problems.append((directory, 'no metadata.yaml and no MCAP file: not a bag'))
+    return out
 
 
 def _info_from_mcap(directory: Path, files: list[Path], size: int) -> BagInfo:

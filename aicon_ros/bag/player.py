@@ -258,6 +258,9 @@ def main(args, ros_args: list[str]) -> int:
     except ValueError as exc:
         print(f'aicon-bag play: error: {exc}', file=sys.stderr)
         return 1
+    from .reader import check_bag
+
+    check_bag(args.bag)  # before any ROS: a damaged bag is one line (cli.py prints it)
     rclpy.init(args=[sys.argv[0], *ros_args])
     node = Node('aicon_bag_player')
     player = None
@@ -279,7 +282,9 @@ def main(args, ros_args: list[str]) -> int:
         code = 0
     except Exception as exc:  # noqa: BLE001 - report cleanly
         if rclpy.ok():
-            print(f'aicon-bag play: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+            from aicon_ros.errors import summary
+
+            print(f'aicon-bag play: error: {summary(exc)}', file=sys.stderr)
             code = 1
     finally:
         if player is not None:

@@ -26,15 +26,80 @@ def bag_dir(path: str | os.PathLike[str]) -> Path:
     return path
 
 
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+# What rosbags needs of metadata.yaml's rosbag2_bagfile_information to open a bag.
+METADATA_KEYS = ('version', 'storage_identifier', 'relative_file_paths', 'duration',
+                 'starting_time', 'message_count', 'topics_with_message_count')
+
+
+def read_metadata(path: str | os.PathLike[str]) -> dict:
+    """metadata.yaml's ``rosbag2_bagfile_information`` (InputError naming the file: not YAML,
+    not a rosbag2 metadata file)."""
+    from ruamel.yaml import YAML
+
+    from aicon_ros.errors import InputError, reading
+
+    meta = bag_dir(path) / 'metadata.yaml'
+    with reading(meta):
+        doc = YAML(typ='safe').load(meta.read_text(encoding='utf8'))
+    info = doc.get('rosbag2_bagfile_information') if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise InputError(meta, 'no rosbag2_bagfile_information mapping: not a rosbag2 '
+                         'metadata file')
+    return info
+
+
+def check_mcap(path: Path) -> str | None:
+    """What is wrong with one MCAP file (None: it starts and ends with the MCAP magic)."""
+    try:
+        size = path.stat().st_size
+        with open(path, 'rb') as fh:
+            head = fh.read(len(MCAP_MAGIC))
+            fh.seek(max(0, size - len(MCAP_MAGIC)))
+            tail = fh.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        return f'cannot read: {exc.strerror}'
+    if head != MCAP_MAGIC:
+        return 'not an MCAP file'
+    if size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC:
+        return 'truncated: no MCAP footer (aicon-bag repair rebuilds the bag)'
+    return None
+
+
+def check_bag(path: str | os.PathLike[str]) -> Path:
+    """The bag directory of ``path`` when it can be read whole; else InputError naming the
+    file and what is wrong: no bag, metadata.yaml missing, malformed or lacking a key, an MCAP
+    file missing, not MCAP or truncated."""
+    from aicon_ros.errors import InputError
+
+    directory = bag_dir(path)
+    meta = directory / 'metadata.yaml'
+    if not meta.exists():
+        raise InputError(directory, 'no metadata.yaml (a recorder killed before closing the '
+                         'bag? aicon-bag repair rebuilds it)')
+    info = read_metadata(directory)
+    missing = [k for k in METADATA_KEYS if k not in info]
+    if missing:
+        raise InputError(meta, f"missing key {missing[0]!r} in rosbag2_bagfile_information")
+    files = [directory / name for name in info['relative_file_paths'] or []]
+    if not files:
+        raise InputError(meta, 'relative_file_paths lists no file')
+    for f in files:
+        if not f.exists():
+            raise InputError(f, 'listed in metadata.yaml but missing')
+        problem = check_mcap(f)
+        if problem:
+            raise InputError(f, problem)
+    return directory
+
+
 def mcap_files(path: str | os.PathLike[str]) -> list[Path]:
     """The bag's MCAP files in order (by metadata where present, else sorted by name)."""
     directory = bag_dir(path)
     meta = directory / 'metadata.yaml'
     if meta.exists():
-        from ruamel.yaml import YAML
-
-        info = YAML(typ='safe').load(meta.read_text(encoding='utf8'))
-        files = info['rosbag2_bagfile_information'].get('relative_file_paths') or []
+        info = read_metadata(directory)
+        files = info.get('relative_file_paths') or []
         paths = [directory / name for name in files]
         if paths and all(p.exists() for p in paths):
             return paths
@@ -58,8 +123,9 @@ def select_topics(available: Iterable[str], names=(), regex: str | None = None) 
 
 
 def open_reader(path: str | os.PathLike[str]) -> AnyReader:
-    """An AnyReader (not yet opened) over one rosbag2 directory, decoding by the bag's schemas."""
-    return AnyReader([bag_dir(path)], default_typestore=plain_typestore())
+    """An AnyReader (not yet opened) over one rosbag2 directory, decoding by the bag's schemas;
+    the bag is checked first (:func:`check_bag`)."""
+    return AnyReader([check_bag(path)], default_typestore=plain_typestore())
 
 
 def iter_messages(

@@ -23,7 +23,7 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import get_types_from_msg
 from rosbags.typesys.store import Typestore
 
-from .reader import bag_dir, mcap_files
+from .reader import bag_dir, check_mcap, mcap_files
 from .writer import BagWriter
 
 
@@ -95,6 +95,11 @@ def repair(
     files = mcap_files(source)
     if not files:
         raise FileNotFoundError(f'no .mcap files in {source}')
+    for f in files:  # a truncated file is what repair is for; one that never was MCAP is not
+        if check_mcap(f) == 'not an MCAP file':
+            from aicon_ros.errors import InputError
+
+            raise InputError(f, 'not an MCAP file: nothing to repair')
     in_place = output is None
     target = (source.parent / f'.{source.name}.repair-{os.getpid()}') if in_place else Path(output)
     if target.exists():

@@ -189,6 +189,14 @@ def _versions():
 
 
 def main(argv=None):
+    """Console script ``aicon-train``: bad input (a scenario file that cannot be read) gives one
+    line naming the file and exit code 1 (:func:`aicon_ros.errors.guarded`)."""
+    from aicon_ros.errors import guarded
+
+    return guarded("aicon-train", _main, argv)
+
+
+def _main(argv=None):
     ap = argparse.ArgumentParser(prog="aicon-train", description=__doc__.splitlines()[0])
     ap.add_argument("algo", choices=ALGOS)
     ap.add_argument("--seed", type=int, default=0)
@@ -205,6 +213,13 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.start_distance is not None and not 0 < args.start_distance[0] <= args.start_distance[1]:
         ap.error("--start-distance needs 0 < MIN <= MAX")
+    from aicon_ros.errors import reading
+    from sim_node.scenario import load_scenario, resolve_scenario_path
+
+    with reading(args.scenario):  # before any training: a bad file costs no time
+        path = resolve_scenario_path(args.scenario)
+    with reading(path):
+        load_scenario(path)
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     steps = args.timesteps or DEFAULT_TIMESTEPS[args.algo]
     out = args.out or os.path.join("results", f"train-{args.algo}")

@@ -58,6 +58,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from aicon_ros import markers
 from aicon_ros import messages as msgs
 from aicon_ros.core import load_model
+from aicon_ros.config import load_config
+from aicon_ros.errors import summary
 from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache
 from aicon_ros.nodes import inputs as inp
 from aicon_ros.nodes.controllers import baseline_runtime, controller_model
@@ -124,7 +126,10 @@ class AiconController:
         self.cache_dir = enable_compilation_cache(self.p["jax_cache_dir"])
         self.controller = self.p["controller"]
         baseline = self.controller != "aicon"
-        m = controller_model(self.controller) if baseline else load_model(self.p["model"])
+        if baseline:
+            m = controller_model(self.controller)
+        else:
+            m = load_config("models", self.p["model"], load_model)  # errors: one line
         # after the model (a bad model file is the one error a user then sees)
         (self.get_logger().warning if late else self.get_logger().info)(threads)
         self.kind = msgs.actuation_for(m.action_labels)
@@ -581,7 +586,12 @@ def main(args: list[str] | None = None) -> int:
     if help_requested(argv):
         print(node_help("aicon-node", "\n\n".join(__doc__.split("\n\n")[:3])))
         return 0
-    return run_node(node_class(argv), argv)
+    try:
+        cls = node_class(argv)
+    except Exception as exc:  # a params file that cannot be read: rcl would refuse it too
+        print(f"aicon-node: error: {summary(exc)}", file=sys.stderr)
+        return 1
+    return run_node(cls, argv)
 
 
 if __name__ == "__main__":

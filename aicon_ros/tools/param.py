@@ -23,6 +23,7 @@ from pathlib import Path
 
 import yaml
 
+from aicon_ros.errors import summary
 from aicon_ros.rosargs import split_ros_args
 from aicon_ros.tools.service import ServiceCaller, ToolError, node_name
 
@@ -103,7 +104,7 @@ def parse_value(text: str):
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ToolError(f"value {text!r} is not YAML: {str(exc).splitlines()[0]}") from exc
+        raise ToolError(f"value {text!r}: {summary(exc)}") from exc
 
 
 def nest(params: dict) -> dict:

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from aicon_ros.analysis.runs import BELIEFS, EPISODE_END, EPISODE_STATS, GT_ROBOT, GT_TARGET, STATUS
-from aicon_ros.config import find_config
+from aicon_ros.config import find_config, load_config
+from aicon_ros.errors import reading
 from aicon_ros.messages import COMMANDS
 from aicon_ros.rosargs import RosArgs
 
@@ -148,7 +149,7 @@ def resolve_model(sc, model=None, allow_mismatch=False):
 
     if model is None:
         model = coverage.model_for(sc, load_model, model_names())
-    m = load_model(model)
+    m = load_config("models", model, load_model)
     if not allow_mismatch:
         coverage.check_covers(m, sc)
     return model, m
@@ -195,7 +196,7 @@ def _choose_model(sc, controller, model, allow_mismatch, vision):
 
         # the camera restricts the field of view, whatever the scenario's sensor
         name = model or "e4_fov"
-        return name, load_model(name)
+        return name, load_config("models", name, load_model)
     if controller == "aicon":
         return resolve_model(sc, model, allow_mismatch)
     from aicon_ros.nodes.controllers import controller_model_name
@@ -229,8 +230,10 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
                          "disagree")
     name = namespace.strip("/") or ros_ns
     ns = f"/{name}" if name else ""
-    scenario_path = find_config("scenarios", scenario).resolve()
-    sc = load_scenario(str(scenario_path))
+    with reading(scenario):
+        scenario_path = find_config("scenarios", scenario).resolve()
+    with reading(scenario_path):
+        sc = load_scenario(str(scenario_path))
     model, m = _choose_model(sc, controller, model, allow_mismatch, vision)
     steps = steps or sc.episode_steps
     mode = "realtime" if realtime else "lockstep"

@@ -54,6 +54,7 @@ from aicon_ros.analysis.runs import (
     STATUS,
     parse_episode_stats,
 )
+from aicon_ros.errors import summary as error_summary
 from aicon_ros.messages import header_ns
 from aicon_ros.nodes.params import CONTROLLERS
 from aicon_ros.rosargs import parse_ros_args, split_ros_args
@@ -304,8 +305,8 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         plan, args = plan_from_argv(argv)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"aicon-run: {exc}", file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - bad scenario, model or arguments: one line
+        print(f"aicon-run: error: {error_summary(exc)}", file=sys.stderr)
         return 2
     plan.out.mkdir(parents=True, exist_ok=True)
     if plan.record and plan.bag_dir.exists():

@@ -32,9 +32,17 @@ class ServiceCaller:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
+        from aicon_ros.errors import summary
+        from aicon_ros.rosargs import check_params_file, params_files_in
+
         self.tool = tool
         self.context = rclpy.Context()
-        rclpy.init(args=[tool, *(ros_args or [])], context=self.context)
+        try:
+            for path in params_files_in(list(ros_args or [])):
+                check_params_file(path)
+            rclpy.init(args=[tool, *(ros_args or [])], context=self.context)
+        except Exception as exc:  # bad ROS arguments or params file
+            raise ToolError(summary(exc)) from exc
         self.node = rclpy.create_node(f"{tool.replace('-', '_')}_{os.getpid()}",
                                       context=self.context,
                                       start_parameter_services=False)

@@ -25,6 +25,9 @@ from collections import deque
 import numpy as np
 import yaml
 
+from aicon_ros.errors import summary
+from aicon_ros.rosargs import check_params_file, params_files_in
+
 
 # --------------------------------------------------------------------------------------------
 # Message helpers (rosidl_runtime_py is not on PyPI, so these are our own)
@@ -263,7 +266,7 @@ def cmd_pub(node, executor, opts) -> int:
     try:
         values = yaml.safe_load(opts.values) if opts.values else {}
     except yaml.YAMLError as exc:
-        raise ValueError(f"field values are not YAML: {exc}") from exc
+        raise ValueError(f"field values: {summary(exc)}") from exc
     set_message_fields(msg, values or {})
     topic = node.resolve_topic_name(opts.topic)
     publisher = node.create_publisher(cls, topic, 10)
@@ -349,13 +352,24 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
     argv = sys.argv if argv is None else argv
-    opts = build_parser().parse_args(remove_ros_args(args=argv)[1:])
+    try:
+        for path in params_files_in(list(argv)):
+            check_params_file(path)
+        own = remove_ros_args(args=argv)[1:]
+    except Exception as exc:  # noqa: BLE001 - bad ROS arguments or params file: one line
+        print(f"aicon-topic: error: {summary(exc)}", file=sys.stderr)
+        return 2
+    opts = build_parser().parse_args(own)
     for field in ("count", "times", "window"):
         if getattr(opts, field, 0) < 0:
             print(f"--{field} must be >= 0", file=sys.stderr)
             return 2
 
-    rclpy.init(args=argv)
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # noqa: BLE001 - bad ROS arguments or params file: one line
+        print(f"aicon-topic: error: {summary(exc)}", file=sys.stderr)
+        return 2
     node = None
     executor = SingleThreadedExecutor()  # spin_once loops: the stable executor is enough
     try:
@@ -365,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         executor.add_node(node)
         return opts.func(node, executor, opts)
     except ValueError as exc:
-        print(f"aicon-topic: {exc}", file=sys.stderr)
+        print(f"aicon-topic: error: {summary(exc)}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
