@@ -6,7 +6,8 @@ and a non-zero exit (issue 35). ROS-free.
 * :func:`summary` turns any exception into one line: YAML errors with their file, line and
   column; missing files; ``KeyError`` as a missing key; rcl's params-file errors with the
   file; otherwise the first line of the message (the cause's, when the message quotes a YAML
-  error over several lines: a scenario error). The exception's type is named only when its message is empty.
+  error over several lines: a scenario error). The exception's type is named only when its
+  message is empty.
 * :func:`reading` ``(path)``: a context in which any exception becomes the ``InputError`` of
   ``path`` (a message that starts with the path or its file name loses that prefix).
 * :func:`guarded` ``(prog, main, argv)``: runs a console script's ``main``; an exception is

@@ -168,6 +168,8 @@ PLAIN_OBJECT = {VISUAL: VisualObject, CAMERA: CameraObject}
 # The float fields of each plain object, in its constructor's order.
 _FLOAT_FIELDS = {topic: tuple(f.name for f in fields(cls))[3:]
                  for topic, cls in PLAIN_OBJECT.items()}
+# ... which is also their order on the wire, after object_id, kind and visible (aicon_ros.cdr)
+OBJECT_FLOAT_FIELDS = _FLOAT_FIELDS
 
 
 def object_prefix(kind: int, object_id: int) -> str | None:

@@ -1,13 +1,14 @@
-"""Graph benchmarks over DDS (loopback): prints figures; targets from issues 5 and 11.
+"""Graph benchmarks over DDS (loopback): prints figures; targets from issues 5, 11 and 35.
 
 1. lock-step episode: sim_node <-> aicon_node, 300 steps, wall time from the first ground-truth
    message to episode_end (target <= 1.5 s);
 2. real time at 20 Hz: latency from measurement stamp to command publish as the node measures it
    (its /diagnostics: stamp -> publish and receive of the completing message -> publish; targets
    median <= 2 ms, p99 <= 10 ms), and from stamp to command arrival at a subscriber in this
-   process (two DDS hops and this process's executor on top; targets median <= 2 ms, p99
-   <= 5 ms), also split at the subscriber's middleware receive timestamp (what the Python
-   executor adds), for trigger=measurements (default) and, for comparison, trigger=timer;
+   process (two DDS hops and this process's executor on top; the command taken raw, its stamp
+   read from the bytes; targets median <= 1.5 ms, p99 <= 3 ms, issue 35), also split at the
+   subscriber's middleware receive timestamp (what the Python executor adds), for
+   trigger=measurements (default) and, for comparison, trigger=timer;
 3. unsynchronised sensors: nav_msgs/Odometry at 50 Hz and visual measurements at 30 Hz with
    unaligned stamps, aicon_node on trigger=visual: camera stamp -> command at a subscriber
    (targets median <= 5 ms, p99 <= 10 ms, issue 35);
@@ -38,6 +39,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from aicon_ros.bag.writer import header_stamp_ns  # noqa: E402
 from aicon_ros.rosutil import (  # noqa: E402
     clean_stale_shm,
     isolated_env,
@@ -138,17 +140,19 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
 
     rmw_lat = []  # the same commands, at the subscriber's middleware (its receive timestamp)
 
-    def on_cmd(m, info):
-        key = (m.header.stamp.sec, m.header.stamp.nanosec)
+    def on_cmd(data, info):
+        now = node.get_clock().now().nanoseconds
+        stamp_ns = header_stamp_ns(data) or 0
+        key = divmod(stamp_ns, 1_000_000_000)
         if key in sent:  # only commands that answer a measurement set
-            now = node.get_clock().now().nanoseconds
-            stamp_ns = key[0] * 1_000_000_000 + key[1]
             lat.append((now - stamp_ns) * 1e-9)
             received = info.get("received_timestamp", 0)  # system clock, as the stamps
             if received > 0:
                 rmw_lat.append(((received - stamp_ns) * 1e-9, (now - received) * 1e-9))
 
-    node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100)
+    # raw: the stamp read from the bytes, as a C++ subscriber has its message at once (this
+    # Python probe's own deserialisation took 0.2 ms after idle: not the node's latency)
+    node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100, raw=True)
     node.create_subscription(AiconStatus, f"{ns}/aicon/status",
                              lambda m: step.append(m.step_time), 100)
     node_side = {}  # the node's own latency figures, from its newest step-time status
@@ -217,7 +221,8 @@ def bench_latency(seconds, cache, logdir, trigger, node_params=()):
           f"stamp->command received median {np.median(lat_ms):.2f} ms, p99 "
           f"{np.percentile(lat_ms, 99):.2f} ms, max {lat_ms.max():.2f} ms; core step median "
           f"{np.median(st):.3f} ms"
-          + ("  [targets median <= 2 ms, p99 <= 5 ms]" if trigger == "measurements" else ""))
+          + ("  [targets median <= 1.5 ms, p99 <= 3 ms (issue 35)]" if trigger == "measurements"
+             else ""))
     if rmw_lat and trigger == "measurements":
         # where the time goes: up to the subscriber process's DDS reader, the rest is this
         # Python subscriber's executor waking and dispatching the callback
@@ -245,13 +250,13 @@ def bench_unsynchronised(seconds, cache, logdir, node_params=()):
     vis_pub = node.create_publisher(VisualMeasurementArray, f"{ns}/visual_measurements", qos)
     lat, sent = [], set()
 
-    def on_cmd(m):
-        key = (m.header.stamp.sec, m.header.stamp.nanosec)
-        if key in sent:  # commands answering a camera frame (not the watchdog's)
-            lat.append((node.get_clock().now().nanoseconds - key[0] * 1_000_000_000 - key[1])
-                       * 1e-9)
+    def on_cmd(data):
+        now = node.get_clock().now().nanoseconds
+        stamp_ns = header_stamp_ns(data) or 0
+        if divmod(stamp_ns, 1_000_000_000) in sent:  # answers to camera frames only
+            lat.append((now - stamp_ns) * 1e-9)
 
-    node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100)
+    node.create_subscription(TwistStamped, f"{ns}/cmd_vel", on_cmd, 100, raw=True)
     cmd = [str(BIN / "aicon-node"), "--ros-args", "-r", f"__ns:={ns}",
            "-p", f"jax_cache_dir:={cache}", "-p", "trigger:=visual",
            "-p", "velocity_input:=odometry", *(a for p in node_params for a in ("-p", p))]

@@ -1,9 +1,10 @@
 """aicon_node's own tick, in-process (no DDS delivery): prints where a tick's time goes.
 
 The node is built as `aicon-node` builds it and fed a measurement set like bench_graph's every
-`--period` s (so the caches go cold between ticks, as at 20 Hz): its two input callbacks are
-called directly. Printed per tick (medians and p90): the first message's callback, the
-completing message's callback up to the published command, the compiled step inside it
+`--period` s (so the caches go cold between ticks, as at 20 Hz): its two raw input callbacks
+are called directly with the messages' bytes. Printed per tick (medians and p90): the first
+message's callback, the completing message's callback up to the published command, the
+compiled step inside it
 (`runtime.control`), and the whole tick including what follows the command (beliefs, status,
 markers). `--rebuild-markers` builds the marker messages anew every tick, as before
 2026-12-22, for the A/B.
@@ -44,6 +45,7 @@ def main():
     from aicon_msgs.msg import VisualMeasurement, VisualMeasurementArray
     from geometry_msgs.msg import TwistStamped
     from rclpy.parameter import Parameter
+    from rclpy.serialization import serialize_message
 
     from aicon_ros import messages as msgs
     from aicon_ros.nodes.aicon_node import AiconNode
@@ -78,11 +80,13 @@ def main():
             a.measurements = [m]
             v = TwistStamped()
             v.header.stamp = a.header.stamp = m.header.stamp = node.get_clock().now().to_msg()
+            # the bytes, as the node's raw subscriptions hand them over (raw_messages)
+            da, dv = serialize_message(a), serialize_message(v)
             t0 = time.perf_counter()
-            node._on_input(visual, a)
+            node._on_raw(visual, VisualMeasurementArray, da)
             t["first"].append(time.perf_counter() - t0)
             mark[0] = time.perf_counter()
-            node._on_input(msgs.VELOCITY, v)
+            node._on_raw(msgs.VELOCITY, TwistStamped, dv)
     finally:
         node.destroy_node()
         rclpy.shutdown()

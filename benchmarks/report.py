@@ -140,7 +140,13 @@ BENCHMARKS = [
                rf"trigger=measurements: \d+/\d+ commands; latency stamp->command received median "
                rf"{_f('m')} ms, p99 {_f('p')} ms.*?core step median {_f('st')} ms",
                "{m} / {p} ms (the core step in the node {st} ms)",
-               "median ≤ 2 ms, p99 ≤ 5 ms (issue 11)", lambda g: g["m"] <= 2 and g["p"] <= 5),
+               "median ≤ 1.5 ms, p99 ≤ 3 ms (issue 35)",
+               lambda g: g["m"] <= 1.5 and g["p"] <= 3),
+           Row("graph: odometry 50 Hz + camera 30 Hz unaligned, trigger=visual: camera stamp → "
+               "command received (median / p99)",
+               rf"unsynchronised sensors .*?camera stamp->command received median {_f('m')} ms, "
+               rf"p99 {_f('p')} ms", "{m} / {p} ms", "median ≤ 5 ms, p99 ≤ 10 ms (issue 35)",
+               lambda g: g["m"] <= 5 and g["p"] <= 10),
            Row("graph: cold start to first command, empty compilation cache (seeded at install)",
                rf"cold start \(empty[^)]*\): process start -> first command {_f('s')} s", "{s} s",
                "≤ 5 s (issue 11)", lambda g: g["s"] <= 5),

@@ -56,6 +56,9 @@
     qos_reliability: best_effort
     # measurement subscription queue depth. Range [1, 1000]. (read-only)
     qos_depth: 5
+    # measurements read from and commands written as CDR bytes (aicon_ros/cdr.py: no rclpy
+    # message objects on the latency path); false: rclpy's conversion. (read-only)
+    raw_messages: true
     # publish aicon/beliefs every tick.
     publish_beliefs: true
     # publish aicon/status every tick.

@@ -53,9 +53,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import Marker, MarkerArray
 
-from aicon_ros import markers
+from aicon_ros import cdr, markers
 from aicon_ros import messages as msgs
 from aicon_ros.core import load_model
 from aicon_ros.config import load_config
@@ -194,8 +195,12 @@ class AiconController:
             cmd_type = Twist
         self.cmd_pub = self.create_publisher(cmd_type, msgs.COMMANDS[self.kind][0], cmd_qos)
         # One preallocated command message: publish() serialises at once, so reuse is safe and
-        # saves constructing ~6 nested message objects per tick.
+        # saves constructing ~6 nested message objects per tick. With raw_messages the bytes
+        # are written directly (aicon_ros/cdr.py): no rclpy conversion on the hot path.
         self._cmd_msg = cmd_type()
+        self._cmd_writer = (cdr.CommandWriter(self.kind, cmd_type is not Twist,
+                                              self.p["frame_id"])
+                            if self.p["raw_messages"] else None)
         self._cb_t0 = time.perf_counter()
         self.beliefs_pub = self.create_publisher(EstimatorBeliefArray, "aicon/beliefs", 10)
         self.status_pub = self.create_publisher(AiconStatus, "aicon/status", 10)
@@ -213,9 +218,12 @@ class AiconController:
         if self.p["velocity_input"] == "odometry":
             types[msgs.VELOCITY] = Odometry
             callbacks[msgs.VELOCITY] = self._on_odometry
+        raw = self.p["raw_messages"]
+        if raw:  # bytes in, read by aicon_ros/cdr.py (rclpy's conversion only as a fallback)
+            callbacks = {t: functools.partial(self._on_raw, t, types[t]) for t in msgs.TOPICS}
         self._odom_frame_checked = False
         self._markers = {}  # marker messages refilled every tick (markers.belief_markers)
-        self.subs = [self.create_subscription(types[t], t, callbacks[t], qos)
+        self.subs = [self.create_subscription(types[t], t, callbacks[t], qos, raw=raw)
                      for t in msgs.TOPICS if t in wanted]
 
         # ---- timers ----------------------------------------------------------------------
@@ -278,22 +286,49 @@ class AiconController:
     # ---- inputs --------------------------------------------------------------------------
     def _on_input(self, topic, msg):
         self._cb_t0 = time.perf_counter()
-        stamp = msgs.header_ns(msg)
+        self._intake(topic, msgs.header_ns(msg), msgs.measurement_values(topic, msg))
+
+    def _on_raw(self, topic, cls, data):
+        self._cb_t0 = time.perf_counter()
+        odometry = cls is Odometry
+        try:
+            stamp, values, child = cdr.read_measurement(topic, data, odometry)
+        except cdr.CdrError:  # not plain CDR: rclpy's own conversion reads what it can
+            try:
+                msg = deserialize_message(data, cls)
+            except Exception:  # noqa: BLE001 - undecodable: counted, never a crash
+                self.assembler.topics[topic].counts["malformed"] += 1
+                return
+            if odometry:
+                self._check_odom_frame(msg.child_frame_id)
+            self._intake(topic, msgs.header_ns(msg), msgs.measurement_values(topic, msg))
+            return
+        if odometry:
+            self._check_odom_frame(child)
+        self._intake(topic, stamp, values)
+
+    def _intake(self, topic, stamp, values):
         self._reanswer(stamp)
-        self.assembler.add(topic, stamp, self._now_ns(), msgs.measurement_values(topic, msg))
-        self._after_input()
+        now = self._now_ns()  # one clock read per message (a cold one costs ~10 µs)
+        self.assembler.add(topic, stamp, now, values)
+        self._after_input(now)
 
     def _on_odometry(self, msg):
+        self._cb_t0 = time.perf_counter()
+        self._check_odom_frame(msg.child_frame_id)
+        self._intake(msgs.VELOCITY, msgs.header_ns(msg),
+                     msgs.measurement_values(msgs.VELOCITY, msg))
+
+    def _check_odom_frame(self, child):
         # The twist of an Odometry is in its child frame; the core wants the body frame. Say so
         # once when the two names differ (a driver may name its body frame otherwise).
-        if not self._odom_frame_checked:
-            self._odom_frame_checked = True
-            child = msg.child_frame_id
-            if child and child != self.p["frame_id"]:
-                self.get_logger().warning(
-                    f"velocity: Odometry child_frame_id {child!r} is not frame_id "
-                    f"{self.p['frame_id']!r}; its twist is used as the robot body velocity")
-        self._on_input(msgs.VELOCITY, msg)
+        if self._odom_frame_checked:
+            return
+        self._odom_frame_checked = True
+        if child and child != self.p["frame_id"]:
+            self.get_logger().warning(
+                f"velocity: Odometry child_frame_id {child!r} is not frame_id "
+                f"{self.p['frame_id']!r}; its twist is used as the robot body velocity")
 
     def _reanswer(self, stamp):
         """A re-sent measurement of the step we already answered means our command was lost
@@ -309,7 +344,7 @@ class AiconController:
         self.reanswered += 1
         self._publish_command(last[1], last[0], "repeat")
 
-    def _after_input(self):
+    def _after_input(self, now=None):
         if self.assembler.time_resets != self._time_resets:
             self._time_resets = self.assembler.time_resets
             self.get_logger().warning("input stamps jumped back: source restarted its clock;"
@@ -322,7 +357,7 @@ class AiconController:
             if self._partial_stamp is not None:  # armed (an rcl call: skip it otherwise)
                 self.partial_timer.cancel()
                 self._partial_stamp = None
-            self._control_tick(stamp)
+            self._control_tick(stamp, now)
         pending = self.assembler.pending_stamp()
         if pending is not None and pending != self._partial_stamp:
             self._partial_stamp = pending
@@ -344,9 +379,10 @@ class AiconController:
         self._control_tick(pending)
 
     # ---- ticks -----------------------------------------------------------------------
-    def _watchdog(self) -> str:
+    def _watchdog(self, now=None) -> str:
         a = self.assembler
-        return self.watchdog.tick(self._now_ns(), a.oldest_required_receive_ns(),
+        now = self._now_ns() if now is None else now
+        return self.watchdog.tick(now, a.oldest_required_receive_ns(),
                                   a.last_velocity, a.last_velocity_receive_ns)
 
     def _on_timer(self):
@@ -362,9 +398,11 @@ class AiconController:
         self.runtime.zero_action()
         self._publish_command(np.zeros(self.n_action), self._now_ns(), "zero")
 
-    def _control_tick(self, stamp):
+    def _control_tick(self, stamp, now=None):
+        """One tick on the set of ``stamp`` (None: the newest entries); ``now``: the node
+        clock when the completing message arrived (None: read it)."""
         was = self.watchdog.state
-        decision = self._watchdog()
+        decision = self._watchdog(now)
         if decision != "control":
             # the set is older than input_timeout: drop it, the timer handles stopping
             self.assembler.discard(stamp)
@@ -412,8 +450,11 @@ class AiconController:
 
     # ---- outputs ---------------------------------------------------------------------
     def _publish_command(self, cmd, ns, event):
-        msgs.fill_command(self._cmd_msg, self.kind, cmd.tolist(), ns, self.p["frame_id"])
-        self.cmd_pub.publish(self._cmd_msg)
+        if self._cmd_writer is not None:
+            self.cmd_pub.publish(self._cmd_writer.pack(cmd.tolist(), ns))
+        else:
+            msgs.fill_command(self._cmd_msg, self.kind, cmd.tolist(), ns, self.p["frame_id"])
+            self.cmd_pub.publish(self._cmd_msg)
         self.diag.on_command(event)
 
     def _publish_beliefs(self, beliefs, ns):
@@ -461,6 +502,9 @@ class AiconController:
         self.watchdog.configure(self.p["input_timeout"], self.p["stop_speed"],
                                 self.p["stop_ticks"])
         self.assembler.max_age_ns = int(self.p["velocity_max_age"] * 1e9)
+        if self._cmd_writer is not None:  # frame_id may have changed: the layout with it
+            self._cmd_writer = cdr.CommandWriter(
+                self.kind, not isinstance(self._cmd_msg, Twist), self.p["frame_id"])
         self.diag.set_step_bands(self.p["step_time_warn"], self.p["step_time_error"])
 
     def _on_set_parameters(self, params):

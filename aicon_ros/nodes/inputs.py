@@ -71,6 +71,7 @@ REJECT_REASONS = (
     "out_of_order",
     "duplicate",
     "no_sample",
+    "malformed",
 )
 HELD_HISTORY = 32  # messages kept per held topic (0.64 s of odometry at 50 Hz)
 

@@ -71,6 +71,9 @@ NODE_PARAMS = (
     P("qos_reliability", "best_effort", "measurement subscriptions: 'best_effort' (sensor data) "
       "or 'reliable'", choices=("best_effort", "reliable"), read_only=True),
     P("qos_depth", 5, "measurement subscription queue depth", 1, 1000, read_only=True),
+    P("raw_messages", True, "measurements read from and commands written as CDR bytes "
+      "(aicon_ros/cdr.py: no rclpy message objects on the latency path); false: rclpy's "
+      "conversion", read_only=True),
     P("publish_beliefs", True, "publish aicon/beliefs every tick"),
     P("publish_status", True, "publish aicon/status every tick"),
     P("publish_markers", True, "publish aicon/markers (visualization_msgs/MarkerArray in "
