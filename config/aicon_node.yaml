@@ -12,6 +12,10 @@
     # sigma_explore, k_lon, sigma_soft, k_yaw; read-only; defaults per baseline from
     # aicon_ros/baselines/hand.py DEFAULT_POLICY, so not set here). (read-only)
     controller: aicon
+    # a managed (lifecycle) node: starts unconfigured and is configured, activated, deactivated,
+    # cleaned up and shut down through the standard lifecycle services (aicon-lifecycle); false: a
+    # plain node, commanding from the start. (read-only)
+    managed: false
     # AICON model: a name from config/models/ (base, no_r3, no_r4, extensions) or a path to a model
     # YAML. (read-only)
     model: base
@@ -20,12 +24,15 @@
     # > 0, as the measurement noise). (read-only)
     velocity_input: twist_stamped
     # what starts a control tick: 'measurements' (a complete measurement set with one stamp; lock-
-    # step and lowest latency) or 'timer' (fixed rate on the node clock). (read-only)
+    # step and lowest latency), 'visual' (each visual measurement set; velocity and target
+    # velocity sampled at its stamp: sensors not stamped together, a robot) or 'timer' (fixed
+    # rate on the node clock). (read-only)
     trigger: measurements
-    # message type on 'velocity': 'twist_stamped' (geometry_msgs/TwistStamped, body frame) or
-    # 'odometry' (nav_msgs/Odometry: the twist, in the child frame, which must be the robot body
-    # frame; its covariance diagonal, where > 0, as the measurement noise). (read-only)
-    velocity_input: twist_stamped
+    # s of stamp, trigger 'visual': a tick's velocity is interpolated between the messages just
+    # before and after the visual stamp when both are at most this far from it, else the nearer
+    # one within it is used; none within it: the tick runs without a velocity measurement.
+    # Range [0.0001, 10].
+    velocity_max_age: 0.1
     # Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise. Range [0.1, 1000].
     # (read-only)
     rate: 20.0
@@ -49,6 +56,9 @@
     qos_reliability: best_effort
     # measurement subscription queue depth. Range [1, 1000]. (read-only)
     qos_depth: 5
+    # measurements read from and commands written as CDR bytes (aicon_ros/cdr.py: no rclpy
+    # message objects on the latency path); false: rclpy's conversion. (read-only)
+    raw_messages: true
     # publish aicon/beliefs every tick.
     publish_beliefs: true
     # publish aicon/status every tick.

@@ -18,11 +18,13 @@ from .trajectory import Scene, draw_trajectory, scene_from_scenario  # noqa: E40
 
 def plot_run(run: Run, path: Path, title: str | None = None, scene: Scene | None = None) -> Path:
     """One run: trajectory panel (world frame; ``scene``, default :func:`run_scene`); over time
-    distance true vs d̂ ± 2σ, errors, σ_d, action, per-regularity gradient contributions."""
-    fig = plt.figure(figsize=(13, 12))
-    grid = fig.add_gridspec(5, 2, width_ratios=(1.6, 1.0))
+    distance true vs d̂ ± 2σ, errors, σ_d, action, and the per-regularity gradient
+    contributions when the run recorded them (else that panel is left out)."""
+    rows = 5 if run.contribution_names else 4
+    fig = plt.figure(figsize=(13, 12 if rows == 5 else 10))
+    grid = fig.add_gridspec(rows, 2, width_ratios=(1.6, 1.0))
     axes = [fig.add_subplot(grid[0, 0])]
-    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, 5)]
+    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, rows)]
     draw_trajectory(fig.add_subplot(grid[0:3, 1]), run_scene(run) if scene is None else scene,
                     title='trajectory (world frame)', fontsize=7)
     ax = axes[0]
@@ -60,16 +62,14 @@ def plot_run(run: Run, path: Path, title: str | None = None, scene: Scene | None
     if run.action.size:
         ax.legend(loc='upper right', fontsize=8)
 
-    ax = axes[4]
-    norms = run.contribution_norms
-    for r, name in enumerate(run.contribution_names):
-        ax.plot(run.t_act, norms[:, r], label=name)
-    ax.set_ylabel('|gradient contribution|')
-    _log_if_positive(ax)
     if run.contribution_names:
+        ax = axes[4]
+        norms = run.contribution_norms
+        for r, name in enumerate(run.contribution_names):
+            ax.plot(run.t_act, norms[:, r], label=name)
+        ax.set_ylabel('|gradient contribution|')
+        _log_if_positive(ax)
         ax.legend(loc='upper right', fontsize=8)
-    else:
-        ax.text(0.5, 0.5, 'no contributions recorded', transform=ax.transAxes, ha='center')
     axes[-1].set_xlabel('time [s]')
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -146,18 +146,30 @@ def plot_bands(grid: np.ndarray, bands: dict[str, tuple], n_runs: int, path: Pat
     fig, axes = plt.subplots(len(bands), 1, figsize=(8, 2.6 * len(bands)), sharex=True,
                              squeeze=False)
     for ax, (label, (mean, half, _)) in zip(axes[:, 0], bands.items(), strict=True):
-        ax.plot(grid, mean, 'C0')
-        ok = np.isfinite(half)
-        ax.fill_between(grid, np.where(ok, mean - half, np.nan), np.where(ok, mean + half, np.nan),
-                        color='C0', alpha=0.25)
+        draw_band(ax, grid, mean, half)
         ax.set_ylabel(label)
-        _log_if_positive(ax)
     axes[0, 0].set_title(f'mean over {n_runs} runs, {confidence:.0%} confidence band')
     axes[-1, 0].set_xlabel('time [s]')
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def draw_band(ax, grid, mean, half) -> None:
+    """The mean and its band; on a log axis (every finite mean > 0) the band's lower edge is
+    kept above zero: where mean - half <= 0 it is drawn at a tenth of the smallest mean, the
+    axis' bottom (a band reaching down to zero, which a log axis cannot show)."""
+    mean, half = np.asarray(mean, dtype=float), np.asarray(half, dtype=float)
+    ax.plot(grid, mean, 'C0')
+    _log_if_positive(ax)
+    ok = np.isfinite(half)
+    lo, hi = np.where(ok, mean - half, np.nan), np.where(ok, mean + half, np.nan)
+    if ax.get_yscale() == 'log':
+        floor = 0.1 * float(np.nanmin(mean))
+        lo = np.where(np.isfinite(lo) & (lo <= floor), floor, lo)
+        ax.set_ylim(bottom=floor)
+    ax.fill_between(grid, lo, hi, color='C0', alpha=0.25)
 
 
 def plot_refilter(result, path: Path) -> Path:

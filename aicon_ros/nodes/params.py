@@ -35,6 +35,10 @@ NODE_PARAMS = (
       "guard: 'aicon' (the model) or a baseline of the paper (parallax_only, fixed_strategy: "
       "their filter model + hand-made policy; ppo, recurrent_ppo: the shipped learned "
       "policies); baselines fix the model themselves", choices=CONTROLLERS, read_only=True),
+    P("managed", False, "a managed (lifecycle) node: starts unconfigured and is configured, "
+      "activated, deactivated, cleaned up and shut down through the standard lifecycle "
+      "services (aicon-lifecycle); false: a plain node, commanding from the start",
+      read_only=True),
     P("model", "base", "AICON model: a name from config/models/ (base, no_r3, no_r4, "
       "extensions) or a path to a model YAML", read_only=True),
     P("velocity_input", "twist_stamped", "message type on 'velocity': 'twist_stamped' "
@@ -42,8 +46,14 @@ NODE_PARAMS = (
       "in the child frame; its covariance diagonal, where > 0, as the measurement noise)",
       choices=("twist_stamped", "odometry"), read_only=True),
     P("trigger", "measurements", "what starts a control tick: 'measurements' (a complete "
-      "measurement set with one stamp; lock-step and lowest latency) or 'timer' (fixed rate on "
-      "the node clock)", choices=("measurements", "timer"), read_only=True),
+      "measurement set with one stamp; lock-step and lowest latency), 'visual' (each visual "
+      "measurement set, for sensors not stamped together: velocity and target velocity sampled "
+      "at its stamp, see velocity_max_age) or 'timer' (fixed rate on the node clock)",
+      choices=("measurements", "visual", "timer"), read_only=True),
+    P("velocity_max_age", 0.1, "s of stamp, trigger 'visual': the velocity (and target "
+      "velocity) of a tick is interpolated between the messages just before and after the "
+      "visual stamp when both are at most this far from it, else the nearer one within it is "
+      "used; none within it: the tick runs without that measurement", 1e-4, 10.0),
     P("rate", 20.0, "Hz: control timer in trigger 'timer'; input-timeout watchdog otherwise",
       0.1, 1000.0, read_only=True),
     P("partial_set_timeout", 0.05, "s (wall clock): how long a measurement set may wait for its "
@@ -61,6 +71,9 @@ NODE_PARAMS = (
     P("qos_reliability", "best_effort", "measurement subscriptions: 'best_effort' (sensor data) "
       "or 'reliable'", choices=("best_effort", "reliable"), read_only=True),
     P("qos_depth", 5, "measurement subscription queue depth", 1, 1000, read_only=True),
+    P("raw_messages", True, "measurements read from and commands written as CDR bytes "
+      "(aicon_ros/cdr.py: no rclpy message objects on the latency path); false: rclpy's "
+      "conversion", read_only=True),
     P("publish_beliefs", True, "publish aicon/beliefs every tick"),
     P("publish_status", True, "publish aicon/status every tick"),
     P("publish_markers", True, "publish aicon/markers (visualization_msgs/MarkerArray in "

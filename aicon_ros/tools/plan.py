@@ -9,6 +9,8 @@ says each is up (:func:`make_plan`). :mod:`aicon_ros.tools.run` supervises them.
   velocity-actuated scenario; aicon_node is then told only the controller. A model with a
   ``half_fov`` gets the field of view the run sees: the scenario's, or the camera's with
   ``vision``. The model is loaded once.
+* **Contributions** (``contributions``): aicon_node computes each regularity's contribution to
+  the action (the plot's last panel); AICON only.
 * **ROS arguments** (:mod:`aicon_ros.rosargs`) go to aicon_node after the runner's own, so they
   win. The plan reads two of them: ``stamped`` (false: the recorder expects a plain Twist on
   ``cmd_vel``) and ``model_params.d_safety`` (the margin the trajectory panel draws); a
@@ -33,7 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from aicon_ros.analysis.runs import BELIEFS, EPISODE_END, EPISODE_STATS, GT_ROBOT, GT_TARGET, STATUS
-from aicon_ros.config import find_config
+from aicon_ros.config import find_config, load_config
+from aicon_ros.errors import reading
 from aicon_ros.messages import COMMANDS
 from aicon_ros.rosargs import RosArgs
 
@@ -146,7 +149,7 @@ def resolve_model(sc, model=None, allow_mismatch=False):
 
     if model is None:
         model = coverage.model_for(sc, load_model, model_names())
-    m = load_model(model)
+    m = load_config("models", model, load_model)
     if not allow_mismatch:
         coverage.check_covers(m, sc)
     return model, m
@@ -180,7 +183,7 @@ def graph_topics(sc, namespace="", stamped=True):
     try:
         import tf2_msgs.msg  # noqa: F401 - sim_node publishes /tf only when it is installed
 
-        topics.append(("/tf", "tf2_msgs/msg/TFMessage"))
+        topics += [("/tf", "tf2_msgs/msg/TFMessage"), ("/tf_static", "tf2_msgs/msg/TFMessage")]
     except ImportError:
         pass
     return topics
@@ -193,7 +196,7 @@ def _choose_model(sc, controller, model, allow_mismatch, vision):
 
         # the camera restricts the field of view, whatever the scenario's sensor
         name = model or "e4_fov"
-        return name, load_model(name)
+        return name, load_config("models", name, load_model)
     if controller == "aicon":
         return resolve_model(sc, model, allow_mismatch)
     from aicon_ros.nodes.controllers import controller_model_name
@@ -211,7 +214,7 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
               allow_mismatch: bool = False, steps: int | None = None, realtime: bool = False,
               out: str | None = None, record: bool = True, timeout: float | None = None,
               namespace: str = "", vision: bool = False, camera_fov: float = 120.0,
-              ros: RosArgs | None = None) -> Plan:
+              contributions: bool = False, ros: RosArgs | None = None) -> Plan:
     """The plan of one run by the rules above (the options are aicon-run's). Raises
     FileNotFoundError / ValueError with a message for the user."""
     from aicon_ros import coverage
@@ -227,8 +230,10 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
                          "disagree")
     name = namespace.strip("/") or ros_ns
     ns = f"/{name}" if name else ""
-    scenario_path = find_config("scenarios", scenario).resolve()
-    sc = load_scenario(str(scenario_path))
+    with reading(scenario):
+        scenario_path = find_config("scenarios", scenario).resolve()
+    with reading(scenario_path):
+        sc = load_scenario(str(scenario_path))
     model, m = _choose_model(sc, controller, model, allow_mismatch, vision)
     steps = steps or sc.episode_steps
     mode = "realtime" if realtime else "lockstep"
@@ -273,6 +278,10 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
     # A baseline declares no other model (the node rejects one): name only the controller.
     params = {"model": model} if controller == "aicon" else {"controller": controller}
     params.update({"use_sim_time": use_sim, "model_params.d_desired": plan.d_star})
+    if contributions:
+        if controller != "aicon":
+            raise ValueError(f"--contributions: the {controller} baseline has no regularities")
+        params["contributions"] = True
     if m is not None and "half_fov" in m.spec.params:
         params["model_params.half_fov"] = camera_half if vision else coverage.half_fov(sc)
     plan.processes.append(Process(

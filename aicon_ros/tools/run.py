@@ -54,6 +54,7 @@ from aicon_ros.analysis.runs import (
     STATUS,
     parse_episode_stats,
 )
+from aicon_ros.errors import summary as error_summary
 from aicon_ros.messages import header_ns
 from aicon_ros.nodes.params import CONTROLLERS
 from aicon_ros.rosargs import parse_ros_args, split_ros_args
@@ -94,6 +95,9 @@ def build_parser():
                    help="visual measurements through a camera: sim_node's virtual pinhole "
                         "camera -> aicon-vision -> aicon_node (model default: e4_fov, its "
                         "half_fov set to the camera's)")
+    p.add_argument("--contributions", action="store_true",
+                   help="aicon_node computes each regularity's contribution to the action "
+                        "(aicon/status; the plot's last panel); a slower step")
     p.add_argument("--camera-fov", type=float, default=120.0,
                    help="deg, horizontal opening of the virtual camera with --vision "
                         "(default 120)")
@@ -109,7 +113,8 @@ def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
                      allow_mismatch=args.allow_mismatch, steps=args.steps,
                      realtime=args.realtime, out=args.out, record=not args.no_record,
                      timeout=args.timeout, namespace=args.namespace, vision=args.vision,
-                     camera_fov=args.camera_fov, ros=parse_ros_args(ros))
+                     camera_fov=args.camera_fov, contributions=args.contributions,
+                     ros=parse_ros_args(ros))
     return plan, args
 
 
@@ -300,8 +305,8 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         plan, args = plan_from_argv(argv)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"aicon-run: {exc}", file=sys.stderr)
+    except Exception as exc:  # noqa: BLE001 - bad scenario, model or arguments: one line
+        print(f"aicon-run: error: {error_summary(exc)}", file=sys.stderr)
         return 2
     plan.out.mkdir(parents=True, exist_ok=True)
     if plan.record and plan.bag_dir.exists():
