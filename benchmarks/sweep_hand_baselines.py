@@ -1,6 +1,8 @@
 """Sweep of the hand-designed baselines' gains and thresholds on the STATIONARY target.
 
-How the defaults in aicon_ros/baselines/hand.py (`DEFAULT_POLICY`) were chosen: for each baseline
+How the gains in aicon_ros/baselines/hand.py were chosen (Parallax-Only's `DEFAULT_POLICY`, which
+the paper's Fixed-Strategy shares, and `OWN_POLICY`, the best for the `base` estimators, used
+only by the comparison's extra row "Fixed-Strategy, own gains"): for each estimator set
 (Parallax-Only = `no_r4` estimators, Fixed-Strategy = `base` estimators) every setting of the
 grid below runs 20 seeds x 300 steps of config/scenarios/base.yaml (seeds 5000.., not the
 tests' seeds); kept are the settings that (1) converge: every seed's mean |d - d*| over steps
@@ -37,7 +39,7 @@ from tqdm import tqdm  # noqa: E402
 
 from aicon_ros import core  # noqa: E402
 from aicon_ros.baselines.hand import DEFAULT_POLICY, MODELS, HandBaseline, HandParams  # noqa: E402
-from aicon_ros.baselines.hand import policy_params  # noqa: E402
+from aicon_ros.baselines.hand import OWN_POLICY, policy_params  # noqa: E402
 from aicon_ros.experiment import episode  # noqa: E402
 from sim_node.scenario import load_scenario, resolve_scenario_path  # noqa: E402
 
@@ -91,9 +93,13 @@ def sweep(name, seeds, steps, chunk, scen, exploit_rule=True):
 
     for i in order[:8]:
         show(i)
-    current = tuple(DEFAULT_POLICY[name][k] for k in names)
-    if current in settings:
-        show(settings.index(current), "current default: ")
+    shipped = [("current default: ", DEFAULT_POLICY[name])]
+    if name == "fixed_strategy":  # the paper's gains are Parallax-Only's; the sweep's are "own"
+        shipped.append(("own gains (OWN_POLICY): ", OWN_POLICY))
+    for label, policy in shipped:
+        current = tuple(policy[k] for k in names)
+        if current in settings:
+            show(settings.index(current), label)
     return dict(zip(names, settings[order[0]])) if order else None
 
 

@@ -13,11 +13,15 @@
 """
 
 NAMES = ("aicon", "parallax_only", "fixed_strategy", "ppo", "recurrent_ppo")
+# Extra rows of the comparison, not controllers of the graph: Fixed-Strategy with the gains swept
+# for its own estimators (`hand.VARIANTS`); the paper's Fixed-Strategy has Parallax-Only's.
+EXTRA = ("fixed_strategy_own",)
 
 
 def make(name: str, d_star: float = 10.0):
-    """(experiment.Controller, its default params) of controller `name` (one of NAMES) for the
-    base (velocity-controlled) testbed. The learned ones import torch to load their weights."""
+    """(experiment.Controller, its default params) of controller `name` (one of NAMES or EXTRA)
+    for the base (velocity-controlled) testbed. The learned ones import torch to load their
+    weights."""
     if name == "aicon":
         from aicon_ros import core
         from aicon_ros.experiment import aicon_controller
@@ -29,9 +33,15 @@ def make(name: str, d_star: float = 10.0):
 
         hb = HandBaseline(name)
         return hb.controller, hb.default_params(d_desired=d_star)
+    if name in EXTRA:
+        from aicon_ros.baselines.hand import VARIANTS, HandBaseline
+
+        base, policy = VARIANTS[name]
+        hb = HandBaseline(base)
+        return hb.controller, hb.default_params(policy=policy, d_desired=d_star)
     if name in ("ppo", "recurrent_ppo"):
         from aicon_ros.baselines.learned import LearnedBaseline
 
         lb = LearnedBaseline(name)
         return lb.controller, lb.default_params(d_star=d_star)
-    raise ValueError(f"unknown controller {name!r}; one of {NAMES}")
+    raise ValueError(f"unknown controller {name!r}; one of {NAMES + EXTRA}")

@@ -2,9 +2,12 @@
 
 - **Parallax-Only**: the `no_r4` model's estimators (R1-R3: velocity, bearing, visual angle,
   motion parallax).
-- **Fixed-Strategy**: the full `base` estimators (R1-R4).
+- **Fixed-Strategy**: the full `base` estimators (R1-R4) "with the same hand-crafted policy as
+  above" (the paper): Parallax-Only's policy *and gains*, so the two differ only in estimation.
+- **Fixed-Strategy, own gains** (`fixed_strategy_own`, ours, an extra row of the comparison):
+  the `base` estimators with gains swept for them (`OWN_POLICY`), not the paper's baseline.
 
-Both use the same explicit explore-then-exploit policy of the posterior belief (paper,
+All use the same explicit explore-then-exploit policy of the posterior belief (paper,
 "Baseline Controllers"), in the line-of-sight frame of the estimated bearing theta:
 
     lateral       v_lat = k_lat * sigma_d            while sigma_d > sigma_explore, else 0
@@ -20,10 +23,10 @@ A controller here = the model's filter (`model.filter_fn`) + this policy, with t
 interface as the AICON step (`aicon_ros.experiment.Controller`), so it runs inside the same
 `lax.scan` as the world. Params = `HandParams(model=<model params>, policy=<PolicyParams>)`.
 
-Defaults (`DEFAULT_POLICY`, one setting per baseline) were chosen on the stationary target only
-(config/scenarios/base.yaml) by benchmarks/sweep_hand_baselines.py: a grid over the gains and
-thresholds, 20 seeds, the lowest mean |d - d*| over steps 100-300 among the settings whose
-every seed stays below 0.1 d*. Re-run it after the filter changes.
+Parallax-Only's gains (`DEFAULT_POLICY`, also Fixed-Strategy's) and `OWN_POLICY` were chosen
+on the stationary target only (config/scenarios/base.yaml) by benchmarks/sweep_hand_baselines.py:
+a grid over the gains and thresholds, 20 seeds, the lowest mean |d - d*| over steps 100-300
+among the settings whose every seed stays below 0.1 d*. Re-run it after the filter changes.
 """
 
 from __future__ import annotations
@@ -59,15 +62,20 @@ def policy_params(k_lat=2.0, sigma_explore=0.1, k_lon=1.0, sigma_soft=0.5, k_yaw
                           for v in (k_lat, sigma_explore, k_lon, sigma_soft, k_yaw)))
 
 
-# Chosen per baseline by benchmarks/sweep_hand_baselines.py on the stationary target only (see
-# module docstring).
+# Chosen by benchmarks/sweep_hand_baselines.py on the stationary target only (see module
+# docstring). Parallax-Only: 0.093 m (worst seed 0.15), exploring 6 % of steps 100-300; k_lat at
+# the grid's top is saturated by v_max (32 * 0.2 m = 6.4 m/s at the threshold).
+_PARALLAX_GAINS = dict(k_lat=32.0, sigma_explore=0.2, k_lon=2.0, sigma_soft=1.0, k_yaw=2.0)
 DEFAULT_POLICY = {
-    # 0.093 m (worst seed 0.15), exploring 6 % of steps 100-300. k_lat at the grid's top is
-    # saturated by v_max (32 * 0.2 m = 6.4 m/s at the threshold): exploration at ~full speed.
-    "parallax_only": dict(k_lat=32.0, sigma_explore=0.2, k_lon=2.0, sigma_soft=1.0, k_yaw=2.0),
-    # 0.092 m (worst seed 0.17), exploring 26 % of steps 100-300.
-    "fixed_strategy": dict(k_lat=8.0, sigma_explore=0.2, k_lon=8.0, sigma_soft=0.3, k_yaw=2.0),
+    "parallax_only": _PARALLAX_GAINS,
+    # the paper: "the same hand-crafted policy as above", gains included
+    "fixed_strategy": dict(_PARALLAX_GAINS),
 }
+# The sweep's best for the base estimators: 0.092 m (worst seed 0.17), exploring 26 % of steps
+# 100-300. Only the comparison's extra row "Fixed-Strategy, own gains" uses it.
+OWN_POLICY = dict(k_lat=8.0, sigma_explore=0.2, k_lon=8.0, sigma_soft=0.3, k_yaw=2.0)
+# Comparison variants: name -> (hand baseline, policy over its DEFAULT_POLICY)
+VARIANTS = {"fixed_strategy_own": ("fixed_strategy", OWN_POLICY)}
 
 
 def explore_exploit(theta, d, sigma_d, d_star, pp: PolicyParams, v_max, omega_max):
