@@ -6,7 +6,8 @@
     aicon-experiment compare   [--trials 100] [--steps 300] [--out results/compare]
     aicon-experiment landscape [--trials 100] [--out results/landscape]
     aicon-experiment paper     [--trials 100] [--out docs/results] [--doc docs/results.md]
-                               [--all-scenarios]
+                               [--all-scenarios] [--parts A B C F4 F6 W]
+                               [--worlds-per-family 3] [--first-seed 100]
 
 `scenarios` runs every scenario in config/scenarios (or those named) with the model that
 covers it (aicon_ros.coverage), prints a table, and writes DIR/scenarios.json,
@@ -18,8 +19,9 @@ results then name the overrides, since they are no longer the shipped models'.
 `compare` (the paper's baseline comparison, aicon_ros.experiments.compare) writes
 DIR/compare.json and compare.png; `landscape` (uncertainty landscapes, ablations, size sweep,
 closed-loop lateral share; aicon_ros.experiments.landscape) DIR/landscape.json and
-landscape.png; `paper` (aicon_ros.experiments.paper) runs both and the generalisation suite and
-writes the results document. Their exit status is 0 whatever the claims say (the claims are
+landscape.png; `paper` (aicon_ros.experiments.paper) runs both, the generalisation suite, the
+paper's Figs. 4 and 6 with numbers and drawn worlds of the evaluation split, and writes the
+results document with every claim. Their exit status is 0 whatever the claims say (the claims are
 results, listed in the JSON with `holds`). All of them use JAX's persistent compilation cache
 (--cache-dir, "" to switch it off), so a second run skips most compilation.
 """
@@ -294,7 +296,8 @@ def cmd_paper(args, argv) -> int:
     from aicon_ros.experiments import paper
 
     paper.run_paper(argv, out=args.out, doc=args.doc, trials=args.trials, steps=args.steps,
-                    all_scenarios=args.all_scenarios)
+                    all_scenarios=args.all_scenarios, parts=tuple(args.parts),
+                    first_seed=args.first_seed, worlds_per_family=args.worlds_per_family)
     return 0
 
 
@@ -330,8 +333,19 @@ def main(argv=None) -> int:
                        help='JAX compilation cache ("" = off)')
         if name == "paper":
             c.add_argument("--doc", default="docs/results.md", help="results document")
+            from aicon_ros.experiments.paper import FIRST_SEED, PARTS, WORLDS_PER_FAMILY
+
             c.add_argument("--all-scenarios", action="store_true",
                            help="part C on every scenario, not only the paper's figure")
+            c.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS),
+                           help="which parts (default all): A compare, B landscape, C "
+                           "generalisation, F4 / F6 the paper's Figs. 4 and 6, W drawn worlds")
+            c.add_argument("--first-seed", type=int, default=FIRST_SEED,
+                           help=f"first episode seed (default {FIRST_SEED}: none the tests or "
+                           "the tuning use)")
+            c.add_argument("--worlds-per-family", type=int, default=WORLDS_PER_FAMILY,
+                           help="W: drawn worlds per family of the evaluation split (default "
+                           f"{WORLDS_PER_FAMILY})")
     r = sub.add_parser("random", help="worlds drawn from distributions (tuning/evaluation split)")
     r.add_argument("--split", choices=("tune", "eval"), default="tune",
                    help="which generator seeds: tune (tests and sweeps) or eval (report only)")
@@ -358,6 +372,8 @@ def main(argv=None) -> int:
     if args.command != "scenarios":
         if args.trials < 2 or args.steps < 2:
             p.error("--trials and --steps must be >= 2")
+        if args.command == "paper" and (args.first_seed < 0 or args.worlds_per_family < 1):
+            p.error("--first-seed must be >= 0 and --worlds-per-family >= 1")
         _cache(args)
         if args.command == "compare":
             return cmd_compare(args)
