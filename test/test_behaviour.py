@@ -148,3 +148,33 @@ def test_plan_groups_jobs_by_runner_and_names_must_be_unique():
     assert args[0].shape[0] == 6 and args[1].flat.shape[0] == 6
     with pytest.raises(ValueError, match="unique"):
         batch.Plan([batch.Job("a", base, keys), batch.Job("a", small, keys)])
+
+
+def test_plan_runs_a_shorter_job_in_a_longer_runner_and_cuts_it_back(monkeypatch):
+    """Records of a job run longer than its episode (run_steps) are cut to its own length,
+    steps and covariance samples alike; each job gets its own trials back."""
+    from aicon_ros.experiments import batch
+    from aicon_ros.experiments import scenarios as S
+
+    base = S.prepare("base")
+    keys = batch.scenario_keys(base, 2)
+    jobs = [batch.Job("long", base, keys, steps=80),
+            batch.Job("short", base, batch.scenario_keys(base, 3, 10), steps=40, run_steps=80)]
+    plan = batch.Plan(jobs)
+    assert len(plan.groups) == 1
+
+    def fake_compile(i):  # trial index and step as the records, 4 samples of 20 ticks
+        def exe(keys, params, wp):
+            n = len(keys)
+            steps = np.broadcast_to(np.arange(80.0), (n, 80))
+            trial = np.broadcast_to(np.arange(n)[:, None], (n, 80)).astype(float)
+            return {"step": steps, "trial": trial}, np.arange(n * 4.0).reshape(n, 4, 1, 1, 1)
+        return exe, plan._args(plan.groups[i])
+
+    monkeypatch.setattr(plan, "_compile", fake_compile)
+    rec = plan.run()
+    out, covs = rec["short"]
+    assert out["step"].shape == (3, 40) and out["step"][0, -1] == 39
+    assert out["trial"][:, 0].tolist() == [2.0, 3.0, 4.0]  # after the long job's two
+    assert covs.shape[:2] == (3, 2)  # 40 ticks: two 1-s samples
+    assert rec["long"][0]["step"].shape == (2, 80) and rec["long"][1].shape[1] == 4

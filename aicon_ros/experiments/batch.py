@@ -30,10 +30,16 @@ class Job:
     prep: object  # scenarios.Prepared
     keys: np.ndarray  # (trials, 2) uint32 PRNG keys
     steps: int | None = None  # None: the scenario's own episode length
+    run_steps: int | None = None  # run this long (>= steps), records cut to `steps`: jobs of
+    #                               several lengths then share the longest one's runner
 
     @property
     def episode_steps(self):
         return int(self.steps or self.prep.scenario.episode_steps)
+
+    @property
+    def runner_steps(self):
+        return max(self.episode_steps, int(self.run_steps or 0))
 
 
 def scenario_keys(prep, seeds, first_seed=0):
@@ -54,7 +60,7 @@ def trial_keys(first, n):
 
 def _group_key(job):
     sc = job.prep.scenario
-    return (id(job.prep.model), job.episode_steps, float(sc.params.dt),
+    return (id(job.prep.model), job.runner_steps, float(sc.params.dt),
             int(sc.params.obstacles.radius.shape[0]), sc.params.static)
 
 
@@ -75,11 +81,13 @@ class Plan:
             groups.setdefault(_group_key(j), []).append(j)
         self.groups = list(groups.values())
         if compiler_options is None:
-            compiler_options = S.quick_for([(g[0].prep, g[0].episode_steps,
+            compiler_options = S.quick_for([(g[0].prep, g[0].runner_steps,
                                              sum(len(j.keys) for j in g)) for g in self.groups])
         self._options = compiler_options
         self._futures: dict = {}
         self._pool = None
+        self.compile_s: dict = {}  # group label -> seconds its compile took (in its thread)
+        self.timing: dict = {}  # group label -> seconds its run took
 
     def _args(self, group):
         import jax
@@ -98,12 +106,19 @@ class Plan:
         from aicon_ros.experiments import scenarios as S
 
         group = self.groups[i]
-        prep, steps = group[0].prep, group[0].episode_steps
+        prep, steps = group[0].prep, group[0].runner_steps
         every = max(1, int(round(S.SAMPLE_PERIOD_S / float(prep.scenario.params.dt))))
         args = self._args(group)
         fn = S._runner(prep.model, steps, every, per_trial=True)
         options = S._options(self._options, prep, steps)
-        return fn.lower(*args).compile(dict(options) if options else None), args
+        t0 = time.perf_counter()
+        exe = fn.lower(*args).compile(dict(options) if options else None)
+        self.compile_s[self._label(group)] = time.perf_counter() - t0
+        return exe, args
+
+    @staticmethod
+    def _label(group):
+        return f"{group[0].prep.model.name}/{group[0].runner_steps}"
 
     def _future(self, i):
         if i not in self._futures:
@@ -140,13 +155,16 @@ class Plan:
 
     def run(self, progress=None):
         """{job name: (out, covs)} for every job (numpy; out's arrays (trials, steps, ...),
-        covs (trials, samples, 2, n, n)), plus self.timing {group label: run seconds}.
+        covs (trials, samples, 2, n, n)); self.timing and self.compile_s say how long each
+        group's run and compile took.
         Groups run as their compiles finish; one still queued in the background pool is
         compiled here instead, so the calling thread never idles while compiles wait.
         `progress(done, total, label)` after each group."""
         import jax
 
-        records, self.timing = {}, {}
+        from aicon_ros.experiments import scenarios as S
+
+        records = {}
         pending = self._order()
         total = len(pending)
         while pending:
@@ -172,12 +190,15 @@ class Plan:
             out, covs = exe(*args)
             out = jax.tree.map(np.asarray, out)
             covs = np.asarray(covs)
-            label = f"{group[0].prep.model.name}/{group[0].episode_steps}"
+            label = self._label(group)
             self.timing[label] = time.perf_counter() - t0
+            every = max(1, int(round(S.SAMPLE_PERIOD_S / float(group[0].prep.scenario.params.dt))))
             start = 0
             for j in group:
                 part = slice(start, start + len(j.keys))
-                records[j.name] = ({key: v[part] for key, v in out.items()}, covs[part])
+                n = j.episode_steps  # a job run longer than its episode: cut back to it
+                records[j.name] = ({key: v[part, :n] for key, v in out.items()},
+                                   covs[part, :-(-n // every)])
                 start = part.stop
             if progress is not None:
                 progress(total - len(pending), total, label)

@@ -129,6 +129,58 @@ def _h_parallax_diverges(ctx):
             + _horizon(ctx, "parallax_only"))
 
 
+def _h_parallax_estimate(ctx):
+    return ("Parallax-Only's estimate drifts more slowly than 300 steps show: once it stops "
+            "exploring, parallax no longer informs d and the target-velocity states carry the "
+            "estimate; the paper's divergence may be the same drift on a longer view or a filter "
+            "that keeps less of it." + _horizon(ctx, "parallax_only"))
+
+
+def _failed_scenarios(ctx, names=None):
+    rows = [r for r in (ctx.get("C") or {}).get("scenarios", [])
+            if not r["passed"] and (names is None or r["scenario"] in names)]
+    return " ".join(f"{r['scenario']}: {r['why']}; {scenario_hypothesis(r)}" for r in rows) \
+        or "see part C."
+
+
+def _h_rebalance(ctx):
+    a = (ctx.get("A") or {}).get("aicon", {}).get("moving", {})
+    p = a.get("lateral_share_uncertain_vs_certain")
+    nums = (f" (lateral share {p['a']:.3f} in the uncertain steps, {p['b']:.3f} in the certain "
+            "ones)" if p else "")
+    return ("while it tracks the moving target AICON hardly moves laterally" + nums + ": the "
+            "target's own motion along the line of sight gives visual divergence (R4) enough "
+            "to keep sigma_d low, so there is little exploration to rebalance; the claim may "
+            "hold over the approach, where sigma_d changes most.")
+
+
+def _h_same_shift(ctx):
+    sw = dict((r, x) for r, x in (ctx.get("B") or {}).get("size_sweep", []))
+    flat = (f" The base target's 1 m is already on the flat part of the size sweep ({sw[1.0]:.1f}"
+            f" deg at 1 m, {sw[max(sw)]:.1f} deg at {max(sw):g} m), so the large target shifts "
+            "the balance much less than the small one." if 1.0 in sw else "")
+    return "one of the four shifts is not clear of 0 (see the evidence)." + flat
+
+
+def _h_base_explores(ctx):
+    r = ((ctx.get("F4") or {}).get("conditions") or {}).get("base")
+    nums = (f"the approach's lateral share is {r['lateral_approach'][0]:.3f} "
+            f"[{r['lateral_approach'][1][0]:.3f}, {r['lateral_approach'][1][1]:.3f}], at the "
+            "declared 0.05: " if r else "")
+    return (nums + "far from d* the distance term's gradient outweighs the uncertainty term's, "
+            "so the robot closes in nearly straight at full speed (it arrives within about 25 "
+            "steps) and explores little on the way.")
+
+
+def _h_e2(ctx):
+    r = ((ctx.get("F6") or {}).get("extensions") or {}).get("e2_diffdrive")
+    nums = (f" Its heading offset is {r['heading_approach'][0]:.0f} deg while approaching and "
+            f"{r['heading_hold'][0]:.0f} deg while holding." if r else "")
+    return ("the differential-drive robot approaches head-on (the approach is fast and short "
+            "for every model, see Fig. 4's base) and turns the target to its side only near d*."
+            + nums)
+
+
 def _h_e4(ctx):
     r = ((ctx.get("F6") or {}).get("extensions") or {}).get("e4_fov")
     spin = (f" It spins: commanded |yaw rate| {r['yaw_rate_hold'][0]:.1f} rad/s on average "
@@ -180,15 +232,14 @@ HYPOTHESES = {
         f"target: its law trails by about {_lag(ctx, 'fixed_strategy')[3]:.1f} m whatever the "
         "estimate; if it does not plateau above AICON, the estimate is what differs."),
     "moving_parallax_diverges": _h_parallax_diverges,
-    "moving_parallax_estimate_diverges": _h_parallax_diverges,
+    "moving_parallax_estimate_diverges": _h_parallax_estimate,
     "moving_ppo_fixed_levels": "PPO's reactive policy and the hand policy lag a moving target "
     "by different amounts; both lags grow with the target's speed, so the levels meet only "
     "near the paper's speed and gains.",
     "moving_rppo_matches_asymptotically": _h_rppo,
     "estimates_accurate": "a moving target's velocity states lag, or the hand policy's motion "
     "is too little informative once it stops exploring.",
-    "aicon_rebalances": "while tracking, sigma_d varies little between steps, so the split at "
-    "its median separates little; the exploring motion is then set by the target's motion.",
+    "aicon_rebalances": _h_rebalance,
     "arrows_increasing_uncertainty": "the arrows are drawn from the model's gradient, the "
     "colours from sigma_d on the grid: a disagreement is a sign error or a grid too coarse "
     "where sigma_d is flat.",
@@ -209,24 +260,25 @@ HYPOTHESES = {
     "(longitudinal for every model); the share over the holding phase alone may separate them.",
     "closed_loop_no_r4_lateral": "as above: most commanded motion is the approach.",
     "closed_loop_size": "as above: most commanded motion is the approach.",
-    "size_and_ablation_same_shift": "see the closed-loop claims above: one of the four shifts is "
-    "not clear of 0.",
-    "generalisation": "see the scenarios in part C.",
+    "size_and_ablation_same_shift": _h_same_shift,
+    "generalisation": _failed_scenarios,
     "fig4_base_holds_d_star": "see part C's base row.",
-    "fig4_base_explores_while_uncertain": "the approach starts far (20 m) with an uncertain "
-    "d: the distance term's gradient (5 (d - d*)^2) dominates the uncertainty term's, so the "
-    "robot closes in almost straight; exploration shows once near d*.",
-    "fig4_unmodified_model_appropriate": "see part C's rows of these conditions.",
+    "fig4_base_explores_while_uncertain": _h_base_explores,
+    "fig4_unmodified_model_appropriate": lambda ctx: _failed_scenarios(ctx, FIG4),
     "fig4_disturbance_raises_sigma_and_action": "this disturbance leaves the filter's sigma_d "
     "as it is (its noise model already covers it, or it acts on a quantity the filter measures "
     "directly), or the action answers the error, not the uncertainty.",
-    "fig4_small_more_lateral_than_large": "the approach is mostly longitudinal for both sizes; "
-    "the sizes differ in exploration near d*, not on the way.",
+    "fig4_small_more_lateral_than_large": lambda ctx: (
+        "the approach is mostly longitudinal for both sizes; the sizes differ in exploration "
+        "near d*, not on the way" + (
+            f" (holding: small {r['small_target']['lateral_hold'][0]:.2f}, large "
+            f"{r['large_target']['lateral_hold'][0]:.2f})."
+            if (r := (ctx.get("F4") or {}).get("conditions", {})) and "small_target" in r
+            and "large_target" in r else ".")),
     "fig4_size_change_shifts_balance": "after the change the robot holds d* with a known d: "
     "the exploration the size would favour is small next to the seed-to-seed spread.",
     "fig6_appropriate_behaviour": "see part C's rows of the extensions.",
-    "fig6_e2_rotates_for_lateral_motion": "the differential-drive robot approaches head-on "
-    "and explores only near d*, or its yaw tracks the target too tightly.",
+    "fig6_e2_rotates_for_lateral_motion": _h_e2,
     "fig6_e4_keeps_target_in_view": _h_e4,
     "fig6_e6_approach_and_avoidance": "the safety term is a soft penalty: a fast approach can "
     "cut an obstacle's margin before its gradient grows.",
@@ -541,7 +593,17 @@ def run_paper(argv, out="docs/results", doc="docs/results.md", trials=100, steps
 
         worlds = Wd.draw("eval", worlds_per_family)
         world_preps = [p for _, p in Wd.prepare_all(worlds)]
-        jobs += [batch.Job(f"W/{name}", p, batch.scenario_keys(p, world_seeds))
+        # a world whose episode length no other run of its model has runs as long as the
+        # longest such world of that model, cut back after: one compile for those lengths
+        shared = {(id(j.prep.model), j.episode_steps) for j in jobs}
+        longest: dict = {}
+        for p in world_preps:
+            key = (id(p.model), int(p.scenario.episode_steps))
+            if key not in shared:
+                longest[id(p.model)] = max(longest.get(id(p.model), 0), key[1])
+        jobs += [batch.Job(f"W/{name}", p, batch.scenario_keys(p, world_seeds),
+                           run_steps=None if (id(p.model), int(p.scenario.episode_steps))
+                           in shared else longest[id(p.model)])
                  for (_, name, _), p in zip(worlds, world_preps)]
     plan = batch.Plan(jobs)
     records = None
@@ -875,9 +937,13 @@ def document(command, vers, walls, sums, fig_dir, total=None, plan=None):
     ]
     if plan is not None and plan.groups:
         trials = sum(len(j.keys) for j in plan.jobs.values())
+        comp = ", ".join(f"{k} {v:.0f} s" for k, v in sorted(plan.compile_s.items(),
+                                                          key=lambda kv: -kv[1]))
         lines.append(f"- AICON: {len(plan.jobs)} runs ({trials:,} trials) batched into "
                      f"{len(plan.groups)} compiled runners (one per model and episode length), "
-                     "compiled in background threads from the start")
+                     "compiled in background threads from the start; compile times (each in its "
+                     f"own thread, so they overlap): {comp}; runs "
+                     f"{sum(plan.timing.values()):.0f} s in all")
     lines.append(f"- seeds: episode seeds {FIRST_SEED}… in A, B's closed loop, C, Fig. 4 and "
                  "Fig. 6 — none of them used by the tests (0–9), the 20-seed tables (0–19) or "
                  "the hand gains' sweep (5000–5019); the learned baselines were trained on "
