@@ -30,6 +30,7 @@ KINDS = {
     "models": ("AICON_MODEL_PATH", "models", "model"),
     "scenarios": ("AICON_SCENARIO_PATH", "scenarios", "scenario"),
     "params": ("AICON_PARAMS_PATH", "", "parameter file"),
+    "scenes": ("AICON_SCENE_PATH", "mujoco", "MuJoCo scene"),  # MJCF: NAME.xml (aicon_ros.mujoco)
 }
 _SUFFIXES = (".yaml", ".yml")
 _SOURCE_CONFIG = Path(__file__).resolve().parents[1] / "config"
