@@ -20,6 +20,9 @@ CONSOLE_SCRIPTS = [
     "aicon-experiment = aicon_ros.experiments.cli:main",
     "aicon-train = aicon_ros.baselines.train:main",
     "aicon-vision = aicon_ros.nodes.vision_node:main",
+    "aicon-detect = aicon_ros.nodes.detect_node:main",
+    "aicon-mujoco = aicon_ros.mujoco.node:main",
+    "aicon-mujoco-batch = aicon_ros.mujoco.episodes:main",
 ]
 
 

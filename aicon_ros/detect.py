@@ -53,9 +53,10 @@ def image_array(height: int, width: int, encoding: str, step: int, data) -> np.n
         raise ValueError(f"image encoding {encoding!r} not supported (supported: "
                          f"{', '.join(CHANNELS)})")
     n, order = CHANNELS[encoding]
-    buf = np.frombuffer(bytes(data) if not isinstance(data, (bytes, bytearray, memoryview,
-                                                            np.ndarray)) else data,
-                        dtype=np.uint8)
+    try:
+        buf = np.frombuffer(data, dtype=np.uint8)  # bytes, array.array (rclpy), memoryview
+    except TypeError:
+        buf = np.asarray(data, dtype=np.uint8).ravel()  # a list of ints
     if height <= 0 or width <= 0 or step < width * n or buf.size < height * step:
         raise ValueError(f"image {width}x{height} {encoding}, step {step}: {buf.size} bytes "
                          "do not hold it")

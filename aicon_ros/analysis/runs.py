@@ -116,6 +116,26 @@ class Run:
         }
 
 
+    def window_summary(self, window=(100, 300)) -> dict:
+        """Over ground-truth steps ``window`` [a, b) (step 0 first): mean |d_true - d*|
+        (``window_task_error``), and over the beliefs at those steps' stamps the NEES of d,
+        mean ((d_hat - d_true) / sigma_d)^2 (``window_nees_d``): the scenario suite's
+        definitions (aicon_ros/experiments/scenarios.py). {} when the run is shorter."""
+        a, b = (int(v) for v in window)
+        if self.t_gt.size < b:
+            return {}
+        out = {'window': [a, b],
+               'window_task_error': float(np.mean(self.task_error[a:b]))}
+        if self.t_est.size:
+            lo, hi = self.t_gt[a], self.t_gt[b - 1]
+            sel = (self.t_est >= lo - 1e-9) & (self.t_est <= hi + 1e-9)
+            err = self.d_hat[sel] - self.d_true_at_est[sel]
+            z2 = (err / np.maximum(self.sigma_d[sel], 1e-12)) ** 2
+            if np.any(np.isfinite(z2)):
+                out['window_nees_d'] = float(np.nanmean(z2))
+                out['window_estimate_error'] = float(np.nanmean(np.abs(err)))
+        return out
+
     def episode_summary(self, last: int = 100) -> dict:
         """aicon-run's summary: ``steps`` (ground-truth sets received, paired by stamp), d*,
         mean |d_true − d*| over the last ``last`` of them and the final distance.

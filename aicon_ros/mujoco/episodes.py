@@ -11,6 +11,7 @@ half opening as ``half_fov``, aicon-vision's defaults), so a seed gives what
 
     aicon-mujoco-batch base --seeds 20                   # holonomic base, stationary target
     aicon-mujoco-batch e2_diffdrive --seeds 20 --size 640x480
+    aicon-mujoco-batch base --seeds 20 --kinematic        # diagnosis: no actuator lag
 
 Per run and over the seeds: mean |d - d*| over the criterion's window (steps 100-300 by
 default) and the NEES of d, mean ((d_hat - d) / sigma_d)^2, over the same steps (the scenario
@@ -55,8 +56,8 @@ def model_values(model, d_star: float, half_fov: float) -> dict:
 class Episode:
     """One scenario's world, detector, vision front end and controller, reused across seeds."""
 
-    def __init__(self, scenario: str, model: str | None = None, width: int = 640,
-                 height: int = 480, camera_hfov_deg: float = 120.0):
+    def __init__(self, scenario: str, model: str | None = None, width: int = 320,
+                 height: int = 480, camera_hfov_deg: float = 120.0, kinematic: bool = False):
         from aicon_ros.core import load_model
         from aicon_ros.mujoco.scene import scene_config
         from aicon_ros.mujoco.world import MujocoWorld
@@ -66,7 +67,7 @@ class Episode:
 
         self.sc = load_scenario(resolve_scenario_path(scenario))
         self.cfg = scene_config(self.sc, width, height, camera_hfov_deg)
-        self.world = MujocoWorld(self.cfg)
+        self.world = MujocoWorld(self.cfg, kinematic=kinematic)
         self.model_name = model or default_model(self.cfg.robot)
         self.model = load_model(self.model_name)
         self.half_fov = self.world.camera.half_fov()
@@ -161,9 +162,12 @@ def build_parser():
     p.add_argument("--model", default=None, help="AICON model (default: e4_fov on the "
                    "holonomic base, e2_diffdrive on the differential drive)")
     p.add_argument("--steps", type=int, default=None, help="steps (default: the scenario's)")
-    p.add_argument("--size", default="640x480", help="camera image WIDTHxHEIGHT (px)")
+    p.add_argument("--size", default="320x240", help="camera image WIDTHxHEIGHT (px)")
     p.add_argument("--camera-fov", type=float, default=120.0,
                    help="deg, horizontal opening when the scenario's view is unrestricted")
+    p.add_argument("--kinematic", action="store_true",
+                   help="diagnosis: the holonomic base follows commands exactly (as the "
+                        "testbed), no actuator lag")
     p.add_argument("--json", default=None, help="write every run's figures to this file")
     return p
 
@@ -183,7 +187,8 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         width, height = parse_size(args.size)
-        ep = Episode(args.scenario, args.model, width, height, args.camera_fov)
+        ep = Episode(args.scenario, args.model, width, height, args.camera_fov,
+                     args.kinematic)
     except (ValueError, FileNotFoundError, SceneError, MujocoUnavailable) as exc:
         print(f"aicon-mujoco-batch: {exc}", file=sys.stderr)
         return 2
@@ -192,7 +197,8 @@ def main(argv=None) -> int:
     first = sc.seed if args.first_seed is None else args.first_seed
     print(f"aicon-mujoco-batch: scenario {sc.name} ({ep.cfg.robot}), model {ep.model_name}, "
           f"camera {width}x{height} {math.degrees(ep.cfg.hfov):g} deg, seeds {first}.."
-          f"{first + args.seeds - 1}, lock-step; window steps {window[0]}-{window[1]}")
+          f"{first + args.seeds - 1}, lock-step"
+          f"{', kinematic actuation' if args.kinematic else ''}; window steps {window[0]}-{window[1]}")
     rows = []
     t0 = time.perf_counter()
     for seed in range(first, first + args.seeds):
@@ -209,7 +215,7 @@ def main(argv=None) -> int:
     nees = np.array([r["nees"] for r in rows])
     tick = {k: float(np.mean([r["tick_ms"][k] for r in rows])) for k in rows[0]["tick_ms"]}
     summary = {"scenario": sc.name, "robot": ep.cfg.robot, "model": ep.model_name,
-               "size": [width, height], "hfov_deg": math.degrees(ep.cfg.hfov),
+               "size": [width, height], "kinematic": args.kinematic, "hfov_deg": math.degrees(ep.cfg.hfov),
                "seeds": [first, first + args.seeds - 1], "window": window,
                "task_error": float(err.mean()), "worst_seed": float(err.max()),
                "nees": float(nees.mean()), "nees_median": float(np.median(nees)),

@@ -46,9 +46,11 @@ def _yaw_of_quat(q) -> float:
 
 class MujocoWorld:
     """One scene's physics, camera and sensors (see the module docstring). ``render=False``:
-    no offscreen context (physics and sensors only)."""
+    no offscreen context (physics and sensors only). ``kinematic=True`` (holonomic base only,
+    a diagnosis): the base's joint velocities are set to the command at every physics step,
+    as the testbed does, instead of following through the actuators."""
 
-    def __init__(self, cfg: SceneConfig, render: bool = True):
+    def __init__(self, cfg: SceneConfig, render: bool = True, kinematic: bool = False):
         import jax
 
         from sim_node import world as W
@@ -60,6 +62,9 @@ class MujocoWorld:
         self.substeps = physics_substeps(cfg.dt, float(self.model.opt.timestep))
         self.camera = Pinhole.from_fov(cfg.width, cfg.height, cfg.hfov)
         self.command_dim = 2 if cfg.robot == "diffdrive" else 3
+        if kinematic and cfg.robot != "holonomic":
+            raise ValueError("kinematic actuation: holonomic base only")
+        self.kinematic = kinematic
         p = cfg.params
         self._tp = p.target
         self._motion = jax.jit(lambda t, pose, pos, rot, tp: (
@@ -165,6 +170,8 @@ class MujocoWorld:
                 yaw = d.qpos[2]
                 c, s = math.cos(yaw), math.sin(yaw)
                 d.ctrl[:3] = [c * cmd[0] - s * cmd[1], s * cmd[0] + c * cmd[1], cmd[2]]
+                if self.kinematic:
+                    d.qvel[:3] = d.ctrl[:3]
             else:
                 d.ctrl[:2] = cmd / WHEEL_RADIUS
             d.mocap_pos[tm, :2] += tvel * h

@@ -211,9 +211,17 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
               allow_mismatch: bool = False, steps: int | None = None, realtime: bool = False,
               out: str | None = None, record: bool = True, timeout: float | None = None,
               namespace: str = "", vision: bool = False, camera_fov: float = 120.0,
-              ros: RosArgs | None = None) -> Plan:
+              ros: RosArgs | None = None, world: str = "testbed",
+              image_size: tuple[int, int] = (320, 240)) -> Plan:
     """The plan of one run by the rules above (the options are aicon-run's). Raises
     FileNotFoundError / ValueError with a message for the user."""
+    if world == "mujoco":
+        return mujoco_plan(scenario, controller=controller, model=model, steps=steps,
+                           realtime=realtime, out=out, record=record, timeout=timeout,
+                           namespace=namespace, camera_fov=camera_fov, ros=ros,
+                           image_size=image_size)
+    if world != "testbed":
+        raise ValueError(f"--world: 'testbed' or 'mujoco', got {world!r}")
     from aicon_ros import coverage
     from aicon_ros.analysis.trajectory import half_fov_of
     from sim_node.scenario import load_scenario
@@ -301,4 +309,100 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
             ready=Ready("aicon-vision to come up", 60.0,
                         topics=(f"{ns}/visual_measurements",))))
     plan.processes.append(sim)
+    return plan
+
+
+MUJOCO_TOPICS = (("odom", "nav_msgs/msg/Odometry"), ("camera/image_raw", "sensor_msgs/msg/Image"),
+                 ("camera/camera_info", "sensor_msgs/msg/CameraInfo"),
+                 ("camera/detection", "sensor_msgs/msg/RegionOfInterest"),
+                 ("visual_measurements", "aicon_msgs/msg/VisualMeasurementArray"))
+
+
+def mujoco_plan(scenario, *, controller="aicon", model=None, steps=None, realtime=False,
+                out=None, record=True, timeout=None, namespace="", camera_fov=120.0, ros=None,
+                image_size=(320, 240)) -> Plan:
+    """``--world mujoco``: the camera chain a robot would run, against the MuJoCo world.
+
+    recorder, aicon_node (``model``, else e4_fov on the holonomic base, e2_diffdrive on the
+    differential drive; ``velocity_input: odometry`` on ``odom``; half_fov = the camera's),
+    aicon-vision (camera/camera_info + camera/detection), aicon-detect (camera/image_raw ->
+    camera/detection), aicon-mujoco (the scene of the scenario: aicon_ros/mujoco/scene.py,
+    which refuses what does not map). Lock-step unless ``realtime``; inputs reliable, since a
+    lost frame would be waited for. Only the AICON controller (a baseline has no FOV model)."""
+    from aicon_ros.core import load_model
+    from aicon_ros.mujoco.episodes import default_model
+    from aicon_ros.mujoco.scene import scene_config
+    from aicon_ros.vision import Pinhole
+    from sim_node.scenario import load_scenario
+
+    ros = ros or RosArgs()
+    if ros.rest:
+        raise ValueError(f"--ros-args: arguments after '--' are not ROS arguments: {ros.rest}")
+    if controller != "aicon":
+        raise ValueError("--world mujoco runs the AICON controller only (the baselines "
+                         "have no field-of-view model for the camera)")
+    name = namespace.strip("/") or (ros.namespace or "").strip("/")
+    ns = f"/{name}" if name else ""
+    scenario_path = find_config("scenarios", scenario).resolve()
+    sc = load_scenario(str(scenario_path))
+    width, height = (int(v) for v in image_size)
+    cfg = scene_config(sc, width, height, camera_fov)  # SceneError (ValueError) names the keys
+    model = model or default_model(cfg.robot)
+    m = load_model(model)
+    steps = steps or sc.episode_steps
+    mode = "realtime" if realtime else "lockstep"
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = Path(out or f"results/{scenario_path.stem}-mujoco-{Path(model).stem}-{stamp}").resolve()
+    dt = float(sc.params.dt)
+    timeout = timeout or (120.0 + steps * (dt * 3 if realtime else 0.5))
+    half = Pinhole.from_fov(width, height, cfg.hfov).half_fov()
+    plan = Plan(sc, scenario_path, model, "aicon", steps, mode, ns, out,
+                record and executable("aicon-bag") is not None, timeout,
+                d_safety=None, half_fov=half)
+    use_sim = not name
+    node = ros.remap("__node", NODE) or NODE
+    if plan.record:
+        stamped = ros.param("stamped", node, ns, default=True) is not False
+        topics = [(t, typ) for t, typ in graph_topics(sc, ns, stamped=stamped)
+                  if t != f"{ns}/velocity"]
+        topics += [(f"{ns}/{t}", typ) for t, typ in MUJOCO_TOPICS]
+        custom = {"d_star": f"{plan.d_star:g}", "scenario": scenario_path.stem,
+                  "scenario_file": str(scenario_path), "model": model, "controller": "aicon",
+                  "steps": steps, "mode": mode, "world": "mujoco", "robot": cfg.robot,
+                  "camera": f"{width}x{height}", "d_safety": "none", "half_fov": repr(half)}
+        plan.processes.append(Process(
+            "recorder", "aicon-bag",
+            ["record", *(f"{t}:{typ}" for t, typ in topics), "-o", str(plan.bag_dir),
+             "--ready-file", str(plan.ready_file),
+             *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}"))],
+            params={"use_sim_time": use_sim},
+            ready=Ready("the recorder", 60.0, file=plan.ready_file)))
+    params = {"model": model, "use_sim_time": use_sim, "model_params.d_desired": plan.d_star,
+              "velocity_input": "odometry", "qos_reliability": "reliable"}
+    if "half_fov" in m.spec.params:
+        params["model_params.half_fov"] = half
+    if mode == "lockstep":
+        # odometry arrives a frame's render + detection before the visual measurement: the
+        # set waits for it instead of ticking on odometry alone (a stale command)
+        params["partial_set_timeout"] = 10.0
+    plan.processes.append(Process(
+        "aicon_node", "aicon-node", namespace=ns, params=params,
+        remaps={"velocity": "odom"}, extra=ros.tokens[1:],
+        ready=Ready("aicon_node to compile and come up", 120.0,
+                    topics=tuple(f"{ns}/{topic}" for topic, _ in COMMANDS.values()))))
+    vis = {"qos_reliability": "reliable", "use_sim_time": use_sim}
+    if mode == "lockstep":
+        vis["detection_timeout"] = 5.0  # a late box is waited for, not counted as lost
+    plan.processes.append(Process(
+        "vision", "aicon-vision", namespace=ns, params=vis,
+        ready=Ready("aicon-vision to come up", 60.0, topics=(f"{ns}/visual_measurements",))))
+    plan.processes.append(Process(
+        "detector", "aicon-detect", namespace=ns,
+        params={"qos_reliability": "reliable", "use_sim_time": use_sim},
+        remaps={"image": "camera/image_raw", "detection": "camera/detection"},
+        ready=Ready("aicon-detect to come up", 60.0, topics=(f"{ns}/camera/detection",))))
+    plan.processes.append(Process("world", "aicon-mujoco", namespace=ns, params={
+        "scenario": scenario_path, "mode": mode, "episode_steps": steps,
+        "start_subscribers": 2 if plan.record else 1, "camera_width": width,
+        "camera_height": height, "camera_hfov_deg": float(camera_fov)}))
     return plan

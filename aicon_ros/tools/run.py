@@ -95,9 +95,23 @@ def build_parser():
                         "camera -> aicon-vision -> aicon_node (model default: e4_fov, its "
                         "half_fov set to the camera's)")
     p.add_argument("--camera-fov", type=float, default=120.0,
-                   help="deg, horizontal opening of the virtual camera with --vision "
+                   help="deg, horizontal opening of the virtual camera with --vision, or of "
+                        "the MuJoCo camera when the scenario's view is unrestricted "
                         "(default 120)")
+    p.add_argument("--world", default="testbed", choices=("testbed", "mujoco"),
+                   help="testbed: sim_node (default); mujoco: aicon-mujoco's physics and "
+                        "rendered camera -> aicon-detect -> aicon-vision -> aicon_node")
+    p.add_argument("--image-size", default="320x240",
+                   help="WIDTHxHEIGHT px of the MuJoCo camera (default 320x240)")
     return p
+
+
+def image_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--image-size: WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
 
 
 def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
@@ -109,7 +123,8 @@ def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
                      allow_mismatch=args.allow_mismatch, steps=args.steps,
                      realtime=args.realtime, out=args.out, record=not args.no_record,
                      timeout=args.timeout, namespace=args.namespace, vision=args.vision,
-                     camera_fov=args.camera_fov, ros=parse_ros_args(ros))
+                     camera_fov=args.camera_fov, ros=parse_ros_args(ros), world=args.world,
+                     image_size=image_size(args.image_size))
     return plan, args
 
 
@@ -318,6 +333,8 @@ def main(argv=None) -> int:
 
     run = episode_run(plan, series)
     summary = run.episode_summary() if run is not None else {"steps": 0, "d_star": plan.d_star}
+    if run is not None:
+        summary.update(run.window_summary(plan.scenario.criterion["window"]))
     summary.update({"scenario": str(plan.scenario_path), "model": plan.model,
                     "controller": plan.controller, "mode": plan.mode,
                     "wall_s": wall, "ok": rc == 0})
@@ -332,6 +349,10 @@ def main(argv=None) -> int:
     if err is not None:
         print(f"aicon-run: {summary['steps']} ground-truth sets in {wall:.1f} s; mean |d - d*| "
               f"over the last {summary['last_steps']} = {err:.3f} m (d* = {plan.d_star:g} m)")
+    if "window_nees_d" in summary:
+        a, b = summary["window"]
+        print(f"aicon-run: steps {a}-{b}: mean |d - d*| = {summary['window_task_error']:.3f} m, "
+              f"NEES of d = {summary['window_nees_d']:.2f}")
     if "sim_steps" not in summary:
         print("aicon-run: no episode_stats from sim_node: completeness unknown", file=sys.stderr)
     elif not summary["complete"]:
