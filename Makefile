@@ -106,7 +106,8 @@ $(STAMPS)/precompiled: $(STAMPS)/package
 lint: $(STAMPS)/requirements
 	$(VENV)/bin/ruff check --output-format concise .
 
-# AICON_REQUIRE_ROS: ROS fixtures fail instead of skipping when rclpy is missing.
+# AICON_REQUIRE_ROS: ROS fixtures fail instead of skipping when rclpy is missing;
+# AICON_REQUIRE_MUJOCO: the MuJoCo tests fail instead of skipping without MuJoCo or EGL.
 # TEST_XLA_FLAGS: what test/rosenv.py sets for every test (LLVM -O0, half the compile time);
 # base precompiled with it too, so the tests' nodes start from the cache.
 TEST_XLA_FLAGS := --xla_backend_optimization_level=0
@@ -116,7 +117,7 @@ PYTEST_WORKERS ?= 2
 PYTEST_PARALLEL := $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 pytest: $(STAMPS)/precompiled
 	XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.tools.precompile --add base
-	export AICON_REQUIRE_ROS=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) test/)
+	export AICON_REQUIRE_ROS=1 AICON_REQUIRE_MUJOCO=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) test/)
 
 test: lint pytest
 
@@ -132,7 +133,7 @@ STRESS_TESTS ?= test/test_graph.py test/test_graph_diagnosis.py test/test_bag_gr
 	test/test_vision.py test/test_survival.py
 stress-test: $(STAMPS)/package
 	@XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.tools.precompile --add base
-	@export AICON_REQUIRE_ROS=1; log=$$(mktemp -d)/stress; loads=(); \
+	@export AICON_REQUIRE_ROS=1 AICON_REQUIRE_MUJOCO=1; log=$$(mktemp -d)/stress; loads=(); \
 	for i in $$(seq $(STRESS_LOAD)); do $(PY) -c 'while True: pass' & loads+=($$!); done; \
 	trap 'kill $${loads[*]} 2>/dev/null || true' EXIT; \
 	fails=0; tests=0; \

@@ -82,6 +82,24 @@ def require(module: str):
         pytest.skip(f"{module} not available: {exc}")
 
 
+def require_mujoco(render: bool = True):
+    """Skip the test when MuJoCo (or, with ``render``, its offscreen rendering) is missing,
+    with the reason; under `make test` (AICON_REQUIRE_MUJOCO=1) fail instead."""
+    import pytest
+
+    from aicon_ros.mujoco import MujocoUnavailable, import_mujoco, rendering_problem
+
+    try:
+        import_mujoco()
+        problem = rendering_problem() if render else None
+    except MujocoUnavailable as exc:
+        problem = str(exc)
+    if problem:
+        if os.environ.get("AICON_REQUIRE_MUJOCO") == "1":
+            pytest.fail(problem)
+        pytest.skip(problem)
+
+
 def require_rclpy():
     """`require("rclpy")`."""
     return require("rclpy")

@@ -138,13 +138,9 @@ def physics_substeps(dt: float, timestep: float) -> int:
 
 def camera_opening(sc, camera_hfov_deg: float = 0.0) -> float:
     """The camera's horizontal opening (rad): the scenario's ``sensors.fov_deg`` when it
-    restricts the view, else ``camera_hfov_deg``. Both given and different: SceneError."""
+    restricts the view (it wins), else ``camera_hfov_deg``."""
     fov = float(sc.params.fov)
-    restricted = fov < 2 * math.pi - 1e-9
-    if restricted and camera_hfov_deg > 0 and abs(math.degrees(fov) - camera_hfov_deg) > 1e-6:
-        raise SceneError(f"sensors.fov_deg {math.degrees(fov):g} deg and camera_hfov_deg "
-                         f"{camera_hfov_deg:g} deg disagree")
-    if restricted:
+    if fov < 2 * math.pi - 1e-9:
         return fov
     if not 0.0 < camera_hfov_deg < 180.0:
         raise SceneError("sensors.fov_deg: 360 deg; the camera's opening must be given "
