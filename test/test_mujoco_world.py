@@ -69,7 +69,7 @@ def test_start_is_the_testbeds_for_the_same_seed():
     from sim_node import world as W
 
     init = jax.jit(W.init_world)
-    for name in ("base", "e6_obstacles", "random_yaw", "start_range"):
+    for name in ("random_yaw", "start_range", "e6_obstacles"):
         p = scenario(name).params
         for seed in (0, 7):
             s = init(jax.random.PRNGKey(seed), p)

@@ -143,8 +143,11 @@ class Episode:
 
 
 def figures(run: dict, d_star: float, window) -> dict:
-    """mean |d - d*| and NEES of d over the steps ``window`` [a, b) of one run."""
+    """mean |d - d*| and NEES of d over the steps ``window`` [a, b) of one run (the whole run
+    when it is shorter than the window)."""
     a, b = window
+    if b > run["d"].size:
+        a, b = 0, run["d"].size
     d, d_hat, sig = run["d"][a:b], run["d_hat"][a:b], run["sigma_d"][a:b]
     z2 = ((d_hat - d) / np.maximum(sig, 1e-12)) ** 2
     return {"task_error": float(np.mean(np.abs(d - d_star))), "nees": float(np.mean(z2)),
@@ -169,6 +172,8 @@ def build_parser():
                    help="diagnosis: the holonomic base follows commands exactly (as the "
                         "testbed), no actuator lag")
     p.add_argument("--json", default=None, help="write every run's figures to this file")
+    p.add_argument("--series", action="store_true",
+                   help="with --json: every run's per-step d, d_hat and sigma_d too")
     return p
 
 
@@ -184,7 +189,11 @@ def main(argv=None) -> int:
     from aicon_ros.mujoco import MujocoUnavailable
     from aicon_ros.mujoco.scene import SceneError
 
+    from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache
+
     args = build_parser().parse_args(argv)
+    configure_jax(1)  # as aicon_node: one XLA thread, its compilation cache
+    enable_compilation_cache("~/.cache/aicon_ros/jax")
     try:
         width, height = parse_size(args.size)
         ep = Episode(args.scenario, args.model, width, height, args.camera_fov,
@@ -194,11 +203,14 @@ def main(argv=None) -> int:
         return 2
     sc = ep.sc
     window = sc.criterion["window"]
+    if args.steps is not None and args.steps < window[1]:
+        window = [0, args.steps + 1]  # a short run: judged whole
     first = sc.seed if args.first_seed is None else args.first_seed
     print(f"aicon-mujoco-batch: scenario {sc.name} ({ep.cfg.robot}), model {ep.model_name}, "
           f"camera {width}x{height} {math.degrees(ep.cfg.hfov):g} deg, seeds {first}.."
           f"{first + args.seeds - 1}, lock-step"
-          f"{', kinematic actuation' if args.kinematic else ''}; window steps {window[0]}-{window[1]}")
+          f"{', kinematic actuation' if args.kinematic else ''}; "
+          f"window steps {window[0]}-{window[1]}")
     rows = []
     t0 = time.perf_counter()
     for seed in range(first, first + args.seeds):
@@ -206,6 +218,8 @@ def main(argv=None) -> int:
         run = ep.run(seed, args.steps)
         f = figures(run, sc.desired_distance, window)
         f.update(seed=seed, wall_s=time.perf_counter() - ts, tick_ms=run["tick_ms"])
+        if args.series:
+            f.update({k: run[k].tolist() for k in ("d", "d_hat", "sigma_d")})
         rows.append(f)
         print(f"  seed {seed:3d}: |d - d*| {f['task_error']:.3f} m, NEES {f['nees']:.2f}, "
               f"|d_hat - d| {f['estimate_error']:.3f} m, visible {100 * f['visible']:.0f} %"
@@ -215,7 +229,8 @@ def main(argv=None) -> int:
     nees = np.array([r["nees"] for r in rows])
     tick = {k: float(np.mean([r["tick_ms"][k] for r in rows])) for k in rows[0]["tick_ms"]}
     summary = {"scenario": sc.name, "robot": ep.cfg.robot, "model": ep.model_name,
-               "size": [width, height], "kinematic": args.kinematic, "hfov_deg": math.degrees(ep.cfg.hfov),
+               "size": [width, height], "kinematic": args.kinematic,
+               "hfov_deg": math.degrees(ep.cfg.hfov),
                "seeds": [first, first + args.seeds - 1], "window": window,
                "task_error": float(err.mean()), "worst_seed": float(err.max()),
                "nees": float(nees.mean()), "nees_median": float(np.median(nees)),

@@ -278,7 +278,8 @@ class MujocoNode(Node):
         self._started = True
         self._publish_step()
         resp.success = True
-        resp.message = f"episode {self.episode}, seed {self.seed + self.episode}, t {self.now_ns} ns"
+        resp.message = (f"episode {self.episode}, seed {self.seed + self.episode}, "
+                        f"t {self.now_ns} ns")
         return resp
 
     # ---- publishing ------------------------------------------------------------------

@@ -35,7 +35,13 @@ import math
 import numpy as np
 
 from aicon_ros.mujoco import import_mujoco, renderer
-from aicon_ros.mujoco.scene import WHEEL_RADIUS, SceneConfig, build_model, physics_substeps, start_draws
+from aicon_ros.mujoco.scene import (
+    WHEEL_RADIUS,
+    SceneConfig,
+    build_model,
+    physics_substeps,
+    start_draws,
+)
 from aicon_ros.vision import Pinhole
 
 
