@@ -21,6 +21,7 @@ add a large binary wheel for two calls.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -65,20 +66,24 @@ def image_array(height: int, width: int, encoding: str, step: int, data) -> np.n
 
 
 def target_mask(rgb: np.ndarray, cfg: dict = DEFAULTS) -> np.ndarray:
-    """(H, W) bool: pixels of the target's colour (see the module docstring)."""
-    x = rgb.astype(np.int16)
-    r, g, b = x[..., 0], x[..., 1], x[..., 2]
+    """(H, W) bool: pixels of the target's colour (see the module docstring). Value and
+    saturation are tested on the whole image in uint8; the hue only where those pass."""
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     hi = np.maximum(np.maximum(r, g), b)
-    lo = np.minimum(np.minimum(r, g), b)
-    chroma = hi - lo
-    ok = (hi >= cfg["min_value"] * 255.0) & (chroma >= cfg["min_saturation"] * hi) & (chroma > 0)
-    if not ok.any():
+    chroma = hi - np.minimum(np.minimum(r, g), b)  # uint8: hi >= lo
+    levels = np.arange(256)
+    need = np.maximum(np.ceil(cfg["min_saturation"] * levels - 1e-9), 1).astype(np.uint8)
+    ok = (hi >= math.ceil(cfg["min_value"] * 255.0 - 1e-9)) & (chroma >= need[hi])
+    rows, cols = np.nonzero(ok)
+    if rows.size == 0:
         return ok
-    c = np.where(ok, chroma, 1).astype(np.float32)
-    hue = np.where(hi == r, ((g - b) / c) % 6.0,
-                   np.where(hi == g, (b - r) / c + 2.0, (r - g) / c + 4.0)) * 60.0
+    pr, pg, pb = (x[rows, cols].astype(np.float32) for x in (r, g, b))
+    ph, c = hi[rows, cols], chroma[rows, cols].astype(np.float32)
+    hue = np.where(ph == r[rows, cols], ((pg - pb) / c) % 6.0,
+                   np.where(ph == g[rows, cols], (pb - pr) / c + 2.0, (pr - pg) / c + 4.0)) * 60.0
     dist = np.abs((hue - cfg["hue"] + 180.0) % 360.0 - 180.0)
-    return ok & (dist <= cfg["hue_tolerance"])
+    ok[rows, cols] = dist <= cfg["hue_tolerance"]
+    return ok
 
 
 def detect(rgb: np.ndarray, cfg: dict = DEFAULTS) -> tuple[int, int, int, int] | None:
@@ -87,15 +92,18 @@ def detect(rgb: np.ndarray, cfg: dict = DEFAULTS) -> tuple[int, int, int, int] |
     from scipy import ndimage
 
     mask = target_mask(rgb, cfg)
-    if not mask.any():
+    rows_any, cols_any = mask.any(axis=1), mask.any(axis=0)
+    if not rows_any.any():
         return None
-    labels, n = ndimage.label(mask, structure=_EIGHT)
+    r0, r1 = np.flatnonzero(rows_any)[[0, -1]]
+    c0, c1 = np.flatnonzero(cols_any)[[0, -1]]
+    labels, n = ndimage.label(mask[r0:r1 + 1, c0:c1 + 1], structure=_EIGHT)  # the crop only
     sizes = np.bincount(labels.ravel())[1:]
     best = int(np.argmax(sizes))
     if sizes[best] < cfg["min_pixels"]:
         return None
     rows, cols = ndimage.find_objects(labels, max_label=best + 1)[best]
-    x0, x1, y0, y1 = cols.start, cols.stop, rows.start, rows.stop
+    x0, x1, y0, y1 = c0 + cols.start, c0 + cols.stop, r0 + rows.start, r0 + rows.stop
     h, w = mask.shape
     m = cfg["border_margin"]
     if x0 <= m or y0 <= m or x1 >= w - m or y1 >= h - m:

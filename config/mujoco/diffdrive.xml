@@ -3,7 +3,9 @@
      robot.wheel_separation). A 12 kg chassis on a free joint, two driven wheels (radius 0.1 m,
      hinges with friction loss, rubber-like contact friction 1.2) and two ball casters (nearly
      frictionless spheres) front and rear. Velocity actuators on the wheel hinges
-     (kv 2 N m s/rad, torque limit 8 N m): the driver (world.py) turns the wheel contact speeds
+     (kv 1 N m s/rad, torque limit 3 N m, i.e. 30 N per wheel, below the ~70 N the contact
+     friction holds: with 8 N m the wheels slipped and the robot spun on equal commands):
+     at most ~4.6 m/s^2; the driver (world.py) turns the wheel contact speeds
      [v_left, v_right] (m/s) into hinge speeds v / 0.1. base_link is the chassis origin, on the
      wheel axle midway between the wheels, 0.1 m above the floor. -->
 <mujoco model="aicon_diffdrive">
@@ -43,7 +45,7 @@
     </body>
   </worldbody>
   <actuator>
-    <velocity name="left" joint="left" kv="2" forcelimited="true" forcerange="-8 8"/>
-    <velocity name="right" joint="right" kv="2" forcelimited="true" forcerange="-8 8"/>
+    <velocity name="left" joint="left" kv="1" forcelimited="true" forcerange="-3 3"/>
+    <velocity name="right" joint="right" kv="1" forcelimited="true" forcerange="-3 3"/>
   </actuator>
 </mujoco>
