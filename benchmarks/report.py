@@ -203,6 +203,15 @@ BENCHMARKS = [
                rf"^{_f('k')}/{_f('n')} scenarios meet their criterion \({_f('s')} s\)",
                "{s} s; {k} of {n} scenarios meet their criterion", "≤ 180 s (issue 9)",
                lambda g: g["s"] <= 180)]),
+    Bench("bench_mujoco.py", [], ["--sizes", "160x120", "--ticks", "20", "--steps", "40"],
+          [Row("MuJoCo world per tick at 320×240: physics (one control period) / render / "
+               "colour detection (medians)",
+               rf"per tick at 320x240 .*?physics {_f('p')} ms .*?render {_f('r')} ms, "
+               rf"detection {_f('d')} ms", "{p} / {r} / {d} ms"),
+           Row("MuJoCo lock-step 300-step episode, without ROS / through the graph (start-up "
+               "included), 320×240",
+               rf"without ROS .*?: {_f('a')} s .*?through the graph .*?: {_f('b')} s wall",
+               "{a} s / {b} s")]),
 ]
 
 PAPER_ROWS = [
