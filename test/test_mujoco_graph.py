@@ -15,6 +15,7 @@ STEPS = 30
 
 
 def test_plan_starts_the_camera_chain_with_the_cameras_opening():
+    require_mujoco()
     plan = make_plan("base", world="mujoco", image_size=SIZE, out="/tmp/x", camera_fov=100.0)
     assert [p.name for p in plan.processes] == ["recorder", "aicon_node", "vision", "detector",
                                                 "world"]
@@ -35,7 +36,8 @@ def test_plan_starts_the_camera_chain_with_the_cameras_opening():
     assert fov.half_fov == pytest.approx(np.radians(45.0), abs=1e-3)
 
 
-def test_plan_refuses_what_the_mujoco_world_cannot_run():
+def test_plan_refuses_what_the_mujoco_world_cannot_run(monkeypatch):
+    require_mujoco()
     with pytest.raises(ValueError, match="actuation: acceleration"):
         make_plan("e1_accel", world="mujoco")
     with pytest.raises(ValueError, match="sensors.visual"):
@@ -44,6 +46,11 @@ def test_plan_refuses_what_the_mujoco_world_cannot_run():
         make_plan("base", world="mujoco", controller="ppo")
     with pytest.raises(ValueError, match="--world"):
         make_plan("base", world="gazebo")
+    # without EGL: one clear error before anything starts
+    monkeypatch.setattr("aicon_ros.mujoco.rendering_problem",
+                        lambda: "MuJoCo offscreen rendering (MUJOCO_GL=egl) failed: no libEGL")
+    with pytest.raises(ValueError, match="no libEGL"):
+        make_plan("base", world="mujoco")
 
 
 @pytest.fixture(scope="module")

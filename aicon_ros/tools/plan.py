@@ -347,6 +347,11 @@ def mujoco_plan(scenario, *, controller="aicon", model=None, steps=None, realtim
     sc = load_scenario(str(scenario_path))
     width, height = (int(v) for v in image_size)
     cfg = scene_config(sc, width, height, camera_fov)  # SceneError (ValueError) names the keys
+    from aicon_ros.mujoco import rendering_problem
+
+    problem = rendering_problem()  # before anything starts: one clear error naming what is missing
+    if problem:
+        raise ValueError(problem)
     model = model or default_model(cfg.robot)
     m = load_model(model)
     steps = steps or sc.episode_steps
