@@ -99,6 +99,10 @@ def main():
         return
     summary = json.loads(open(f"{out}/run/summary.json").read())
     bag = sum(f.stat().st_size for f in os.scandir(f"{out}/run/bag")) / 2**20
+    if "window_nees_d" in summary:
+        print(f"graph episode: mean |d - d*| over steps {summary['window'][0]}-"
+              f"{summary['window'][1]} {summary['window_task_error']:.3f} m, NEES of d "
+              f"{summary['window_nees_d']:.2f}")
     print(f"lock-step episode through the graph (aicon-run base --world mujoco, 320x240, "
           f"{args.steps} steps): {total:.1f} s wall with start-up, {summary['steps']} "
           f"ground-truth sets, complete {summary.get('complete')}; bag {bag:.1f} MiB with "
