@@ -23,6 +23,9 @@ CONSOLE_SCRIPTS = [
     "aicon-vision = aicon_ros.nodes.vision_node:main",
     "aicon-param = aicon_ros.tools.param:main",
     "aicon-lifecycle = aicon_ros.tools.lifecycle:main",
+    "aicon-detect = aicon_ros.nodes.detect_node:main",
+    "aicon-mujoco = aicon_ros.mujoco.node:main",
+    "aicon-mujoco-batch = aicon_ros.mujoco.episodes:main",
 ]
 
 

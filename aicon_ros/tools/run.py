@@ -99,9 +99,23 @@ def build_parser():
                    help="aicon_node computes each regularity's contribution to the action "
                         "(aicon/status; the plot's last panel); a slower step")
     p.add_argument("--camera-fov", type=float, default=120.0,
-                   help="deg, horizontal opening of the virtual camera with --vision "
+                   help="deg, horizontal opening of the virtual camera with --vision, or of "
+                        "the MuJoCo camera when the scenario's view is unrestricted "
                         "(default 120)")
+    p.add_argument("--world", default="testbed", choices=("testbed", "mujoco"),
+                   help="testbed: sim_node (default); mujoco: aicon-mujoco's physics and "
+                        "rendered camera -> aicon-detect -> aicon-vision -> aicon_node")
+    p.add_argument("--image-size", default="320x240",
+                   help="WIDTHxHEIGHT px of the MuJoCo camera (default 320x240)")
     return p
+
+
+def image_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--image-size: WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
 
 
 def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
@@ -114,7 +128,8 @@ def plan_from_argv(argv: list[str]) -> tuple[Plan, argparse.Namespace]:
                      realtime=args.realtime, out=args.out, record=not args.no_record,
                      timeout=args.timeout, namespace=args.namespace, vision=args.vision,
                      camera_fov=args.camera_fov, contributions=args.contributions,
-                     ros=parse_ros_args(ros))
+                     ros=parse_ros_args(ros), world=args.world,
+                     image_size=image_size(args.image_size))
     return plan, args
 
 
@@ -323,6 +338,8 @@ def main(argv=None) -> int:
 
     run = episode_run(plan, series)
     summary = run.episode_summary() if run is not None else {"steps": 0, "d_star": plan.d_star}
+    if run is not None:
+        summary.update(run.window_summary(plan.scenario.criterion["window"]))
     summary.update({"scenario": str(plan.scenario_path), "model": plan.model,
                     "controller": plan.controller, "mode": plan.mode,
                     "wall_s": wall, "ok": rc == 0})
@@ -337,6 +354,10 @@ def main(argv=None) -> int:
     if err is not None:
         print(f"aicon-run: {summary['steps']} ground-truth sets in {wall:.1f} s; mean |d - d*| "
               f"over the last {summary['last_steps']} = {err:.3f} m (d* = {plan.d_star:g} m)")
+    if "window_nees_d" in summary:
+        a, b = summary["window"]
+        print(f"aicon-run: steps {a}-{b}: mean |d - d*| = {summary['window_task_error']:.3f} m, "
+              f"NEES of d = {summary['window_nees_d']:.2f}")
     if "sim_steps" not in summary:
         print("aicon-run: no episode_stats from sim_node: completeness unknown", file=sys.stderr)
     elif not summary["complete"]:
