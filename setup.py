@@ -18,7 +18,7 @@ CONSOLE_SCRIPTS = [
     "aicon-analyze = aicon_ros.analysis.cli:main",
     "aicon-sim = sim_node.node:main",
     # behind aicon_ros.errors.guarded: bad input gives one line and exit code 1
-    "aicon-experiment = aicon_ros.errors:experiment_main",
+    "aicon-experiment = aicon_ros.experiments.cli:console_main",
     "aicon-train = aicon_ros.baselines.train:main",
     "aicon-vision = aicon_ros.nodes.vision_node:main",
     "aicon-param = aicon_ros.tools.param:main",

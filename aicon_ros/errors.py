@@ -98,9 +98,3 @@ def guarded(prog: str, main, argv=None) -> int:
         print(f"{prog}: error: {summary(exc)}", file=sys.stderr)
         return 1
 
-
-def experiment_main(argv=None) -> int:
-    """``aicon-experiment`` (aicon_ros.experiments.cli) behind :func:`guarded`."""
-    from aicon_ros.experiments.cli import main
-
-    return guarded("aicon-experiment", main, argv)

@@ -159,6 +159,11 @@ class FakePublisher:
         self.sent = []  # (stamp ns, [vx, vy, wz])
 
     def publish(self, msg):
+        if isinstance(msg, bytes):  # raw_messages (the default): the CDR the node wrote
+            from geometry_msgs.msg import TwistStamped
+            from rclpy.serialization import deserialize_message
+
+            msg = deserialize_message(msg, TwistStamped)
         s = msg.header.stamp
         t = msg.twist
         self.sent.append((s.sec * 1_000_000_000 + s.nanosec,

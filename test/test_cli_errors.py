@@ -95,6 +95,12 @@ CASES = [
      "malformed_params", "not valid YAML"),
     ("aicon-lifecycle", ["get", "/nobody", "--ros-args", "--params-file", "{missing}"],
      "missing", "no such file"),
+    ("aicon-mujoco", ["--ros-args", "-p", "scenario:={truncated_scenario}"],
+     "truncated_scenario", "not valid YAML"),
+    ("aicon-detect", ["--ros-args", "--params-file", "{flat_params}"], "flat_params",
+     "ros__parameters"),
+    ("aicon-mujoco-batch", ["{truncated_scenario}", "--seeds", "1"], "truncated_scenario",
+     "not valid YAML"),
 ]
 
 

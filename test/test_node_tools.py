@@ -145,8 +145,14 @@ def test_lifecycle_commands_only_when_active_and_shuts_down_from_inactive(capsys
         wait_for(lambda: run_script("aicon-lifecycle", "get", NODE)[1].startswith(
             "unconfigured"), 60.0, what="the managed node's lifecycle services")
         assert not robot.subscribed()
-        code, out, _ = tool(lifecycle_tool, "nodes", capsys=capsys)
-        assert code == 0 and NODE in out.split()
+        # discovery is asynchronous: the tool lists what its new node has seen so far
+        listed = []
+
+        def lists_node():
+            listed[:] = [tool(lifecycle_tool, "nodes", capsys=capsys)]
+            return listed[0][0] == 0 and NODE in listed[0][1].split()
+
+        wait_for(lists_node, 60.0, what=f"aicon-lifecycle nodes listing {NODE}")
 
         # configure -> inactive: compiled and subscribed, but no command for any input
         set_state("configure", capsys)

@@ -37,7 +37,21 @@ KNOWN_MISSES = {  # at this size (6 trials, seeds 0-5); the full run's are FULL_
     "interval of the action's difference reaches below 0 (holds at 100)",
     "fig4_small_more_lateral_than_large": "the approach is as longitudinal for the small target",
 }
-FULL_SIZE_MISSES: dict[str, str] = {}
+FULL_SIZE_MISSES = {  # docs/results/claims.json (100 trials, seeds 100-199); results.md says why
+    "moving_rppo_matches_asymptotically": "RecurrentPPO 0.49 m over the last 50 steps, AICON 0.21",
+    "moving_parallax_diverges": "Parallax-Only lags at a steady offset (growth 1.10)",
+    "moving_parallax_estimate_diverges": "its estimation error does not grow (growth 0.63)",
+    "aicon_rebalances": "no lateral motion while tracking, uncertain or certain",
+    "no_r3_no_lateral_reduction": "without R3 the lateral derivative is 35 % of the base's",
+    "size_and_ablation_same_shift": "the large target's shift is not clear of 0",
+    "fig4_base_explores_while_uncertain": "lateral share approaching 0.048, the reading 0.05",
+    "fig4_unmodified_model_appropriate": "disturbance_drift: 5.3 % outside 3 sigma (5 % allowed)",
+    "fig4_small_more_lateral_than_large": "the small target's approach is the more longitudinal",
+    "fig6_e2_rotates_for_lateral_motion": "heading offset 4 deg approaching (34 deg holding)",
+    "fig6_e4_keeps_target_in_view": "in view 36 % of the steps",
+    "fig6_combinations": "E4+E5 keeps the target in view 34 % of the steps",
+    "generalisation": "17/18: disturbance_drift misses its 3-sigma bound",
+}
 A_CLAIMS = ([f"stationary_converges:{m}" for m in C.PAPER_METHODS]
             + ["stationary_all_converge", "moving_aicon_low",
                "moving_rppo_matches_asymptotically", "moving_ppo_fixed_levels",

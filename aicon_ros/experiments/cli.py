@@ -388,5 +388,14 @@ def main(argv=None) -> int:
     return cmd_scenarios(args)
 
 
+
+def console_main(argv=None) -> int:
+    """``aicon-experiment``: :func:`main` behind :func:`aicon_ros.errors.guarded` (bad input gives
+    one line and exit code 1)."""
+    from aicon_ros.errors import guarded
+
+    return guarded("aicon-experiment", main, argv)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())

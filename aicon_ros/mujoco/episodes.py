@@ -63,9 +63,12 @@ class Episode:
         from aicon_ros.mujoco.world import MujocoWorld
         from aicon_ros.nodes.runtime import ControllerRuntime
         from aicon_ros.vision import VISION_PARAMS
+        from aicon_ros.errors import reading
         from sim_node.scenario import load_scenario, resolve_scenario_path
 
-        self.sc = load_scenario(resolve_scenario_path(scenario))
+        path = resolve_scenario_path(scenario)
+        with reading(path):  # a broken file: one line naming it
+            self.sc = load_scenario(path)
         self.cfg = scene_config(self.sc, width, height, camera_hfov_deg)
         self.world = MujocoWorld(self.cfg, kinematic=kinematic)
         self.model_name = model or default_model(self.cfg.robot)
@@ -189,6 +192,7 @@ def main(argv=None) -> int:
     from aicon_ros.mujoco import MujocoUnavailable
     from aicon_ros.mujoco.scene import SceneError
 
+    from aicon_ros.errors import InputError, summary
     from aicon_ros.jaxsetup import configure_jax, enable_compilation_cache
 
     args = build_parser().parse_args(argv)
@@ -198,8 +202,8 @@ def main(argv=None) -> int:
         width, height = parse_size(args.size)
         ep = Episode(args.scenario, args.model, width, height, args.camera_fov,
                      args.kinematic)
-    except (ValueError, FileNotFoundError, SceneError, MujocoUnavailable) as exc:
-        print(f"aicon-mujoco-batch: {exc}", file=sys.stderr)
+    except (ValueError, FileNotFoundError, InputError, SceneError, MujocoUnavailable) as exc:
+        print(f"aicon-mujoco-batch: error: {summary(exc)}", file=sys.stderr)
         return 2
     sc = ep.sc
     window = sc.criterion["window"]

@@ -15,11 +15,9 @@ while), and ROS arguments after ``--ros-args``.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-from aicon_ros.rosargs import split_ros_args
-from aicon_ros.tools.service import ServiceCaller, ToolError, node_name
+from aicon_ros.tools.service import ServiceCaller, ToolError, node_name, tool_main
 
 TRANSITIONS = ("configure", "activate", "deactivate", "cleanup", "shutdown")
 
@@ -87,19 +85,7 @@ def run(args, ros_args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    ours, ros_args = split_ros_args(argv)
-    args = build_parser().parse_args(ours)
-    try:
-        return run(args, ros_args)
-    except ToolError as exc:
-        print(f"aicon-lifecycle {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 130
-    except BrokenPipeError:  # the reader left (| head): nothing more to say
-        sys.stdout = open(os.devnull, "w")
-        return 0
+    return tool_main("aicon-lifecycle", build_parser, run, argv)
 
 
 if __name__ == "__main__":

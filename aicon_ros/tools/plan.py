@@ -210,6 +210,17 @@ def _choose_model(sc, controller, model, allow_mismatch, vision):
     return controller_model_name(controller), None
 
 
+def _recorder(plan, topics, custom, use_sim) -> Process:
+    """aicon-bag record of `topics` ((name, type) pairs) into the plan's bag, `custom` metadata."""
+    return Process(
+        "recorder", "aicon-bag",
+        ["record", *(f"{t}:{typ}" for t, typ in topics), "-o", str(plan.bag_dir),
+         "--ready-file", str(plan.ready_file),
+         *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}"))],
+        params={"use_sim_time": use_sim},
+        ready=Ready("the recorder", 60.0, file=plan.ready_file))
+
+
 def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str | None = None,
               allow_mismatch: bool = False, steps: int | None = None, realtime: bool = False,
               out: str | None = None, record: bool = True, timeout: float | None = None,
@@ -278,13 +289,7 @@ def make_plan(scenario: str = "base", *, controller: str = "aicon", model: str |
                   # read back by aicon-analyze's trajectory panel (none: no margin / cone)
                   "d_safety": "none" if plan.d_safety is None else repr(plan.d_safety),
                   "half_fov": "none" if plan.half_fov is None else repr(plan.half_fov)}
-        plan.processes.append(Process(
-            "recorder", "aicon-bag",
-            ["record", *(f"{t}:{typ}" for t, typ in topics), "-o", str(plan.bag_dir),
-             "--ready-file", str(plan.ready_file),
-             *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}"))],
-            params={"use_sim_time": use_sim},
-            ready=Ready("the recorder", 60.0, file=plan.ready_file)))
+        plan.processes.append(_recorder(plan, topics, custom, use_sim))
 
     # A baseline declares no other model (the node rejects one): name only the controller.
     params = {"model": model} if controller == "aicon" else {"controller": controller}
@@ -387,13 +392,7 @@ def mujoco_plan(scenario, *, controller="aicon", model=None, steps=None, realtim
                   "scenario_file": str(scenario_path), "model": model, "controller": "aicon",
                   "steps": steps, "mode": mode, "world": "mujoco", "robot": cfg.robot,
                   "camera": f"{width}x{height}", "d_safety": "none", "half_fov": repr(half)}
-        plan.processes.append(Process(
-            "recorder", "aicon-bag",
-            ["record", *(f"{t}:{typ}" for t, typ in topics), "-o", str(plan.bag_dir),
-             "--ready-file", str(plan.ready_file),
-             *(a for k, v in custom.items() for a in ("--custom", f"{k}={v}"))],
-            params={"use_sim_time": use_sim},
-            ready=Ready("the recorder", 60.0, file=plan.ready_file)))
+        plan.processes.append(_recorder(plan, topics, custom, use_sim))
     params = {"model": model, "use_sim_time": use_sim, "model_params.d_desired": plan.d_star,
               "velocity_input": "odometry", "qos_reliability": "reliable"}
     if "half_fov" in m.spec.params:

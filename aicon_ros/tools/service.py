@@ -10,11 +10,33 @@ timeout. Arguments after ``--ros-args`` go to rclpy, as with any ROS executable.
 from __future__ import annotations
 
 import os
+import sys
 import time
 
 
 class ToolError(Exception):
     """A failure the tool reports as one line and a non-zero exit."""
+
+
+def tool_main(prog: str, build_parser, run, argv: list[str] | None = None) -> int:
+    """A tool's ``main``: our arguments parsed, the rest (``--ros-args ...``) passed to
+    ``run(args, ros_args)``; a ToolError is one line ``<prog> <command>: error: ...`` and exit
+    code 1; Ctrl-C 130; a reader that left (``| head``) ends it quietly."""
+    from aicon_ros.rosargs import split_ros_args
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ours, ros_args = split_ros_args(argv)
+    args = build_parser().parse_args(ours)
+    try:
+        return run(args, ros_args)
+    except ToolError as exc:
+        print(f"{prog} {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # the reader left (| head): nothing more to say
+        sys.stdout = open(os.devnull, "w")
+        return 0
 
 
 def node_name(name: str) -> str:
@@ -75,7 +97,7 @@ class ServiceCaller:
         finally:
             self.node.destroy_client(client)
 
-    def services(self, settle: float = 1.0, limit: float = 5.0) -> list[tuple[str, list[str]]]:
+    def services(self, settle: float = 2.0, limit: float = 10.0) -> list[tuple[str, list[str]]]:
         """The graph's services once discovery has settled: no change for ``settle`` s after
         another node appeared (at most ``limit`` s; none appearing: what there is)."""
         own = self.node.get_fully_qualified_name()
