@@ -38,7 +38,7 @@ define with_shm_cleanup
 	$(PY) -m aicon_ros.rosutil clean-shm $$start || true; (exit $$status)
 endef
 
-.PHONY: all setup test lint pytest demo bench paper clean stress-test
+.PHONY: all setup test lint pytest demo bench paper generalisation clean stress-test
 all: test
 
 setup: $(STAMPS)/precompiled
@@ -202,6 +202,21 @@ demo-roundtrip: $(STAMPS)/package
 PAPER_ARGS ?=
 paper: $(STAMPS)/package
 	$(VENV)/bin/aicon-experiment paper $(PAPER_ARGS)
+
+# Out of sample (issue 32): the evaluation split of drawn worlds (15 per family, 20 episode seeds
+# each) and the shipped suite at 100 episode seeds from 100 (none used by the tests or sweeps),
+# judged by the shipped criteria; writes docs/generalisation/ (the scenario files of the worlds
+# stay in results/generalisation/, rebuilt from the split's generator seed). Report only: never
+# choose a knob by looking at it. Options: make generalisation GEN_ARGS="--per-family 5".
+GEN_ARGS ?=
+GEN_OUT := results/generalisation
+generalisation: $(STAMPS)/package
+	$(VENV)/bin/aicon-experiment random --split eval --out $(GEN_OUT) $(GEN_ARGS)
+	$(VENV)/bin/aicon-experiment scenarios --seeds 100 --first-seed 100 --out $(GEN_OUT)/suite
+	mkdir -p docs/generalisation
+	cp $(GEN_OUT)/worlds-eval.md $(GEN_OUT)/worlds-eval.json docs/generalisation/
+	for f in scenarios.md scenarios.json scenarios.png; do \
+	    cp $(GEN_OUT)/suite/$$f docs/generalisation/suite-100-$$f; done
 
 # Every benchmark under benchmarks/ (each prints its figures and also runs alone), one after the
 # other; benchmarks/report.py writes their headline figures, targets, the date and the machine
