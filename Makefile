@@ -210,9 +210,13 @@ paper: $(STAMPS)/package
 # choose a knob by looking at it. Options: make generalisation GEN_ARGS="--per-family 5".
 GEN_ARGS ?=
 GEN_OUT := results/generalisation
+# Exit status 1 of either command is a verdict (some world or scenario misses), reported, not an
+# error; an error leaves no page to copy, so cp fails.
 generalisation: $(STAMPS)/package
-	$(VENV)/bin/aicon-experiment random --split eval --out $(GEN_OUT) $(GEN_ARGS)
-	$(VENV)/bin/aicon-experiment scenarios --seeds 100 --first-seed 100 --out $(GEN_OUT)/suite
+	rm -rf $(GEN_OUT)/worlds-eval.md $(GEN_OUT)/worlds-eval.json $(GEN_OUT)/suite
+	$(VENV)/bin/aicon-experiment random --split eval --out $(GEN_OUT) $(GEN_ARGS) || [ $$? -eq 1 ]
+	$(VENV)/bin/aicon-experiment scenarios --seeds 100 --first-seed 100 --out $(GEN_OUT)/suite \
+	    || [ $$? -eq 1 ]
 	mkdir -p docs/generalisation
 	cp $(GEN_OUT)/worlds-eval.md $(GEN_OUT)/worlds-eval.json docs/generalisation/
 	for f in scenarios.md scenarios.json scenarios.png; do \
