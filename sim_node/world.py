@@ -553,10 +553,13 @@ def _collisions(pose, target_pos, target_r, obstacle_pos, obstacle_r, robot_r):
     return d < rad + robot_r
 
 
-def init_world(key, params):
-    """Initial state: robot ``start.distance`` (uniform up to ``distance_max``) from the target at
-    ``start.bearing`` (random when
-    NaN), facing the target plus ``yaw_offset`` (+ uniform ±``yaw_offset_range``)."""
+def start_draws(key, params):
+    """The start of an episode from its key: (pose [x, y, yaw], the heading rotation of
+    world-frame target segments, obstacle positions, obstacle velocities, (k_obs, k_state)).
+    The robot is ``start.distance`` (uniform up to ``distance_max``) from the target at
+    ``start.bearing`` (random when NaN), facing the target plus ``yaw_offset`` (+ uniform
+    ±``yaw_offset_range``); obstacles with ``start_frame`` are placed in the frame of that
+    bearing. The MuJoCo world draws its start with this too."""
     k_b, k_y, k_rot, k_obs, k_state = jax.random.split(key, 5)
     sp, tp, op = params.start, params.target, params.obstacles
     bearing = jnp.where(jnp.isfinite(sp.bearing), sp.bearing,
@@ -574,6 +577,13 @@ def init_world(key, params):
     sf = op.start_frame[:, None]
     opos = jnp.where(sf, tp.position + op.position @ r_start.T, op.position)
     ovel = jnp.where(sf, op.velocity @ r_start.T, op.velocity)
+    return pose, rotation, opos, ovel, (k_obs, k_state)
+
+
+def init_world(key, params):
+    """Initial state: the start of :func:`start_draws`, the target and obstacles at t = 0."""
+    sp, tp, op = params.start, params.target, params.obstacles
+    pose, rotation, opos, ovel, (k_obs, k_state) = start_draws(key, params)
     t0 = _f(0.0)
     radius, radius_rate = target_radius(t0, tp)
     coll = _collisions(pose, tp.position, radius, opos, op.radius, params.robot.radius)

@@ -171,33 +171,13 @@ def start_draws(params, seed: int) -> dict:
     robot pose, the random heading of world-frame target segments, obstacle positions and
     velocities (world frame). Eager jax.random on the same key splits (no compile)."""
     import jax
-    import jax.numpy as jnp
 
-    from aicon_ros.core.gaussian import wrap_angle
-    from sim_node import world as W  # noqa: F401 - float64 JAX, as the testbed draws
+    from sim_node import world as W  # float64 JAX, as the testbed draws
 
-    key = jax.random.PRNGKey(int(seed))
-    k_b, k_y, k_rot, _, _ = jax.random.split(key, 5)
-    sp, tp, op = params.start, params.target, params.obstacles
-    bearing = jnp.where(jnp.isfinite(sp.bearing), sp.bearing,
-                        jax.random.uniform(k_b, (), minval=-jnp.pi, maxval=jnp.pi))
-    u = jax.random.uniform(jax.random.fold_in(k_b, 1), ())
-    distance = sp.distance + jnp.maximum(sp.distance_max - sp.distance, 0.0) * u
-    xy = tp.position + distance * jnp.array([jnp.cos(bearing), jnp.sin(bearing)])
-    yaw = wrap_angle(bearing + jnp.pi + sp.yaw_offset
-                     + sp.yaw_offset_range * jax.random.uniform(k_y, (), minval=-1.0, maxval=1.0))
-    rotation = jax.random.uniform(k_rot, (), minval=-jnp.pi, maxval=jnp.pi)
-    b = float(bearing)
-    rot = np.array([[math.cos(b), -math.sin(b)], [math.sin(b), math.cos(b)]])
-    sf = np.asarray(op.start_frame, dtype=bool)[:, None]
-    opos = np.asarray(op.position, dtype=float).reshape(-1, 2)
-    ovel = np.asarray(op.velocity, dtype=float).reshape(-1, 2)
-    return {
-        "pose": np.array([float(xy[0]), float(xy[1]), float(yaw)]),
-        "rotation": float(rotation),
-        "obstacle_pos": np.where(sf, np.asarray(tp.position) + opos @ rot.T, opos),
-        "obstacle_vel": np.where(sf, ovel @ rot.T, ovel),
-    }
+    pose, rotation, opos, ovel, _ = W.start_draws(jax.random.PRNGKey(int(seed)), params)
+    return {"pose": np.asarray(pose, dtype=float), "rotation": float(rotation),
+            "obstacle_pos": np.asarray(opos, dtype=float).reshape(-1, 2),
+            "obstacle_vel": np.asarray(ovel, dtype=float).reshape(-1, 2)}
 
 
 # ---- the MuJoCo model -----------------------------------------------------------------------
