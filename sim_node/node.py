@@ -86,6 +86,7 @@ from aicon_ros.frames import PlanarOdometry
 from aicon_ros.errors import reading
 from aicon_ros.params import ParamSpec, check_specs, declare_params
 from aicon_ros.vision import Pinhole
+from sim_node.lockstep import LockstepWorld
 from sim_node.runtime import SimCore
 from sim_node.scenario import load_scenario, resolve_scenario_path
 
@@ -166,7 +167,7 @@ COMMAND_TYPES = {"velocity": TwistStamped, "acceleration": AccelStamped,
                  "diffdrive": WheelCommandStamped}
 
 
-class SimNode(Node):
+class SimNode(LockstepWorld, Node):
     """The simulator node. ``SimNode(**node_kwargs)`` (rclpy Node keyword arguments); raises
     ValueError on invalid start-up parameters or scenario."""
 
@@ -276,76 +277,33 @@ class SimNode(Node):
             self._warned.add(key)
             self.get_logger().warning(text + " (reported once; counted)")
 
-    # ---- commands --------------------------------------------------------------------
+    # ---- the lock-step protocol's hooks (sim_node/lockstep.py) ------------------------
 
-    def _on_command(self, msg):
-        stamp, cmd = msgs.command_values(msg)
-        cmd = np.asarray(cmd, dtype=np.float64)
-        if not np.all(np.isfinite(cmd)):
-            self.counts["non_finite"] += 1
-            self._warn_once("nf", "non-finite command: robot stopped")
-            cmd = np.full_like(cmd, np.nan)  # the world stops the robot
-        if self.p["mode"] == "realtime":
-            self.latest = (stamp, self.core.now_ns, cmd)
-            return
-        if not self._started:
-            return  # nothing published yet: no step to answer
-        if self.episode_over:
-            self.counts["after_end"] += 1
-            return
-        now = self.core.now_ns
-        if stamp != 0 and stamp != now:
-            key = "stale" if stamp < now else "future"
-            self.counts[key] += 1
-            self._warn_once(key, f"{key} command (stamp {stamp} ns, step {now} ns) ignored")
-            return
-        self._advance(cmd)
+    @property
+    def now_ns(self) -> int:
+        return self.core.now_ns
 
-    def _on_tick(self):
-        if self.episode_over:
-            return
-        cmd = None
-        if self.latest is not None:
-            stamp, received, c = self.latest
-            ref = stamp if stamp != 0 else received
-            if self.core.now_ns - ref <= self.p["command_timeout"] * 1e9:
-                cmd = c
-            else:
-                self.counts["timeout"] += 1
-        if cmd is None:
-            cmd = self.core.stop_command()  # no fresh command: stop
-        self._advance(cmd)
+    @property
+    def episode(self) -> int:
+        return self.core.episode
 
-    def _on_watch(self):
-        if self.episode_over:
-            return
-        if not self._started:
-            now = time.monotonic()
-            if self._controller_seen_at is None:
-                need = self.p["start_subscribers"]
-                if self.cmd_sub.get_publisher_count() > 0 and all(
-                        pub.get_subscription_count() >= need
-                        for pub in (self.gt_robot_pub, self.gt_target_pub)):
-                    self._controller_seen_at = now
-                return
-            if now - self._controller_seen_at >= self.p["start_settle"]:
-                self._started = True
-                self._publish_step()
-            return
-        waited = time.monotonic() - self._published_at
-        timeout = self.p["lockstep_timeout"]
-        if timeout > 0 and waited >= timeout:
-            self.counts["timeout"] += 1
-            self._warn_once("lt", f"no command for the current step within {timeout:g} s: "
-                            "stepping with the robot stopped")
-            self._advance(self.core.stop_command())
-            return
+    @property
+    def seed(self) -> int:
+        return self.core.seed
+
+    def _stop_command(self):
+        return self.core.stop_command()
+
+    def _reset_episode(self):
+        self.core.reset(self.p["reset_clock"])
+
+    def _resend(self, now):
         # A new subscriber (e.g. the controller coming up after us) gets the unanswered
         # measurements at once instead of after a resend period.
         subs = sum(pub.get_subscription_count() for pub in self._meas_pubs.values())
         grew, self._subs_seen = subs > self._subs_seen, subs
         period = self.p["resend_period"]
-        if grew or (period > 0 and time.monotonic() - self._sent_at >= period):
+        if grew or (period > 0 and now - self._sent_at >= period):
             self.counts["resent"] += 1
             self._publish_clock()  # same time again: harmless, and late joiners get it
             self._publish_measurements()  # ground truth is not repeated (bags stay clean)
@@ -374,17 +332,6 @@ class SimNode(Node):
         return DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
                                 message=f"episode {self.core.episode} ended",
                                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-
-    def _on_reset(self, _req, resp):
-        self.core.reset(self.p["reset_clock"])
-        self.episode_over = False
-        self.latest = None
-        self._started = True
-        self._publish_step()
-        resp.success = True
-        resp.message = (f"episode {self.core.episode}, seed "
-                        f"{self.core.seed + self.core.episode}, t {self.core.now_ns} ns")
-        return resp
 
     # ---- publishing ------------------------------------------------------------------
 

@@ -49,6 +49,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from aicon_ros import markers
 from aicon_ros import messages as msgs
 from aicon_ros.params import ParamSpec, declare_params
+from sim_node.lockstep import LockstepWorld
 
 P = ParamSpec
 MUJOCO_PARAMS = (
@@ -90,7 +91,7 @@ MUJOCO_PARAMS = (
 MUJOCO_PARAMS = tuple(replace(p, read_only=True) for p in MUJOCO_PARAMS)  # start-up only
 
 
-class MujocoNode(Node):
+class MujocoNode(LockstepWorld, Node):
     """The MuJoCo world node; ValueError (SceneError) on a scenario that does not map,
     MujocoUnavailable without MuJoCo or offscreen rendering."""
 
@@ -179,70 +180,12 @@ class MujocoNode(Node):
         self.episode += 1
         self.world.reset(self.seed + self.episode)
 
-    # ---- commands --------------------------------------------------------------------
+    # ---- the lock-step protocol's hooks (sim_node/lockstep.py) ------------------------
 
-    def _on_command(self, msg):
-        stamp, cmd = msgs.command_values(msg)
-        cmd = np.asarray(cmd, dtype=np.float64)
-        if not np.all(np.isfinite(cmd)):
-            self.counts["non_finite"] += 1
-            self._warn_once("nf", "non-finite command: robot stopped")
-            cmd = np.full_like(cmd, np.nan)  # the world stops the robot
-        if self.p["mode"] == "realtime":
-            self.latest = (stamp, self.now_ns, cmd)
-            return
-        if not self._started:
-            return
-        if self.episode_over:
-            self.counts["after_end"] += 1
-            return
-        now = self.now_ns
-        if stamp != 0 and stamp != now:
-            key = "stale" if stamp < now else "future"
-            self.counts[key] += 1
-            self._warn_once(key, f"{key} command (stamp {stamp} ns, step {now} ns) ignored")
-            return
-        self._advance(cmd)
-
-    def _stop(self):
+    def _stop_command(self):
         return np.full(self.world.command_dim, np.nan)
 
-    def _on_tick(self):
-        if self.episode_over:
-            return
-        cmd = None
-        if self.latest is not None:
-            stamp, received, c = self.latest
-            ref = stamp if stamp != 0 else received
-            if self.now_ns - ref <= self.p["command_timeout"] * 1e9:
-                cmd = c
-            else:
-                self.counts["timeout"] += 1
-        self._advance(self._stop() if cmd is None else cmd)
-
-    def _on_watch(self):
-        if self.episode_over:
-            return
-        now = time.monotonic()
-        if not self._started:
-            if self._controller_seen_at is None:
-                need = self.p["start_subscribers"]
-                if self.cmd_sub.get_publisher_count() > 0 and all(
-                        pub.get_subscription_count() >= need
-                        for pub in (self.gt_robot_pub, self.gt_target_pub)):
-                    self._controller_seen_at = now
-                return
-            if now - self._controller_seen_at >= self.p["start_settle"]:
-                self._started = True
-                self._publish_step()
-            return
-        timeout = self.p["lockstep_timeout"]
-        if timeout > 0 and now - self._published_at >= timeout:
-            self.counts["timeout"] += 1
-            self._warn_once("lt", f"no command for the current step within {timeout:g} s: "
-                            "stepping with the robot stopped")
-            self._advance(self._stop())
-            return
+    def _resend(self, now):
         period = self.p["resend_period"]
         if period > 0 and now - self._sent_at >= period:
             self.counts["resent"] += 1
@@ -270,17 +213,6 @@ class MujocoNode(Node):
         return DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
                                 message=f"episode {self.episode} ended",
                                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
-
-    def _on_reset(self, _req, resp):
-        self._reset_episode()
-        self.episode_over = False
-        self.latest = None
-        self._started = True
-        self._publish_step()
-        resp.success = True
-        resp.message = (f"episode {self.episode}, seed {self.seed + self.episode}, "
-                        f"t {self.now_ns} ns")
-        return resp
 
     # ---- publishing ------------------------------------------------------------------
 
