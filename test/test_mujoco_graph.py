@@ -74,7 +74,14 @@ def test_chain_records_a_complete_episode_with_images(mujoco_run):
                                                         "/visual_measurements"]):
         {"/camera/image_raw": images, "/camera/detection": rois,
          "/visual_measurements": visual}[topic].append(msg)
-    assert len(images) == len(rois) == len(visual) == STEPS + 1
+    # every step's frame, detected and measured; a step left unanswered for resend_period
+    # (wall time, e.g. under load) is re-sent, so count the steps, not the messages
+    def steps(msgs):
+        return {(m.header.stamp.sec, m.header.stamp.nanosec) for m in msgs}
+
+    assert len(steps(images)) == STEPS + 1 and steps(images) == steps(visual)
+    assert len(rois) == len(images)  # the detector answers every frame (RegionOfInterest
+    #                                  has no stamp)
     assert (images[0].width, images[0].height, images[0].encoding) == (*SIZE, "rgb8")
     assert len(images[0].data) == SIZE[0] * SIZE[1] * 3
     assert rois[0].width > 0 and visual[0].measurements[0].visible  # the target ahead at t = 0
