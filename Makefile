@@ -158,7 +158,7 @@ STRESS_TESTS ?= test/test_graph.py test/test_graph_diagnosis.py test/test_bag_gr
 	test/test_bag_ros.py test/test_aicon_node_ros.py test/test_sim_node.py \
 	test/test_replay_determinism.py test/test_topic_tool.py test/test_rosutil.py \
 	test/test_baseline_controllers.py test/test_setup_shell.py test/test_markers.py \
-	test/test_vision.py test/test_survival.py test/test_node_tools.py
+	test/test_vision.py test/test_survival.py test/test_node_tools.py test/test_mujoco_graph.py
 stress-test: $(STAMPS)/package
 	@XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.tools.precompile --add base
 	@export AICON_REQUIRE_ROS=1 AICON_REQUIRE_MUJOCO=1; log=$$(mktemp -d)/stress; loads=(); \
