@@ -142,10 +142,12 @@ TEST_XLA_FLAGS := --xla_backend_optimization_level=0
 # PYTEST_WORKERS: pytest-xdist worker processes (each file runs whole in one worker, so module
 # fixtures are built once; each worker has its own ROS_DOMAIN_ID). 0: one process.
 PYTEST_WORKERS ?= 2
+# PYTEST_ARGS: extra pytest options, e.g. PYTEST_ARGS="--durations=30".
+PYTEST_ARGS ?=
 PYTEST_PARALLEL := $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile)
 pytest: $(STAMPS)/precompiled
 	XLA_FLAGS="$(TEST_XLA_FLAGS)" $(PY) -m aicon_ros.tools.precompile --add base
-	export AICON_REQUIRE_ROS=1 AICON_REQUIRE_MUJOCO=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) test/)
+	export AICON_REQUIRE_ROS=1 AICON_REQUIRE_MUJOCO=1; $(call with_shm_cleanup,$(VENV)/bin/pytest -q $(PYTEST_PARALLEL) $(PYTEST_ARGS) test/)
 
 test: lint pytest
 

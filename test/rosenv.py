@@ -47,6 +47,8 @@ TEST_XLA_FLAGS = "--xla_backend_optimization_level=0"
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {TEST_XLA_FLAGS}".strip()
 
+# The JAX compilation cache of this machine's test runs (nodes get it as jax_cache_dir).
+TEST_JAX_CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
 SESSION_START = time.time()
 TEST_DIR = os.path.dirname(os.path.abspath(__file__))
 BIN_DIR = os.path.dirname(sys.executable)  # the venv's bin: console scripts live here

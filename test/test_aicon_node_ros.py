@@ -7,12 +7,10 @@ type switches need their own processes (read-only parameters).
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 
 import pytest
-from rosenv import require_rclpy, ros_env, ros_node, script, spawn, wait_for
+from rosenv import TEST_JAX_CACHE, require_rclpy, ros_env, ros_node, script, spawn, wait_for
 
 rclpy = require_rclpy()
 
@@ -24,7 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 
-CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
+CACHE = TEST_JAX_CACHE
 SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 

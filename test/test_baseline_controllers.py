@@ -10,12 +10,10 @@ from __future__ import annotations
 import gc
 import json
 import math
-import os
-import tempfile
 
 import numpy as np
 import pytest
-from rosenv import require_rclpy, ros_env, script, wait_for
+from rosenv import TEST_JAX_CACHE, require_rclpy, ros_env, script, wait_for
 
 from aicon_ros.nodes.controllers import (
     HAND,
@@ -28,7 +26,7 @@ from aicon_ros.nodes.inputs import InputLimits, MeasurementAssembler, required_t
 from aicon_ros.nodes.runtime import host_defaults
 
 BASELINES = (*HAND, *LEARNED)
-CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
+CACHE = TEST_JAX_CACHE
 V_MAX, OMEGA_MAX = 8.0, 3.0  # the base model's limits (the baselines' model or testbed)
 PHI = 2 * math.asin(1 / 15)  # the 1 m target at 15 m
 

@@ -14,11 +14,10 @@ import math
 import os
 import signal
 import subprocess
-import tempfile
 import time
 
 import pytest
-from rosenv import require_rclpy, ros_env, ros_node, script, spawn, wait_for
+from rosenv import TEST_JAX_CACHE, require_rclpy, ros_env, ros_node, script, spawn, wait_for
 
 rclpy = require_rclpy()
 
@@ -30,7 +29,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from aicon_ros.tools import lifecycle as lifecycle_tool  # noqa: E402
 from aicon_ros.tools import param as param_tool  # noqa: E402
 
-CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
+CACHE = TEST_JAX_CACHE
 SENSOR_QOS = QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT)
 NS = "/t_life"
 NODE = f"{NS}/aicon_node"

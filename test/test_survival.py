@@ -15,12 +15,11 @@ import contextlib
 import math
 import os
 import signal
-import tempfile
 from collections import Counter
 from pathlib import Path
 
 import pytest
-from rosenv import require_rclpy, ros_node, script, spawn, wait_for
+from rosenv import TEST_JAX_CACHE, require_rclpy, ros_node, script, spawn, wait_for
 
 rclpy = require_rclpy()
 
@@ -33,7 +32,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 
 from aicon_ros.nodes.params import NODE_PARAM_BY_NAME  # noqa: E402
 
-CACHE = os.path.join(tempfile.gettempdir(), "aicon_ros_test_jax_cache")
+CACHE = TEST_JAX_CACHE
 RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
