@@ -176,7 +176,7 @@ def _sensor(ctx, path, cfg, base: W.SensorParams, n):
 def _robot(ctx, cfg, rp: W.RobotParams):
     cfg = _mapping(ctx, "robot", cfg, {"speed_limit", "yaw_rate_limit", "accel_limit",
                                        "yaw_accel_limit", "wheel_separation", "wheel_speed_limit",
-                                       "radius", "actuation_noise"})
+                                       "radius", "actuation_noise", "actuation_lag"})
     for key in ("speed_limit", "yaw_rate_limit", "accel_limit", "yaw_accel_limit",
                 "wheel_separation", "wheel_speed_limit"):
         if key in cfg:
@@ -184,6 +184,9 @@ def _robot(ctx, cfg, rp: W.RobotParams):
                                                   lo_open=True))})
     if "radius" in cfg:
         rp = rp._replace(radius=W._f(_number(ctx, "robot.radius", cfg["radius"], 0.0)))
+    if "actuation_lag" in cfg:
+        v = _vector(ctx, "robot.actuation_lag", cfg["actuation_lag"], 3, lo=0.0)
+        rp = rp._replace(actuation_lag=W._f(v))
     if "actuation_noise" in cfg:
         an = _mapping(ctx, "robot.actuation_noise", cfg["actuation_noise"], {"abs_std", "rel_std"})
         for key in ("abs_std", "rel_std"):

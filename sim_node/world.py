@@ -102,13 +102,18 @@ class SensorParams(NamedTuple):
 class RobotParams(NamedTuple):
     speed_limit: jax.Array  # m/s, norm of (vx, vy)
     yaw_rate_limit: jax.Array  # rad/s
-    accel_limit: jax.Array  # m/s², norm of (ax, ay), E1
-    yaw_accel_limit: jax.Array  # rad/s², E1
+    accel_limit: jax.Array  # m/s², norm of (ax, ay): E1's command limit, a lagged servo's too
+    yaw_accel_limit: jax.Array  # rad/s², likewise
     wheel_separation: jax.Array  # m, E2
     wheel_speed_limit: jax.Array  # m/s per wheel, E2
     radius: jax.Array  # m, for collisions
     act_abs_std: jax.Array  # (3,) actuation noise on the command components (E2 uses 2)
     act_rel_std: jax.Array  # (3,)
+    # (3,) s, first-order time constants of the velocity servo per body component [vx, vy, wz]
+    # (velocity and diffdrive actuation): the body velocity approaches the command as
+    # 1 - exp(-t/lag), its change within the acceleration limits (a velocity actuator's force
+    # limit). 0: the command at once.
+    actuation_lag: jax.Array
 
 
 class StartParams(NamedTuple):
@@ -247,6 +252,7 @@ def default_params(actuation="velocity", n_obstacles=0):
             radius=_f(0.3),
             act_abs_std=jnp.zeros(3),
             act_rel_std=jnp.zeros(3),
+            actuation_lag=jnp.zeros(3),
         ),
         start=StartParams(
             distance=_f(20.0),
@@ -362,6 +368,30 @@ def _integrate_pose(pose, v_body, dt):
     return jnp.array([xy[0], xy[1], wrap_angle(pose[2] + th)])
 
 
+def _servo(vel, commanded, mean, rp, dt, holonomic):
+    """A velocity servo with first-order lags tau = ``actuation_lag`` (per body component): the
+    body velocity moves towards the commanded one by (1 - exp(-dt/tau)) of the gap per step
+    (holonomic: from the velocity carried into the turned body frame, R(-omega dt) v, as inertia
+    keeps its world direction; a differential drive's wheels hold v_y = 0),
+    the change bounded by the acceleration limits times dt (a force-limited velocity actuator,
+    as MuJoCo's). The pose integrates the mean of the old and new velocity. All tau = 0: the
+    command at once, unbounded (the paper's robot)."""
+    lagged = rp.actuation_lag > 0.0
+    alpha = jnp.where(lagged, -jnp.expm1(-dt / jnp.where(lagged, rp.actuation_lag, 1.0)), 1.0)
+    carried = vel
+    if holonomic:  # inertia keeps the world velocity: in the turned body frame it turns by -w dt
+        c, s = jnp.cos(vel[2] * dt), jnp.sin(vel[2] * dt)
+        carried = jnp.stack([c * vel[0] + s * vel[1], c * vel[1] - s * vel[0], vel[2]])
+    step = alpha * (commanded - carried)
+    step = jnp.concatenate([_clip_norm(step[:2], rp.accel_limit * dt),
+                            jnp.clip(step[2:], -rp.yaw_accel_limit * dt,
+                                     rp.yaw_accel_limit * dt)])
+    new = carried + step
+    any_lag = jnp.any(lagged)
+    return (jnp.where(any_lag, new, commanded),
+            jnp.where(any_lag, 0.5 * (vel + new), mean))
+
+
 def actuate(vel, command, params, key):
     """New body velocity and the body velocity to integrate the pose with over this step."""
     mode = params.static.actuation
@@ -392,6 +422,8 @@ def actuate(vel, command, params, key):
         w = jnp.clip((v_r - v_l) / rp.wheel_separation, -rp.yaw_rate_limit, rp.yaw_rate_limit)
         new = jnp.array([0.5 * (v_l + v_r), 0.0, w])
         mean = new
+    if mode != "acceleration":
+        new, mean = _servo(vel, new, mean, rp, params.dt, mode == "velocity")
     # Non-finite command: stop at once (every mode).
     new = jnp.where(finite, new, 0.0)
     mean = jnp.where(finite, mean, 0.0)

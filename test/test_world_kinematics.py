@@ -120,3 +120,49 @@ def test_target_velocity_sensor_reports_body_frame():
                      -np.sin(yaw) * tv[:, 0] + np.cos(yaw) * tv[:, 1]], axis=1)
     np.testing.assert_allclose(np.asarray(meas["target/vel"]), body, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(tv, axis=1), 4.0, atol=1e-12)
+
+
+def lagged(params, lag, accel=8.0, yaw_accel=6.0):
+    rp = params.robot._replace(actuation_lag=W._f(lag), accel_limit=W._f(accel),
+                               yaw_accel_limit=W._f(yaw_accel))
+    return params._replace(robot=rp)
+
+
+def test_lagged_servo_approaches_the_command_within_its_acceleration_limits():
+    p = noiseless(W.default_params("velocity"))
+    a = 1.0 - np.exp(-0.05 / 0.1)  # share of the gap closed per tick at lag 0.1 s
+    _, meas, _ = scan_run(lagged(p, [0.1, 0.1, 0.1]), [[0.2, 0.0, 0.0]] * 3)
+    np.testing.assert_allclose(meas["vel"][:, 0], 0.2 * (1 - (1 - a) ** np.arange(1, 4)),
+                               rtol=1e-12)
+    # A large step is bounded by the acceleration limit: 8 m/s^2 x 0.05 s per tick.
+    _, meas, _ = scan_run(lagged(p, [0.1, 0.1, 0.1]), [[8.0, 0.0, 0.0]] * 4)
+    np.testing.assert_allclose(meas["vel"][:, 0], 0.4 * np.arange(1, 5), rtol=1e-12)
+    _, meas, _ = scan_run(lagged(p, [0.1, 0.1, 0.1]), [[0.0, 0.0, 3.0]] * 4)
+    np.testing.assert_allclose(meas["vel"][:, 2], 0.3 * np.arange(1, 5), rtol=1e-12)
+    # Lag 0 is the paper's robot: the command at once, whatever the acceleration limits.
+    _, instant, _ = scan_run(p, [[8.0, 0.0, 3.0]] * 2)
+    _, zero, _ = scan_run(lagged(p, [0.0, 0.0, 0.0], accel=0.1), [[8.0, 0.0, 3.0]] * 2)
+    np.testing.assert_array_equal(zero["vel"], instant["vel"])
+
+
+def test_lagged_servo_keeps_the_world_velocity_while_turning():
+    """A holonomic base's momentum is in the world: turning at w, its body velocity turns by
+    -w dt per tick before the servo acts; a differential drive's wheels hold v_y = 0."""
+    p = with_start(noiseless(W.default_params("velocity")))
+    ws = init_world(jax.random.PRNGKey(0), p)
+    ws = ws._replace(vel=jnp.array([2.0, 0.0, 2.0]))
+    slow = lagged(p, [1e6, 1e6, 1e6])  # a servo that barely acts: what inertia alone does
+    new, _ = W.actuate(ws.vel, jnp.array([2.0, 0.0, 2.0]), slow, jax.random.PRNGKey(1))
+    th = 2.0 * 0.05
+    np.testing.assert_allclose(new[:2], [2.0 * np.cos(th), -2.0 * np.sin(th)], atol=1e-6)
+    dd = lagged(noiseless(W.default_params("diffdrive")), [0.1, 0.1, 0.1])
+    _, meas, _ = scan_run(dd, [[1.0, 2.0]] * 10)
+    np.testing.assert_array_equal(meas["vel"][:, 1], 0.0)
+    assert 0.0 < meas["vel"][0, 0] < 1.5 and meas["vel"][-1, 0] == pytest.approx(1.5, rel=0.01)
+
+
+def test_actuation_lag_in_a_scenario_file():
+    sc = S.scenario_from_dict({"robot": {"actuation_lag": 0.1}})
+    np.testing.assert_array_equal(sc.params.robot.actuation_lag, [0.1, 0.1, 0.1])
+    with pytest.raises(S.ScenarioError, match="actuation_lag"):
+        S.scenario_from_dict({"robot": {"actuation_lag": -0.1}})

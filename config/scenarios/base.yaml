@@ -19,8 +19,11 @@ desired_distance: 10.0        # m, > 0; d* for the controller; the world itself 
 robot:
   speed_limit: 8.0            # m/s, > 0; limit on the norm of (vx, vy) [thesis]
   yaw_rate_limit: 3.0         # rad/s, > 0; limit on |wz| (also for diffdrive) [thesis]
-  accel_limit: 8.0            # m/s^2, > 0; E1: limit on the norm of (ax, ay) [ours]
-  yaw_accel_limit: 6.0        # rad/s^2, > 0; E1: limit on |alpha| [ours]
+  accel_limit: 8.0            # m/s^2, > 0; E1: limit on the norm of (ax, ay); a lagged servo's
+  yaw_accel_limit: 6.0        # rad/s^2, > 0;   acceleration limits too (actuation_lag) [ours]
+  actuation_lag: 0.0          # s, >= 0, one number or [vx, vy, wz]; velocity and diffdrive:
+                              # first-order lag of the velocity servo (MuJoCo's velocity
+                              # actuators: mass / kv); 0 = the command at once [ours]
   wheel_separation: 0.5       # m, > 0; E2: distance between the wheels [ours]
   wheel_speed_limit: 8.0      # m/s, > 0; E2: limit on each wheel's velocity [ours]
   radius: 0.3                 # m, >= 0; robot disc for collision checks (0 = point) [ours]
