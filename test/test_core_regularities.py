@@ -145,3 +145,35 @@ def test_e5_edge_constraints_match_exact_geometry(name):
     np.testing.assert_allclose(c, 0.0, atol=1e-10)
     c = e5_edges.parallax_and_divergence((robot, target), jnp.asarray(rates), {})
     np.testing.assert_allclose(c, 0.0, atol=1e-6 * max(1.0, np.abs(rates).max()))
+
+
+def test_lagged_servo_forward_models_predict_the_worlds_servo():
+    """The lagged R1 variants (not in the paper) against the world's servo (sim_node.world,
+    written separately): the same velocity below the soft acceleration bound, the bound held
+    above it, the differential drive's v_y kept 0, and d x'/d u = 1 - exp(-dt/tau)."""
+    from sim_node import world as W
+
+    lag = jnp.array([0.1, 0.1, 0.08])
+    params = {"dt": 0.05, "saturation_knee": 0.9, "actuation_lag": lag,
+              "actuation_accel_max": 10.0, "actuation_yaw_accel_max": 22.0,
+              "wheel_separation": 0.5, "omega_max": 3.0}
+    wp = W.default_params("velocity")
+    rp = wp.robot._replace(actuation_lag=lag, accel_limit=W._f(10.0),
+                           yaw_accel_limit=W._f(22.0))
+    wp = wp._replace(robot=rp)
+    x = jnp.array([1.0, -0.5, 1.5])
+    u = jnp.array([1.3, -0.2, 1.9])  # a small step: below every bound
+    model = r1_robot_velocity.lagged_velocity_control(x, (u,), params)
+    world, _ = W.actuate(x, u, wp, jax.random.PRNGKey(0))
+    np.testing.assert_allclose(model, world, rtol=1e-12)
+    big = r1_robot_velocity.lagged_velocity_control(x, (jnp.array([8.0, 0.0, -3.0]),), params)
+    carried = x.at[:2].set([jnp.cos(0.075) * 1.0 - jnp.sin(0.075) * 0.5,
+                            -0.5 * jnp.cos(0.075) - jnp.sin(0.075) * 1.0])
+    assert float(jnp.linalg.norm(big[:2] - carried[:2])) <= 10.0 * 0.05 + 1e-12
+    assert float(jnp.abs(big[2] - x[2])) <= 22.0 * 0.05 + 1e-12
+    jac = jax.jacfwd(lambda a: r1_robot_velocity.lagged_velocity_control(x, (a,), params))(u)
+    np.testing.assert_allclose(jnp.diag(jac), -jnp.expm1(-0.05 / lag), rtol=1e-9)
+    dd = r1_robot_velocity.lagged_differential_drive(x.at[1].set(0.0), (jnp.array([1.0, 2.0]),),
+                                                     params)
+    assert float(dd[1]) == 0.0
+    np.testing.assert_allclose(dd[0], 1.0 + (1.5 - 1.0) * -np.expm1(-0.5), rtol=1e-12)

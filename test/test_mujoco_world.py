@@ -201,3 +201,40 @@ def test_obstacles_are_rendered_but_not_detected():
     grey = np.all(np.abs(img.astype(int) - np.array([89, 102, 115])) < 40, axis=2)
     assert grey.sum() > 50  # the obstacle stands between robot and target
     assert detect(img) is None or detect(img)[2] < 10  # the target behind it is (mostly) hidden
+
+
+@pytest.mark.parametrize("scene,model", [("base", "e4_fov_lagged"),
+                                         ("e2_diffdrive", "e2_diffdrive_lagged")])
+def test_lagged_models_servo_values_are_the_robots_step_responses(scene, model):
+    """The lagged models' servo values (config/models/*_lagged.yaml) are the MuJoCo robot's
+    physics, read off open-loop step responses from rest: the lag from the first tick of a
+    small step, the acceleration limits from the steepest tick of a large one."""
+    require_mujoco(render=False)
+    from aicon_ros.core import load_model
+    from aicon_ros.mujoco.world import MujocoWorld
+
+    values = load_model(model).default_params()
+    dt = 0.05
+    w = MujocoWorld(scene_config(scenario(scene)), render=False)
+
+    def response(cmd, ticks):
+        w.reset(0)
+        out = []
+        for _ in range(ticks):
+            w.step(cmd)
+            out.append(np.array(w.body_velocity))
+        return np.array(out)
+
+    holonomic = scene == "base"
+    small, large = ([[0.2, 0, 0], [0, 0, 0.2]], [[8, 0, 0], [0, 0, 3]]) if holonomic else \
+        ([[0.2, 0.2], [-0.05, 0.05]], [[8, 8], [-1.5, 1.5]])
+    goals = (0.2, 0.2)
+    for k, (cmd, big, goal) in enumerate(zip(small, large, goals)):
+        axis = 2 * k  # vx, then wz
+        first = response(cmd, 1)[0, axis]
+        lag = -dt / math.log(1.0 - first / goal)
+        assert lag == pytest.approx(float(values["actuation_lag"][axis]), rel=0.15), axis
+        steepest = np.max(np.diff(response(big, 20)[:, axis], prepend=0.0)) / dt
+        limit = values["actuation_accel_max" if axis == 0 else "actuation_yaw_accel_max"]
+        assert steepest == pytest.approx(float(limit), rel=0.25), axis
+    w.close()

@@ -30,6 +30,12 @@ def soft_clip(x, limit, knee):
     return jnp.where(outside, jnp.sign(x) * _soft_magnitude(jnp.abs(x), limit, knee), x)
 
 
+def soft_clip_norm(v, limit, knee):
+    """Vector soft limit on the norm, identity below knee*limit (direction kept)."""
+    n = fm.sqrt(jnp.sum(v * v) + _EPS)
+    return v * (_soft_magnitude(n, limit, knee) * fm.recip(n))
+
+
 def soft_saturate(action, limits, params):
     out = action
     knee = params["saturation_knee"]

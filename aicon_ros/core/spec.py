@@ -149,6 +149,10 @@ def _any_repeat(spec):
     return any(e.manoeuvre_repeat is not None for e in spec.estimators)
 
 
+def _any_lagged(spec):
+    return any(getattr(e.forward, "__name__", "").startswith("lagged_") for e in spec.estimators)
+
+
 _POS = {"lo": 0.0, "lo_open": True}
 _NONNEG = {"lo": 0.0}
 _FIXED = "read-only: filter and world must agree"
@@ -173,6 +177,11 @@ PARAMS = (
     Param("half_fov", "rad", "E4: half the sensor's opening angle, " + _FIXED, 0.0, np.pi,
           lo_open=True),
     Param("wheel_separation", "m", "E2: distance between the wheels, " + _FIXED, **_POS),
+    Param("actuation_lag", "s", "time constant of the robot's velocity servo (lagged R1), "
+          + _FIXED, **_POS, required=_any_lagged),
+    *(Param(k, unit, "acceleration limit of the robot's velocity servo (lagged R1), " + _FIXED,
+            **_POS, required=_any_lagged)
+      for k, unit in (("actuation_accel_max", "m/s^2"), ("actuation_yaw_accel_max", "rad/s^2"))),
     # measurement noise where a message reports none, model-error floors
     *(Param(k, "channel units", "measurement noise std where a message reports none, " + _FIXED,
             **_POS)
