@@ -39,9 +39,10 @@ def differential_drive(x, inputs, params):
 
 def _servo(x, commanded, params, holonomic=True):
     """First-order lag towards the commanded body velocity u, within acceleration limits:
-    x' = y + sat(alpha (u - y)) with y = R(-omega dt) x (the velocity carried into the turned
-    body frame; y = x for a differential drive, whose wheels hold v_y = 0), alpha =
-    1 - exp(-dt / tau) per component, tau = ``actuation_lag`` (s); sat softly bounds the xy change by ``actuation_accel_max`` dt and the
+    x' = y + sat(alpha (u - y)), alpha = 1 - exp(-dt / tau) per component, tau =
+    ``actuation_lag`` (s). y = R(-omega dt) x is the velocity carried into the turned body
+    frame (inertia keeps its world direction); y = x for a differential drive, whose wheels
+    hold v_y = 0. sat softly bounds the xy change by ``actuation_accel_max`` dt and the
     yaw-rate change by ``actuation_yaw_accel_max`` dt (a force-limited actuator), soft as the
     look-ahead's action limits are, so the action gradient fades at the bound."""
     dt, knee = params["dt"], params["saturation_knee"]
