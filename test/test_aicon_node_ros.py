@@ -78,6 +78,21 @@ class Driver:
         self.vel_pub.publish(v)
         return stamp
 
+    def warm_up(self, proc, timeout=90.0):
+        """Publish sets until the node answers one, then stop and wait until it has gone quiet
+        (its watchdog's zero commands, then silence), and forget what it sent: a test starts
+        on a node whose first step has run, not on its start-up (sets that arrive while the
+        first step loads its executable on a loaded machine are dropped as stale)."""
+        end = time.monotonic() + timeout
+        while not self.cmds:
+            if proc.poll() is not None or time.monotonic() > end:
+                raise TimeoutError(f"no command from aicon_node:\n{proc.output()[-3000:]}")
+            self.publish()
+            self.probe.spin_for(0.05)
+        self.probe.spin_until(lambda: self.cmds[-1][0] < time.monotonic() - 1.0, 20.0,
+                              "aicon_node quiet after the warm-up")
+        self.cmds.clear()
+
     def run(self, seconds, rate=20.0, **kw):
         """Publish sets at `rate` for `seconds`, spinning in between; returns the stamps."""
         stamps = []
@@ -110,6 +125,7 @@ def base_node():
     with spawn(node_cmd(ns, *params)) as proc, ros_node("driver") as probe:
         drv = Driver(probe, ns)
         drv.wait_ready(proc)
+        drv.warm_up(proc)
         yield proc, probe, drv, ns
 
 
@@ -118,8 +134,12 @@ def test_commands_answer_stamps_then_timeout_stops_and_resumes(base_node):
     # Conditions with generous deadlines, not windows: under load answers arrive late (a set
     # lost on the best-effort sensor topics is not answered at all, hence 80 %, not all).
     stamps = drv.run(1.5)
-    probe.spin_until(lambda: answered(drv.cmds, stamps) >= 0.8 * len(stamps), 20.0,
-                     "commands carrying the answered stamps")
+    try:
+        probe.spin_until(lambda: answered(drv.cmds, stamps) >= 0.8 * len(stamps), 20.0,
+                         "commands carrying the answered stamps")
+    except TimeoutError as exc:  # what the node logged says why (dropped sets are logged)
+        raise AssertionError(f"{answered(drv.cmds, stamps)} of {len(stamps)} sets answered; "
+                             f"aicon_node:\n{proc.output()[-3000:]}") from exc
     assert all(m.header.frame_id == "base_link" for _, m in drv.cmds)
     assert any(abs(v) > 1e-6 for _, m in drv.cmds for v in command_values(m))
 
