@@ -91,7 +91,7 @@ def test_non_finite_or_huge_measurements_are_masked(base, bad):
     state = base.init_state(params)
     meas = geometry_measurements(0.3, 12.0, [1.0, 2.0, 0.0])
     for ch in CHANNELS:
-        broken = dict(meas, **{ch: jnp.full(jnp.shape(meas[ch]), bad)})
+        broken = dict(meas, **{ch: jnp.full(jnp.shape(meas[ch]), bad, dtype=np.float64)})
         new, action, info = base.step(state, broken, ALL_VALID, params)
         idx = [i for i, ic in enumerate(base.spec.interconnections) if ch in ic.channels]
         assert not np.any(np.asarray(info["applied"])[idx]), ch
