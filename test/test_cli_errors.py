@@ -39,7 +39,16 @@ def bad(tmp_path_factory):
     files["truncated_model"].write_text(model[:len(model) // 2])  # cut inside a mapping
     scenario = open(os.path.join(REPO, "config", "scenarios", "base.yaml")).read()
     files["truncated_scenario"] = root / "truncated_scenario.yaml"
-    files["truncated_scenario"].write_text(scenario[:int(len(scenario) * 0.3)])
+    # cut inside the first flow list (outside a comment) past 30 % of the file: a truncation
+    # that no YAML parser accepts (a cut at a line end can leave valid YAML)
+    offset, cut = 0, None
+    for line in scenario.splitlines(keepends=True):
+        code = line.split("#")[0]
+        if offset >= len(scenario) * 0.3 and "[" in code:
+            cut = offset + code.index("[") + 1
+            break
+        offset += len(line)
+    files["truncated_scenario"].write_text(scenario[:cut])
     files["malformed_params"] = root / "malformed_params.yaml"
     files["malformed_params"].write_text("/**:\n  ros__parameters:\n    rate: [1, 2\n")
     files["flat_params"] = root / "flat_params.yaml"
