@@ -218,6 +218,11 @@ def test_play_publishes_clock_for_sim_time_nodes(tmp_path, probe):
     # the node's clock follows the bag: never behind the message it just got (the player sends
     # /clock first), never past the bag's end. How far ahead of a message it is when this
     # process gets to it depends on how late it gets to it (0.5 s seen under load): not tested.
-    for _, stamp, clock in seen:
+    # A sim-time node has no clock (0) until its first /clock arrives: the player waits until it
+    # sees the node's subscriptions, but the node may match the /clock writer a moment after the
+    # data writer (discovery is not symmetric), so the first one or two messages may come first.
+    unclocked = [k for k, (_, _, clock) in enumerate(seen) if clock == 0]
+    assert unclocked == list(range(len(unclocked))) and len(unclocked) <= 2, seen[:4]
+    for _, stamp, clock in seen[len(unclocked):]:
         assert stamp - 60_000_000 <= clock <= t0 + 29 * 50_000_000 + 60_000_000, (stamp, clock)
     assert node.get_clock().now().nanoseconds >= t0 + 29 * 50_000_000
