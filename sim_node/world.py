@@ -112,7 +112,8 @@ class RobotParams(NamedTuple):
     # (3,) s, first-order time constants of the velocity servo per body component [vx, vy, wz]
     # (velocity and diffdrive actuation): the body velocity approaches the command as
     # 1 - exp(-t/lag), its change within the acceleration limits (a velocity actuator's force
-    # limit). 0: the command at once.
+    # limit). All 0: the command at once, unbounded; a 0 beside a lagged component closes its
+    # gap in one step, still within the acceleration limits.
     actuation_lag: jax.Array
 
 
