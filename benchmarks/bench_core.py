@@ -2,8 +2,10 @@
 
 Targets (issue 3): one control step (filter + action gradient + action) median <= 200 us;
 100 trials x 300 steps batched (vmap + scan) <= 1 s after compile; first compile <= 5 s.
-Also: the step as aicon_node calls it, back to back and after 10 / 50 ms idle, the step with
-per-regularity contributions, the closed loop with the world, peak RSS.
+Also: the step as aicon_node calls it, back to back and after 10 / 50 ms idle, beside plain
+Python work of about its length under the same pauses (what idling costs on this machine
+whatever the code), the step with per-regularity contributions, the closed loop with the
+world, peak RSS.
 
     python benchmarks/bench_core.py [--model base] [--calls 2000] [--trials 100] [--steps 300]
                                     [--pin CPU] [--xla-threads N]
@@ -53,6 +55,28 @@ def measurements(theta, d, v):
     return meas, {k: jnp.asarray(True) for k in meas}
 
 
+def _python_work(n=6000):
+    """Plain Python arithmetic of roughly a step's duration (~0.3 ms on this machine)."""
+    total = 0.0
+    for i in range(n):
+        total += i * 0.5
+    return total
+
+
+def python_reference():
+    """The step's pauses around plain Python work of about its length: what idling costs on
+    this machine whatever the code (CPU wake-up, caches), the floor for the step's figures.
+    Measured before JAX starts: after JAX calls the same loop reads up to 2x slow."""
+    for _ in range(300):  # a busy start: right after sleeps, back to back reads slow a while
+        _python_work()
+    out = []
+    for pause in (0.0, 0.01, 0.05):
+        ts, _ = timed_calls(_python_work, (), 100, pause=pause)
+        out.append(f"{np.median(ts) * 1e6:.0f} us"
+                   + (f" after {pause * 1e3:.0f} ms" if pause else " back to back"))
+    return ", ".join(out)
+
+
 def timed_calls(fn, args, n, pause=0.0):
     jax.block_until_ready(fn(*args))
     ts = np.empty(n)
@@ -84,6 +108,7 @@ def main():
                     "controller waits for every result, and the hand-off to XLA's thread costs "
                     "more than the step on 2 cores)")
     args = ap.parse_args()
+    reference = python_reference()
     # the node's own settings (before JAX's CPU backend starts: the first array); an
     # environment's PJRT_NPROC / NPROC wins there as here
     threads, _ = configure_jax(args.xla_threads)
@@ -146,6 +171,7 @@ def main():
             ts, _ = timed_calls(tick, (state, z, var, valid, params), 100, pause=pause)
             idle.append(f"{np.median(ts) * 1e6:.0f} us after {pause * 1e3:.0f} ms")
         print(f"the same call after idle (median of 100): {', '.join(idle)}")
+        print(f"reference, plain Python work (median of 100, before any JAX work): {reference}")
     ts, cpu = timed_calls(
         model.step_with_contributions, (state, meas, mask, params), max(200, args.calls // 4)
     )
