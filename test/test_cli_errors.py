@@ -48,6 +48,7 @@ def bad(tmp_path_factory):
             cut = offset + code.index("[") + 1
             break
         offset += len(line)
+    assert cut is not None, "base.yaml has no flow list past 30 %: pick another cut"
     files["truncated_scenario"].write_text(scenario[:cut])
     files["malformed_params"] = root / "malformed_params.yaml"
     files["malformed_params"].write_text("/**:\n  ros__parameters:\n    rate: [1, 2\n")
