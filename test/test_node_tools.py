@@ -205,7 +205,12 @@ def test_lifecycle_commands_only_when_active_and_shuts_down_from_inactive(capsys
         set_state("configure", capsys)
         code, out, _ = tool(param_tool, "get", NODE, "model_params.d_desired", capsys=capsys)
         assert float(out) == 7.0
-        set_state("shutdown", capsys)
+        # shutdown through the console script: it returns once the node has left the graph.
+        # (In a process of its own, so a DDS hang in tearing down the tool's participant
+        # while the node's goes away would be a timeout here, not a stuck test run.)
+        code, out, err = run_script("aicon-lifecycle", "set", NODE, "shutdown", "--timeout", "60")
+        assert code == 0 and "Transitioning successful" in out, err
+        assert "still on the graph" not in err, err
         wait_for(lambda: proc.poll() is not None, 30.0, what="exit after shutdown")
         assert proc.returncode == 0 and "Traceback" not in proc.output(), proc.output()
 

@@ -9,7 +9,8 @@ Through the standard services ``NODE/get_state``, ``NODE/get_available_transitio
 ``NODE/change_state`` (lifecycle_msgs). ``set`` exits 1 when the node refuses the transition
 (not available from its state, or its callback failed: the node's log says why). Options:
 ``--timeout S`` (waiting for the node and each answer; configure compiles, so it may take a
-while), and ROS arguments after ``--ros-args``.
+while), and ROS arguments after ``--ros-args``. ``set NODE shutdown`` returns once the node has
+left the graph (or after the timeout, with a note).
 """
 
 from __future__ import annotations
@@ -81,6 +82,11 @@ def run(args, ros_args) -> int:
             raise ToolError(f"{node}: transition {args.transition!r} failed, state now "
                             f"{state} (the node's log says why)")
         print("Transitioning successful")
+        shutdowns = {"shutdown", *(str(getattr(Transition, f"TRANSITION_{st}_SHUTDOWN"))
+                                   for st in ("UNCONFIGURED", "INACTIVE", "ACTIVE"))}
+        if args.transition in shutdowns and not caller.wait_gone(node, args.timeout):
+            print(f"(finalized, but still on the graph after {args.timeout:g} s)",
+                  file=sys.stderr)
         return 0
 
 

@@ -97,6 +97,19 @@ class ServiceCaller:
         finally:
             self.node.destroy_client(client)
 
+    def wait_gone(self, node: str, timeout: float) -> bool:
+        """True once ``node`` (``/ns/name``) is no longer on the graph, False after ``timeout``
+        s. A tool that ends a node (shutdown) waits for it before destroying its own
+        participant: the two destroyed at once once hung the tool's ``destroy_node``."""
+        ns, _, name = node.rpartition("/")
+        ns = ns or "/"
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if (name, ns) not in self.node.get_node_names_and_namespaces():
+                return True
+            self.executor.spin_once(timeout_sec=0.05)
+        return False
+
     def services(self, settle: float = 2.0, limit: float = 10.0) -> list[tuple[str, list[str]]]:
         """The graph's services once discovery has settled: no change for ``settle`` s after
         another node appeared (at most ``limit`` s; none appearing: what there is)."""
