@@ -144,6 +144,18 @@ def _weighted_by(ic):
     return tuple(ref.split(".", 1))
 
 
+def _unseen(ic):
+    """`unseen: {estimator, label, half_angle, miss}` -> (estimator, label, half_angle, miss)."""
+    u = ic.get("unseen")
+    if u is None:
+        return None
+    try:
+        return (u["estimator"], u["label"], u["half_angle"], u["miss"])
+    except (KeyError, TypeError):
+        raise ValueError(f"interconnection {ic['name']!r}: unseen needs estimator, label, "
+                         "half_angle and miss") from None
+
+
 def spec_from_dict(raw):
     try:
         regs = "aicon_ros.core.regularities"
@@ -175,6 +187,7 @@ def spec_from_dict(raw):
                 adapt_noise=bool(i.get("adapt_noise", False)),
                 noise_like=i.get("noise_like"),
                 second_order=bool(i.get("second_order", False)),
+                unseen=_unseen(i),
             )
             for i in raw["interconnections"]
         )

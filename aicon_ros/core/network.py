@@ -38,6 +38,7 @@ from aicon_ros.core import measurements as measure
 from aicon_ros.core import spec as spec_mod
 from aicon_ros.core.adapt import Adaptation, chi2_gate
 from aicon_ros.core.gaussian import Belief, condition, wrap_angle
+from aicon_ros.core.regularities import e4_visibility
 from aicon_ros.core.groups import roll_block, update_groups
 from aicon_ros.core.packed import Packed, layout_of
 from aicon_ros.core.spec import ACTION, ModelSpec
@@ -80,6 +81,9 @@ class CompiledModel:
         self._ic_weight = [None if ic.weight is None else
                            self.slices[ic.weight[0]][0] + self.labels[ic.weight[0]]
                            .index(ic.weight[1]) for ic in spec.interconnections]
+        self._ic_unseen = [(k, self.slices[ic.unseen[0]][0] + self.labels[ic.unseen[0]]
+                            .index(ic.unseen[1]), *ic.unseen[2:])
+                           for k, ic in enumerate(spec.interconnections) if ic.unseen is not None]
         # runs of same-shaped interconnections over consecutive estimators (foreach obstacles):
         # each run is applied as one lax.scan, so it is traced and compiled once (_update)
         self._groups = update_groups(spec, self.slices) if group_updates else []
@@ -331,8 +335,9 @@ class CompiledModel:
         # the adapted noise level scales the variance used here and in the look-ahead
         obs = obs.scaled(self.adaptation.noise_scale(ad.noise, params))
         pm, pc = self._predict(mean, cov, state.action, params, level=ad.level)
+        mean, cov = self._condition_unseen(pm, pc, obs, enabled, params)
         mean, cov, applied, nis, beta, information, exceeded, sign = self._update(
-            pm, pc, obs, enabled, params, innovation=True,
+            mean, cov, obs, enabled, params, innovation=True,
             outlier=jnp.where(ad.outlier > 0.5, ad.prev, 0.0), memory=ad.memory)
         mean = self._wrap(mean)
         mean, cov, reset = self._reset_unhealthy(mean, cov, params)
@@ -346,6 +351,17 @@ class CompiledModel:
                                  "outlier": exceeded & ~applied, "reset": reset,
                                  "manoeuvre": ad.level, "noise_level": ad.noise,
                                  "information": information}
+
+    def _condition_unseen(self, mean, cov, obs, enabled, params):
+        """E4 negative information: where a sighting interconnection reports none this tick,
+        the bearing it names is conditioned on "not seen" (e4_visibility.unseen_bearing)."""
+        for k, i, half, miss in self._ic_unseen:
+            m, v = e4_visibility.unseen_bearing(mean[i], cov[i, i], params[half], params[miss])
+            new_mean, new_cov = e4_visibility.condition_on_marginal(mean, cov, i, m, v)
+            unseen = enabled[k] & (obs.z[k][0] < 0.5)
+            mean = jnp.where(unseen, new_mean, mean)
+            cov = jnp.where(unseen, new_cov, cov)
+        return mean, cov
 
     def _reset_unhealthy(self, mean, cov, params):
         """An estimator whose block is non-finite, has a non-positive variance or leaves the

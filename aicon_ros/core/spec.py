@@ -64,6 +64,10 @@ class InterconnectionSpec:
     # whether the update counts the constraint's linearisation error as noise (ekf.update's
     # second_order: 1/2 tr(C P C P), C its Hessian); for a curved constraint such as phi
     second_order: bool = False
+    # (estimator, label, half-angle param, miss-probability param) of a bearing that a tick
+    # with this interconnection's measurement 0 (no sighting) conditions on "not seen"
+    # (e4_visibility.unseen_bearing). None: a non-sighting tells nothing beyond the constraint.
+    unseen: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,10 @@ def _any_noise_like(spec):
 
 def _any_weight(spec):
     return any(ic.weight is not None for ic in spec.interconnections)
+
+
+def _any_unseen(spec):
+    return any(ic.unseen is not None for ic in spec.interconnections)
 
 
 def _any_repeat(spec):
@@ -237,6 +245,9 @@ PARAMS = (
           + _FIXED, **_POS),
     Param("visibility_memory", "1", "E4: share of the visibility belief carried over per tick, "
           + _FIXED, 0.0, 1.0),
+    Param("p_miss", "1", "E4: probability that the detector reports no sighting of a target "
+          "in view (1 - the detection probability of PDA), " + _FIXED, 0.0, 1.0,
+          required=_any_unseen),
     Param("weight_floor", "1", "E4: smallest visibility weight of an interconnection, " + _FIXED,
           0.0, 1.0, lo_open=True, required=_any_weight),
     # numerical safeguards
@@ -358,6 +369,14 @@ def validate_spec(spec):
             est, lab = ic.weight
             if est not in labels or lab not in labels[est]:
                 raise ValueError(f"interconnection {ic.name!r}: weight {est}.{lab} is no state")
+        if ic.unseen is not None:
+            est, lab = ic.unseen[:2]
+            if est not in labels or lab not in labels[est]:
+                raise ValueError(f"interconnection {ic.name!r}: unseen {est}.{lab} is no state")
+            for key in ic.unseen[2:]:
+                if key not in spec.params:
+                    raise ValueError(f"interconnection {ic.name!r}: unseen needs parameter "
+                                     f"{key!r}")
     missing = required_keys(spec) - set(spec.params)
     if missing:
         raise ValueError(f"model {spec.name!r}: missing parameter defaults {sorted(missing)}")

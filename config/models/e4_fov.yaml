@@ -34,7 +34,9 @@ estimators:
 
 interconnections:
   - vel
-  - {name: visible, constraint: e4_visibility.sighting, estimators: [visibility], channels: [target/visible], noise: sigma_visible}
+  # a tick with no sighting also tells the bearing "not in view" (negative information)
+  - {name: visible, constraint: e4_visibility.sighting, estimators: [visibility], channels: [target/visible], noise: sigma_visible,
+     unseen: {estimator: target, label: theta, half_angle: half_fov, miss: p_miss}}
   - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, weighted_by: visibility.p, adapt_noise: true}
   - {name: phi, constraint: direct.visual_angle, estimators: [target], channels: [target/phi], noise: sigma_phi, weighted_by: visibility.p, adapt_noise: true}
   - {name: R3, constraint: r3_motion_parallax.motion_parallax, estimators: [robot, target], channels: [target/theta_dot], noise: sigma_theta_dot, floor: floor_theta_dot, weighted_by: visibility.p}
@@ -45,6 +47,7 @@ params:
   fov_edge: 0.05                 # rad, softness of the FOV edge in the visibility forward model
   visibility_memory: 0.5         # lambda: share of p carried over per tick
   sigma_visible: 0.3             # std of the sighting constraint
+  p_miss: 0.05                   # detector misses a target in view 1 in 20 ticks (assumed, not fit)
   weight_floor: 0.01             # smallest weight (largest noise inflation, 100x variance)
   q_visibility: [0.1]
   prior_mean_visibility: [1.0]
