@@ -584,3 +584,47 @@ def test_an_excess_after_one_of_the_other_sign_raises_the_noise_level_at_once(ba
     assert flip >= jump and flip - same >= jump, (flip, same)
     without = level_after([0.1, -0.1], dict(params, noise_jump=0.0))
     assert without < jump and flip - without == pytest.approx(jump), (flip, without)
+
+
+def _lost_target_tick(model, theta):
+    """A belief with the target at bearing `theta` (d 10 m, known well), the robot at rest,
+    and a tick whose sensor reports no sighting."""
+    params = model.default_params()
+    beliefs = model.init_state(params)
+    mean, cov = np.array(beliefs.mean), np.array(beliefs.cov)
+    t0 = model.slices["target"][0]
+    mean[t0:t0 + 2] = [theta, 10.0]
+    cov[t0:t0 + 6, :] = cov[:, t0:t0 + 6] = 0.0
+    cov[np.arange(t0, t0 + 6), np.arange(t0, t0 + 6)] = [0.05**2, 0.5**2, 0.1, 0.1, 0.01, 1e-6]
+    state = beliefs._replace(mean=jnp.asarray(mean), cov=jnp.asarray(cov),
+                             action=jnp.zeros(3))
+    meas, mask = model.empty_measurements()
+    meas = {**meas, "vel": jnp.zeros(3), "target/visible": jnp.ones(1) * 0.0}
+    mask = {**mask, "vel": jnp.asarray(True), "target/visible": jnp.asarray(True)}
+    return state, meas, mask, params
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_e4_turns_towards_a_target_just_lost_from_view(side):
+    """No sighting this tick: the visual interconnections are silent in the update, but the
+    look-ahead counts what they would deliver, weighted by the predicted visibility, so
+    turning the lost target back into view pays off (issue 32, "E4 finds a target")."""
+    model = load_model("e4_fov")
+    theta = side * (model.default_params()["half_fov"] + 0.15)
+    state, meas, mask, params = _lost_target_tick(model, theta)
+    _, action, info = model.step(state, meas, mask, params)
+    grad = np.asarray(info["action_gradient"])
+    # theta > 0 is to the left; turning left (wz > 0) lowers it: the goal falls that way
+    assert side * grad[2] < 0.0, grad
+    assert side * float(action[2]) > 0.0, action
+
+
+def test_e4_no_sighting_moves_the_bearing_out_of_view():
+    model = load_model("e4_fov")
+    h = model.default_params()["half_fov"]
+    state, meas, mask, params = _lost_target_tick(model, h - 0.05)  # believed just inside
+    post, *_ = model.filter(state, meas, mask, params)
+    t0 = model.slices["target"][0]
+    assert float(post.mean[t0]) > h  # not seen: it is beyond the edge
+    seen, *_ = model.filter(state, {**meas, "target/visible": jnp.ones(1)}, mask, params)
+    assert float(seen.mean[t0]) < h

@@ -177,3 +177,60 @@ def test_lagged_servo_forward_models_predict_the_worlds_servo():
                                                      params)
     assert float(dd[1]) == 0.0
     np.testing.assert_allclose(dd[0], 1.0 + (1.5 - 1.0) * -np.expm1(-0.5), rtol=1e-12)
+
+
+def _unseen_oracle(mu, sd, h, p_miss, n=400_000):
+    """Monte Carlo of the belief wrapped onto the circle, weighted by the chance of no
+    sighting, on the period (view- or arc-centred) with the smaller variance."""
+    x = np.random.default_rng(1).normal(mu, sd, n)
+    x = (x + np.pi) % (2 * np.pi) - np.pi
+    w = np.where(np.abs(x) <= h, p_miss, 1.0)
+    best = None
+    for lo in (-np.pi, 0.0 if mu >= 0 else -2 * np.pi):
+        xs = (x - lo) % (2 * np.pi) + lo
+        m = np.sum(w * xs) / w.sum()
+        v = np.sum(w * (xs - m) ** 2) / w.sum()
+        best = (m, v) if best is None or v < best[1] else best
+    return best
+
+
+@pytest.mark.parametrize("mu, sd", [(0.0, np.pi), (0.2, 0.05), (0.7, 0.1), (-0.7, 0.3),
+                                    (2.0, 0.5), (-2.5, 1.0), (3.0, 2.0), (0.0, 0.3)])
+def test_no_sighting_conditions_the_bearing_on_not_in_view(mu, sd):
+    from aicon_ros.core.regularities.e4_visibility import unseen_bearing
+
+    h, p_miss = np.pi / 4, 0.05
+    m, v = unseen_bearing(mu, sd**2, h, p_miss)
+    m_mc, v_mc = _unseen_oracle(mu, sd, h, p_miss)
+    assert float(m) == pytest.approx(m_mc, abs=0.01)
+    # departure from the exact moments: never narrower than min(prior, uniform over the arc)
+    floor = min(sd**2, (np.pi - h) ** 2 / 3)
+    assert float(v) == pytest.approx(max(v_mc, floor), rel=0.02, abs=1e-4)
+
+
+def test_repeated_non_sightings_do_not_narrow_the_bearing_below_the_unseen_arc():
+    from aicon_ros.core.regularities.e4_visibility import unseen_bearing
+
+    h = np.pi / 4
+    m, v = 0.0, np.pi**2  # the prior: nothing known about the bearing
+    for _ in range(200):
+        m, v = unseen_bearing(m, v, h, 0.05)
+    # behind the robot, spread like a bearing anywhere on the unseen arc: not a point
+    assert abs(abs(float(m)) - np.pi) < 0.05
+    assert float(v) == pytest.approx((np.pi - h) ** 2 / 3, rel=0.05)
+
+
+def test_condition_on_marginal_is_the_gaussian_conditional():
+    from aicon_ros.core.regularities.e4_visibility import condition_on_marginal
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(3, 3))
+    cov = a @ a.T + np.eye(3)
+    mean = np.array([0.5, 2.0, -1.0])
+    m, c = condition_on_marginal(jnp.asarray(mean), jnp.asarray(cov), 0, 1.5, 0.25)
+    g = cov[:, 0] / cov[0, 0]
+    assert np.allclose(m, mean + g * 1.0)
+    assert np.isclose(c[0, 0], 0.25)
+    # the others' conditional given x_0 is unchanged
+    cond = cov[1:, 1:] - np.outer(cov[1:, 0], cov[0, 1:]) / cov[0, 0]
+    assert np.allclose(np.asarray(c)[1:, 1:] - np.outer(c[1:, 0], c[0, 1:]) / c[0, 0], cond)
