@@ -3,7 +3,9 @@
 # the visual interconnections (their noise variance is divided by p): out of view they fall
 # silent, and in the look-ahead an action that loses the target promises less information,
 # which the distance-uncertainty terms of the goal penalise (regularities/e4_visibility.py).
-# No goal term of its own. half_fov is the sensor's: aicon-run and aicon-experiment set it from
+# A tick with no sighting conditions the bearing on "not in view" (unseen: below), and the
+# look-ahead counts the weighted interconnections then too, so turning the target back into
+# view pays off. No goal term of its own. half_fov is the sensor's: aicon-run and aicon-experiment set it from
 # the scenario's sensors.fov_deg; the value below serves runs by hand.
 extends: base
 name: e4_fov

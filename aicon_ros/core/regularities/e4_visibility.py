@@ -16,6 +16,11 @@ divided by p (network.py). In the real update a present measurement has p near 1
 look-ahead an action that turns the target out of view lowers the predicted p, so the
 interconnections promise less information and the distance uncertainty term of the goal
 rises: the robot keeps the target in view without a goal term of its own.
+
+A tick without a sighting also tells the bearing: `unseen_bearing` conditions it on "not in
+view" (negative information), and the look-ahead counts the weighted interconnections on such
+a tick as well, weighted by the predicted p, so an action that brings the target back pays off
+(docs/design.md, "E4: a tick without a sighting is information").
 """
 
 import jax
