@@ -81,8 +81,7 @@ class CompiledModel:
         self._ic_weight = [None if ic.weight is None else
                            self.slices[ic.weight[0]][0] + self.labels[ic.weight[0]]
                            .index(ic.weight[1]) for ic in spec.interconnections]
-        self._ic_weighted = np.array([ic.weight is not None
-                                                     for ic in spec.interconnections])
+        self._ic_weighted = np.array([ic.weight is not None for ic in spec.interconnections])
         self._ic_unseen = [(k, self.slices[ic.unseen[0]][0] + self.labels[ic.unseen[0]]
                             .index(ic.unseen[1]), *ic.unseen[2:])
                            for k, ic in enumerate(spec.interconnections) if ic.unseen is not None]
@@ -354,7 +353,7 @@ class CompiledModel:
                                  "manoeuvre": ad.level, "noise_level": ad.noise,
                                  "information": information}
 
-    def _sensor_on(self, obs, applied):
+    def _sensor_on(self, applied):
         """Whether the sighting interconnection ran this tick (the sensor works and reported
         a sighting or none); True where the model has none."""
         on = jnp.asarray(True)
@@ -404,7 +403,7 @@ class CompiledModel:
         # the look-ahead counts a visibility-weighted interconnection as the sensor would
         # deliver it: measured whenever the target is in view, so weighted by the predicted p
         # also on a tick without a sighting (in the real update it is silent then)
-        ahead_on = applied | jnp.asarray(self._ic_weighted) & self._sensor_on(obs, applied)
+        ahead_on = applied | jnp.asarray(self._ic_weighted) & self._sensor_on(applied)
         (goal, terms), grad = self._goal_and_grad(prev, post, obs, ahead_on, params)
         new_action, grad_ok = action_mod.leaky_gradient_step(prev, grad, self._limits, params)
         post_std = jnp.sqrt(jnp.clip(jnp.diagonal(post.cov), 0.0))
