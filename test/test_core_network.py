@@ -614,9 +614,10 @@ def test_e4_turns_towards_a_target_just_lost_from_view(side):
     state, meas, mask, params = _lost_target_tick(model, theta)
     _, action, info = model.step(state, meas, mask, params)
     grad = np.asarray(info["action_gradient"])
-    # theta > 0 is to the left; turning left (wz > 0) lowers it: the goal falls that way
-    assert side * grad[2] < 0.0, grad
-    assert side * float(action[2]) > 0.0, action
+    # theta > 0 is to the left; turning left (wz > 0) lowers it: the goal falls that way,
+    # and clearly (before the look-ahead counted the silent interconnections: |wz| < 1e-3)
+    assert side * grad[2] < -0.01, grad
+    assert side * float(action[2]) > 0.05, action
 
 
 def test_e4_no_sighting_moves_the_bearing_out_of_view():

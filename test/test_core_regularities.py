@@ -221,7 +221,7 @@ def test_repeated_non_sightings_do_not_narrow_the_bearing_below_the_unseen_arc()
 
 
 def test_condition_on_marginal_is_the_gaussian_conditional():
-    from aicon_ros.core.regularities.e4_visibility import condition_on_marginal
+    from aicon_ros.core.gaussian import condition_on_marginal
 
     rng = np.random.default_rng(3)
     a = rng.normal(size=(3, 3))

@@ -35,6 +35,14 @@ def symmetrize(cov):
     return 0.5 * (cov + cov.T)
 
 
+def condition_on_marginal(mean, cov, i, m_new, v_new):
+    """The joint Gaussian with state i's marginal replaced by N(m_new, v_new), the rest
+    conditioned through their regression on it (the others' conditional given x_i kept)."""
+    pii = jnp.maximum(cov[i, i], 1e-30)
+    g = cov[:, i] / pii
+    return mean + g * (m_new - mean[i]), symmetrize(cov + (v_new - pii) * jnp.outer(g, g))
+
+
 def condition(cov, floor):
     """Symmetrise and add a small diagonal floor so the covariance stays positive definite
     in float64 after many updates that drive some variances towards zero."""

@@ -37,7 +37,7 @@ from aicon_ros.core import fastmath as fm
 from aicon_ros.core import measurements as measure
 from aicon_ros.core import spec as spec_mod
 from aicon_ros.core.adapt import Adaptation, chi2_gate
-from aicon_ros.core.gaussian import Belief, condition, wrap_angle
+from aicon_ros.core.gaussian import Belief, condition, condition_on_marginal, wrap_angle
 from aicon_ros.core.regularities import e4_visibility
 from aicon_ros.core.groups import roll_block, update_groups
 from aicon_ros.core.packed import Packed, layout_of
@@ -354,19 +354,16 @@ class CompiledModel:
                                  "information": information}
 
     def _sensor_on(self, applied):
-        """Whether the sighting interconnection ran this tick (the sensor works and reported
-        a sighting or none); True where the model has none."""
-        on = jnp.asarray(True)
-        for k, *_ in self._ic_unseen:
-            on = on & applied[k]
-        return on
+        """Whether the sighting interconnections ran this tick (the sensor works and reported
+        a sighting or none)."""
+        return jnp.all(applied[np.array([k for k, *_ in self._ic_unseen])])
 
     def _condition_unseen(self, mean, cov, obs, enabled, params):
         """E4 negative information: where a sighting interconnection reports none this tick,
         the bearing it names is conditioned on "not seen" (e4_visibility.unseen_bearing)."""
         for k, i, half, miss in self._ic_unseen:
             m, v = e4_visibility.unseen_bearing(mean[i], cov[i, i], params[half], params[miss])
-            new_mean, new_cov = e4_visibility.condition_on_marginal(mean, cov, i, m, v)
+            new_mean, new_cov = condition_on_marginal(mean, cov, i, m, v)
             unseen = enabled[k] & (obs.z[k][0] < 0.5)
             mean = jnp.where(unseen, new_mean, mean)
             cov = jnp.where(unseen, new_cov, cov)
@@ -403,7 +400,9 @@ class CompiledModel:
         # the look-ahead counts a visibility-weighted interconnection as the sensor would
         # deliver it: measured whenever the target is in view, so weighted by the predicted p
         # also on a tick without a sighting (in the real update it is silent then)
-        ahead_on = applied | jnp.asarray(self._ic_weighted) & self._sensor_on(applied)
+        ahead_on = applied
+        if self._ic_unseen:  # a model without a sighting interconnection: what ran
+            ahead_on = applied | jnp.asarray(self._ic_weighted) & self._sensor_on(applied)
         (goal, terms), grad = self._goal_and_grad(prev, post, obs, ahead_on, params)
         new_action, grad_ok = action_mod.leaky_gradient_step(prev, grad, self._limits, params)
         post_std = jnp.sqrt(jnp.clip(jnp.diagonal(post.cov), 0.0))

@@ -102,12 +102,3 @@ def unseen_bearing(mu, var, half_fov, p_miss):
     v = jnp.maximum(v, jnp.minimum(var, (pi - h) ** 2 / 3.0))
     return jnp.where(ok, mean, mu), jnp.where(ok, v, var)
 
-
-def condition_on_marginal(mean, cov, i, m_new, v_new):
-    """The joint Gaussian with state i's marginal replaced by N(m_new, v_new), the rest
-    conditioned through their regression on it (the others' conditional given x_i kept)."""
-    pii = jnp.maximum(cov[i, i], 1e-30)
-    g = cov[:, i] / pii
-    mean = mean + g * (m_new - mean[i])
-    cov = cov + (v_new - pii) * jnp.outer(g, g)
-    return mean, 0.5 * (cov + cov.T)
