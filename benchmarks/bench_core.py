@@ -91,6 +91,17 @@ def timed_calls(fn, args, n, pause=0.0):
     return ts, cpu
 
 
+def for_model(model, meas, mask):
+    """The model's channels of `measurements`; any other (E4's sighting flag: seen) from the
+    model's own empty set."""
+    empty, off = model.empty_measurements()
+    meas = {k: meas[k] if k in meas else empty[k] for k in model.channels}
+    mask = {k: mask[k] if k in mask else off[k] for k in model.channels}
+    if "target/visible" in model.channels:
+        meas["target/visible"], mask["target/visible"] = jnp.ones(1), jnp.asarray(True)
+    return meas, mask
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="base")
@@ -127,8 +138,7 @@ def main():
     params = model.default_params()
     state = model.init_state(params)
     meas, mask = measurements(jnp.asarray(0.4), jnp.asarray(15.0), jnp.asarray([1.0, 2.0, 0.1]))
-    meas = {k: meas[k] for k in model.channels}
-    mask = {k: mask[k] for k in model.channels}
+    meas, mask = for_model(model, meas, mask)
 
     t0 = time.perf_counter()
     compiled = model.step.lower(state, meas, mask, params).compile()
@@ -186,8 +196,7 @@ def main():
 
         def body(st, n):
             m, k = measurements(theta, d, st.action + n)
-            m = {c: m[c] for c in model.channels}
-            k = {c: k[c] for c in model.channels}
+            m, k = for_model(model, m, k)
             st, action, info = model.step_fn(st, m, k, params)
             return st, info["goal"]
 
