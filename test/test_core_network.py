@@ -307,21 +307,28 @@ def test_invalid_configuration_and_params_raise_clear_errors(base):
     assert load_spec("no_r4").params == load_spec("base").params
 
 
-def _bearing_noise_levels(base, theta_of_tick, ticks=150):
-    """Noise level of the bearing interconnection after `ticks` filter steps at rest in front
-    of a static target, the bearing channel fed theta_of_tick(k) and reported with std 0.02."""
-    params = base.default_params()
-    state = base.init_state(params)
-    k_theta = base.interconnection_names.index("theta")
+def _levels_at_rest(model, name, channel, offset, std, ticks):
+    """Interconnection `name`'s adaptation level after each of `ticks` filter steps at rest in
+    front of a static target, `channel` fed its exact value plus offset(k) and reported with
+    noise `std`."""
+    params = model.default_params()
+    state = model.init_state(params)
+    k_ic = model.interconnection_names.index(name)
     levels = []
     for k in range(ticks):
         meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
-        meas["target/theta"] = jnp.asarray(theta_of_tick(k), dtype=np.float64)
-        meas["target/theta:var"] = jnp.asarray(0.02**2, dtype=np.float64)
-        mask = dict(ALL_VALID, **{"target/theta:var": jnp.asarray(True)})
-        state, _, _, info = base.filter(state, meas, mask, params)
-        levels.append(float(info["noise_level"][k_theta]))
-    return np.asarray(levels)
+        meas[channel] = meas[channel] + jnp.float64(offset(k))
+        meas[channel + ":var"] = jnp.asarray(std**2, dtype=np.float64)
+        mask = dict(ALL_VALID, **{channel + ":var": jnp.asarray(True)})
+        state, _, _, info = model.filter(state, meas, mask, params)
+        levels.append(float(info["noise_level"][k_ic]))
+    return np.asarray(levels), params
+
+
+def _bearing_noise_levels(base, theta_of_tick, ticks=150):
+    """The bearing's noise level at rest (the exact bearing is 0), fed theta_of_tick(k) and
+    reported with std 0.02."""
+    return _levels_at_rest(base, "theta", "target/theta", theta_of_tick, 0.02, ticks)[0]
 
 
 def test_noise_larger_than_reported_raises_the_noise_level_a_jump_does_not(base):
@@ -337,6 +344,52 @@ def test_noise_larger_than_reported_raises_the_noise_level_a_jump_does_not(base)
     assert np.exp(jump[-50:].max()) < 2.0, np.exp(jump[-50:])
     quiet = _bearing_noise_levels(base, lambda k: 0.02 * noise[k] / 0.1, ticks=60)
     assert np.all(quiet == 0.0) or np.exp(quiet.max()) < 1.5
+
+
+def _phi_dot_floor_levels(model, phi_dot_noise, ticks):
+    """R4's matched-floor level at rest, phi_dot fed its exact value plus phi_dot_noise(k)
+    and reported with std 1e-5 (a sensor whose own noise is far below the floor, as the
+    world's relative noise at rest)."""
+    return _levels_at_rest(model, "R4", "target/phi_dot", phi_dot_noise, 1e-5, ticks)
+
+
+@pytest.fixture(scope="module")
+def matched_r4():
+    """base with R4's floor matched (`match_floor: true`, opt-in: no shipped model uses it)."""
+    raw = load_raw("base")
+    return CompiledModel(spec_from_dict(dict(raw, interconnections=[
+        dict(i, match_floor=True) if i["name"] == "R4" else i for i in raw["interconnections"]])))
+
+
+def test_a_matched_floor_falls_where_the_constraint_holds_and_rises_back_to_its_bound(
+        base, matched_r4):
+    """Departure from the paper (design.md "Core", matched floor): R4's model-error floor
+    (`match_floor`) is matched to its innovations. With exact phi_dot the innovations are far
+    smaller than the configured floor predicts, and its variance falls to `floor_level_min`
+    of it; phi_dot noise three times the floor raises it at once, never beyond the configured
+    value (the floor is the model error's upper bound); a broken assumption restarts it at the
+    bound. Where the noise persists the jump rules take it for manoeuvres and the level falls
+    again: not asserted either way."""
+    assert not any(i.match_floor for i in base.spec.interconnections)
+    assert [i.name for i in matched_r4.spec.interconnections if i.match_floor] == ["R4"]
+    fixed, _ = _phi_dot_floor_levels(base, lambda k: 0.0, 150)
+    assert np.all(fixed == 0.0)  # without the option R4's own level never moves
+    quiet, params = _phi_dot_floor_levels(matched_r4, lambda k: 0.0, 300)
+    lowest = np.log(float(params["floor_level_min"]))
+    assert quiet[0] <= 0.0 and quiet[-1] == pytest.approx(lowest)
+    rng = np.random.default_rng(1)
+    noise = 3.0 * float(params["floor_phi_dot"]) * rng.standard_normal(400)
+    loud, _ = _phi_dot_floor_levels(matched_r4, lambda k: 0.0 if k < 300 else noise[k], 400)
+    assert loud[299] == pytest.approx(lowest)
+    assert loud[300:330].max() > lowest + 1.5 and loud.max() <= 0.0
+    # a break (phi_dot steps far beyond the jump gate) restarts the match at the bound
+    step, _ = _phi_dot_floor_levels(matched_r4, lambda k: 0.0 if k < 300 else 0.05, 301)
+    assert step[299] == pytest.approx(lowest) and step[300] == 0.0
+    raw = load_raw("base")
+    bad = dict(raw, interconnections=[dict(i, match_floor=True) if i["name"] == "theta" else i
+                                      for i in raw["interconnections"]])
+    with pytest.raises(ValueError, match="match_floor"):
+        CompiledModel(spec_from_dict(bad))
 
 
 def test_rate_channels_share_their_sensors_noise_level_beyond_a_dead_zone(base):

@@ -17,6 +17,13 @@ larger than reported"), applied once per tick after the update, on the named sta
   assumption does not), within [0, log noise_level_max]; an excess right after one of the other
   sign adds `noise_jump` at once. A rate channel (`noise_like`) uses its camera's level less
   `shared_noise_deadzone`.
+* Matched floor (per interconnection with `match_floor`): log multiplier of its model-error
+  floor's variance, innovation-based covariance matching (Mehra 1970, recursive as Sage-Husa):
+  moved by `noise_adaptation` x (capped NIS/m - 1) within [log floor_level_min, 0]. The
+  configured floor is the model error's upper bound: where the constraint holds better (a
+  target at rest), the innovations say so and the floor falls; a target that moves raises it
+  back. No whiteness weight: model error is as often correlated as not. A broken assumption
+  (an inflation of one of its estimators) or a reset restarts it at the bound.
 """
 
 from __future__ import annotations
@@ -50,6 +57,7 @@ class Adaptation:
         channels = dict(spec.channels)
         self.dims = [sum(channels[ch] for ch in ic.channels) for ic in spec.interconnections]
         names = [ic.name for ic in spec.interconnections]
+        self.match_floor = np.asarray([ic.match_floor for ic in spec.interconnections], bool)
         self.noise_src = np.asarray([j if ic.noise_like is None else names.index(ic.noise_like)
                                      for j, ic in enumerate(spec.interconnections)],
                                     dtype=np.int32)
@@ -71,12 +79,21 @@ class Adaptation:
 
     # ---- what the filter uses this tick ---------------------------------------------------
 
+    def floor_log(self, noise):
+        """Per interconnection the log multiplier of its floor's variance (its own level where
+        `match_floor`); None when no interconnection matches its floor (the configured ones)."""
+        if not self.match_floor.any():
+            return None
+        return jnp.where(jnp.asarray(self.match_floor), noise, 0.0)
+
     def noise_scale(self, noise, params):
         """Per interconnection the log variance multiplier its update uses: its own level, or
         for a rate channel its sensor's level beyond a dead zone (the level's ordinary wander,
         up to ~0.7 on clean sensors, would cost the rates their information exactly where a
         fleeing target needs it)."""
         own = self.noise_src == np.arange(len(self.noise_src))
+        if self.match_floor.any():  # a matched floor's level scales only its floor
+            noise = jnp.where(jnp.asarray(self.match_floor), 0.0, noise)
         if np.all(own):
             return noise
         shared = jnp.maximum(ekf.take(noise, self.noise_src) - params["shared_noise_deadzone"],
@@ -121,11 +138,31 @@ class Adaptation:
         flipped = exceeded & outlier & (sign * ad.prev < 0.0)
         noise, prev, c_lag, c_sq, _ = self._noise(
             ad.noise, sign, ad.prev, ad.c_lag, ad.c_sq, nis, applied | exceeded, flipped, params)
+        if self.match_floor.any():
+            noise = self._restart_floors(noise, beta, reset)
         level = self._levels(ad.level, nis, applied | exceeded, params)
         level = jnp.where(reset, self.lowest_levels(params), level)
         memory = self._jump_memory(ad.memory, beta, reset, params)
         return Adapt(level=level, outlier=exceeded.astype(jnp.float64), noise=noise, prev=prev,
                      c_lag=c_lag, c_sq=c_sq, memory=memory)
+
+    def _restart_floors(self, noise, beta, reset):
+        """A matched floor returns to its bound (level 0) at a tick where an interconnection
+        sharing one of its estimators found a broken assumption (beta > 0) or one of them was
+        reset: the innovations matched before the break no longer tell the constraint's error
+        after it (the statistics restart at a detected change, as after a GLR alarm)."""
+        out = []
+        for j, ic in enumerate(self.interconnections):
+            if not ic.match_floor:
+                out.append(noise[j])
+                continue
+            near = [i for i, other in enumerate(self.interconnections)
+                    if set(other.estimators) & set(ic.estimators)]
+            est = [self.names.index(n) for n in ic.estimators]
+            broke = (jnp.any(ekf.take(beta, np.asarray(near)) > 0.0)
+                     | jnp.any(ekf.take(reset, np.asarray(est))))
+            out.append(jnp.where(broke, 0.0, noise[j]))
+        return jnp.stack(out)
 
     def _noise(self, noise, sign, prev, c_lag, c_sq, nis, measured, flipped, params):
         """Sensor noise larger than reported (e.g. a noisier camera) against a broken motion
@@ -157,6 +194,10 @@ class Adaptation:
         # noise (process noise, as white as sensor noise: innovations cannot tell them apart).
         adapts = jnp.asarray([ic.adapt_noise for ic in self.interconnections])
         noise = jnp.where(measured & adapts, new, noise)
+        if self.match_floor.any():
+            matched = jnp.clip(noise + params["noise_adaptation"] * excess,
+                               jnp.log(params["floor_level_min"]), 0.0)
+            noise = jnp.where(measured & jnp.asarray(self.match_floor), matched, noise)
         prev = jnp.where(measured, sign, 0.0)
         return noise, prev, c_lag, c_sq, rho
 

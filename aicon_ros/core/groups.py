@@ -34,7 +34,8 @@ def update_groups(spec, slices):
 
     def key(ic):
         return (ic.constraint, tuple(chan[c] for c in ic.channels), ic.noise, ic.floor,
-                ic.weight is None, ic.adapt_noise, ic.second_order, len(ic.estimators))
+                ic.weight is None, ic.adapt_noise, ic.match_floor, ic.second_order,
+                len(ic.estimators))
 
     def member(first, ic, j):
         """Whether ic is member j of a run that starts with `first` (and where it varies)."""

@@ -40,9 +40,11 @@ class Observed:
 jax.tree_util.register_pytree_node_class(Observed)
 
 
-def observe(model_name, channels, interconnections, meas, mask, params):
-    """(Observed, enabled per interconnection) of one tick (module docstring). Raises
-    ValueError for a missing channel or a wrong size (shapes are static: a trace-time error)."""
+def observe(model_name, channels, interconnections, meas, mask, params, floor_log=None):
+    """(Observed, enabled per interconnection) of one tick (module docstring). `floor_log`:
+    per interconnection a log multiplier of its floor's variance (a matched floor, adapt.py;
+    None: the configured floors). Raises ValueError for a missing channel or a wrong size
+    (shapes are static: a trace-time error)."""
     zs, valid, reported = {}, {}, {}
     for ch, n in channels.items():
         if ch not in meas or ch not in mask:
@@ -69,13 +71,16 @@ def observe(model_name, channels, interconnections, meas, mask, params):
             good = jnp.isfinite(var) & (var > 0.0) & (var < params["measurement_bound"])
             reported[ch] = jnp.where(good, jnp.sqrt(jnp.where(good, var, 1.0)), jnp.nan)
     z_ic, std_ic = [], []
-    for ic in interconnections:
+    for k, ic in enumerate(interconnections):
         z_ic.append(jnp.concatenate([zs[ch] for ch in ic.channels]))
         rep = jnp.concatenate([reported[ch] for ch in ic.channels])
         configured = jnp.broadcast_to(jnp.asarray(params[ic.noise]), rep.shape)
         std = jnp.where(jnp.isfinite(rep), rep, configured)
         if ic.floor is not None:
-            std = jnp.sqrt(std**2 + jnp.asarray(params[ic.floor]) ** 2)
+            floor_var = jnp.asarray(params[ic.floor]) ** 2
+            if floor_log is not None and ic.match_floor:
+                floor_var = floor_var * jnp.exp(floor_log[k])
+            std = jnp.sqrt(std**2 + floor_var)
         std_ic.append(std)
     enabled = jnp.stack([jnp.all(jnp.stack([valid[ch] for ch in ic.channels]))
                          for ic in interconnections])

@@ -186,6 +186,7 @@ def spec_from_dict(raw):
                 floor=i.get("floor"),
                 adapt_noise=bool(i.get("adapt_noise", False)),
                 noise_like=i.get("noise_like"),
+                match_floor=bool(i.get("match_floor", False)),
                 second_order=bool(i.get("second_order", False)),
                 unseen=_unseen(i),
             )

@@ -274,9 +274,9 @@ class CompiledModel:
         applied, nis, beta, exceeded, signs = (jnp.concatenate(parts) for parts in zip(*per_ic))
         return (mean, cov, applied, nis, beta, 0.5 * (information + information.T), exceeded,
                 signs)
-    def _observe(self, meas, mask, params):
+    def _observe(self, meas, mask, params, floor_log=None):
         return measure.observe(self.name, self.channels, self.spec.interconnections, meas, mask,
-                               params)
+                               params, floor_log)
 
     def _goal_terms(self, beliefs, params):
         return {
@@ -329,10 +329,10 @@ class CompiledModel:
         """Steps 1-2 only (not jitted; `model.filter` is the jitted entry point).
         Returns (posterior NetworkState, predicted NetworkState, Observed, enabled, info) with
         info: applied, nis, inflation (per interconnection), reset (per estimator)."""
-        obs, enabled = self._observe(meas, mask, params)
+        ad = self.adaptation.unpack(state.adapt)
+        obs, enabled = self._observe(meas, mask, params, self.adaptation.floor_log(ad.noise))
         # A broken belief handed in is reset before it can spread through the joint update.
         mean, cov, reset_in = self._reset_unhealthy(state.mean, state.cov, params)
-        ad = self.adaptation.unpack(state.adapt)
         # the adapted noise level scales the variance used here and in the look-ahead
         obs = obs.scaled(self.adaptation.noise_scale(ad.noise, params))
         pm, pc = self._predict(mean, cov, state.action, params, level=ad.level)

@@ -58,6 +58,10 @@ class InterconnectionSpec:
     # whether its sensor's noise level adapts (adapt.py): only for a sensor measured by a
     # one-to-one constraint whose estimator is not driven by the command
     adapt_noise: bool = False
+    # whether its model-error floor is matched to its innovations (adapt.py): the configured
+    # floor is then the model error's upper bound, not its value. Needs a floor; not with
+    # adapt_noise (both would move the same level).
+    match_floor: bool = False
     # name of an adapting interconnection whose noise level this one uses (a rate channel of
     # the same sensor: a noisier camera makes its rates noisier too). None: its own level.
     noise_like: str | None = None
@@ -143,6 +147,10 @@ def _always(spec):
 
 def _any_noise_like(spec):
     return any(ic.noise_like is not None for ic in spec.interconnections)
+
+
+def _any_match_floor(spec):
+    return any(ic.match_floor for ic in spec.interconnections)
 
 
 def _any_weight(spec):
@@ -238,6 +246,8 @@ PARAMS = (
           "one of the other sign, " + _FIXED, **_NONNEG, required=_always),
     Param("shared_noise_deadzone", "log variance", "noise level a rate channel's sensor must "
           "exceed before the rate shares it, " + _FIXED, **_POS, required=_any_noise_like),
+    Param("floor_level_min", "1", "smallest multiple of a matched model-error floor's "
+          "variance, " + _FIXED, 0.0, 1.0, lo_open=True, required=_any_match_floor),
     Param("innovation_memory", "1 per tick", "averaging rate of the innovation sign statistics, "
           + _FIXED, 0.0, 1.0, required=_always),
     # E4 visibility estimate
@@ -365,6 +375,9 @@ def validate_spec(spec):
                 raise ValueError(f"interconnection {ic.name!r}: noise_like {ic.noise_like!r} "
                                  "must name another interconnection with adapt_noise (and "
                                  "this one must not adapt its own)")
+        if ic.match_floor and (ic.floor is None or ic.adapt_noise):
+            raise ValueError(f"interconnection {ic.name!r}: match_floor needs a floor and "
+                             "excludes adapt_noise")
         if ic.weight is not None:
             est, lab = ic.weight
             if est not in labels or lab not in labels[est]:

@@ -46,7 +46,9 @@ estimators:
 # added to the noise; adapt_noise: the sensor's noise level adapts when it is noisier than it
 # reports (docs/design.md "Core"; only for the visual one-to-one constraints); second_order:
 # true (used by no shipped model) counts a curved constraint's linearisation error as noise
-# (docs/design.md, "Linearisation error as noise").
+# (docs/design.md, "Linearisation error as noise"); match_floor: true (used by no shipped
+# model) matches the floor to the innovations below its configured bound (docs/design.md,
+# "Matched rate floor").
 interconnections:
   - {name: vel, constraint: direct.robot_velocity, estimators: [robot], channels: [vel], noise: sigma_vel}
   - {name: theta, constraint: direct.bearing, estimators: [target], channels: [target/theta], noise: sigma_theta, adapt_noise: true}
@@ -98,6 +100,7 @@ params:
   manoeuvre_level_max: 1.0       # highest
   noise_adaptation: 0.05         # rate of the sensor noise level (log variance per tick)
   noise_level_max: 100.0         # largest variance multiple over the reported noise
+  floor_level_min: 0.01          # match_floor only: smallest floor variance multiple (10 % in std)
   noise_jump: 1.0                # log level added at once by an excess right after one of the other sign
   shared_noise_deadzone: 0.75    # log level a rate channel's sensor must exceed before the rate shares it
   innovation_memory: 0.1         # averaging rate of the innovation sign statistics
