@@ -21,9 +21,10 @@ larger than reported"), applied once per tick after the update, on the named sta
   floor's variance, innovation-based covariance matching (Mehra 1970, recursive as Sage-Husa):
   moved by `noise_adaptation` x (capped NIS/m - 1) within [log floor_level_min, 0]. The
   configured floor is the model error's upper bound: where the constraint holds better (a
-  target at rest), the innovations say so and the floor falls; a target that moves raises it
-  back. No whiteness weight: model error is as often correlated as not. A broken assumption
-  (an inflation of one of its estimators) or a reset restarts it at the bound.
+  target at rest), the innovations say so and the floor falls; innovations larger than it
+  predicts raise it back. No whiteness weight: model error is as often correlated as not. A
+  broken assumption (an inflation of one of its estimators) or a reset restarts it at the
+  bound.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ covariance over them (row-major), the action, then the adaptation state (`Adapt`
 | level   | estimator       | log manoeuvre level, variance multiplier of agility | log level_min |
 | outlier | interconnection | 1 where its last innovation exceeded the gate          | 0 |
 | noise   | interconnection | log of its sensor's noise level (variance multiplier)  | 0 |
+|         |                 | (with `match_floor`: of its model-error floor's)       |   |
 | prev    | interconnection | its previous signed normalised innovation (0: none)    | 0 |
 | c_lag   | interconnection | running mean of s_t s_(t-1) of that innovation         | 0 |
 | c_sq    | interconnection | running mean of s_t^2                                  | 1 |
