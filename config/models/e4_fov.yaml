@@ -5,8 +5,9 @@
 # which the distance-uncertainty terms of the goal penalise (regularities/e4_visibility.py).
 # A tick with no sighting conditions the bearing on "not in view" (unseen: below), and the
 # look-ahead counts the weighted interconnections then too, so turning the target back into
-# view pays off. No goal term of its own. half_fov is the sensor's: aicon-run and aicon-experiment set it from
-# the scenario's sensors.fov_deg; the value below serves runs by hand.
+# view pays off. No goal term of its own. half_fov is the sensor's: aicon-run and
+# aicon-experiment set it from the scenario's sensors.fov_deg; the value below serves runs by
+# hand.
 extends: base
 name: e4_fov
 description: restricted field of view, visibility estimate weighting the visual interconnections
