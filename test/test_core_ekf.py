@@ -227,6 +227,42 @@ def test_innovation_above_the_gate_adds_manoeuvre_noise_to_every_connected_state
     np.testing.assert_allclose(c_near, c_plain)
 
 
+def test_a_break_nis_of_one_explains_the_innovation_by_the_jump():
+    """Departure from the paper (design.md "Core", break size): `break_nis` (a model's
+    `filter: break_nis`, used by no shipped model) sets the NIS the inflation leaves. 1 gives the jump its maximum-likelihood size along the
+    manoeuvre shape, S' = r^2; the gate itself (or more) is the old rule, bit for bit; below
+    the gate nothing is inflated either way."""
+    mean = jnp.array([0.0, 10.0, 1.0])
+    cov = jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2)
+    man = jnp.array([0.01, 0.1, 0.05])
+
+    def bearing(states, z, params):
+        return states[0][:1] - z
+
+    def run(z, break_nis):
+        return ekf.update(mean, cov, _idx(3), bearing, PARAMS, jnp.array([z]), jnp.array([0.01]),
+                          True, 0.0, gate=9.0, manoeuvre=man, inflation_max=1e6,
+                          break_nis=break_nis)
+
+    s = 0.01**2 + 0.01**2
+    m_ml, c_ml, _, nis, beta, _ = run(0.4, 1.0)
+    assert float(nis) == pytest.approx(0.4**2 / s)
+    np.testing.assert_allclose(s + float(beta) * 0.01**2, 0.4**2, rtol=1e-12)  # NIS' = 1
+    _, c_gate, _, _, beta_gate, _ = run(0.4, 9.0)
+    assert float(beta) > 8.0 * float(beta_gate)
+    assert float(c_ml[1, 1]) > 8.0 * float(c_gate[1, 1])  # the unseen d is inflated as much
+    for above in (9.0, 50.0):
+        old = run(0.4, None)
+        for a, b in zip(run(0.4, above), old):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # a 0.4 jump with S' = r^2 moves theta by (1 - s_noise / r^2) of the innovation
+    np.testing.assert_allclose(float(m_ml[0]), 0.4 * (1.0 - 0.01**2 / 0.4**2), rtol=1e-9)
+    m_near, _, _, _, b_near, _ = run(0.02, 1.0)
+    m_plain, _, _, _, _, _ = run(0.02, None)
+    assert float(b_near) == 0.0
+    np.testing.assert_allclose(m_near, m_plain)
+
+
 @pytest.mark.parametrize("idx", [[2, 3, 4], [0, 3, 5], [1]])
 def test_static_index_helpers_equal_numpy_indexing(idx):
     """take / embed / put (slices and selects instead of gathers and scatters) are x[idx],

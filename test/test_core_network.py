@@ -392,6 +392,18 @@ def test_a_matched_floor_falls_where_the_constraint_holds_and_rises_back_to_its_
         CompiledModel(spec_from_dict(bad))
 
 
+def test_break_nis_is_a_static_filter_option_validated_on_load():
+    """`filter: break_nis` (design.md "Break size"): absent in base (the gate's rule); a
+    positive number reaches ekf.update; anything else is refused naming the key."""
+    raw = load_raw("base")
+    assert CompiledModel(spec_from_dict(raw)).spec.break_nis is None
+    one = spec_from_dict(dict(raw, filter=dict(raw["filter"], break_nis=1)))
+    assert one.break_nis == 1.0
+    for bad in (0, -1.0, "one", True):
+        with pytest.raises(ValueError, match="break_nis"):
+            spec_from_dict(dict(raw, filter=dict(raw["filter"], break_nis=bad)))
+
+
 def test_rate_channels_share_their_sensors_noise_level_beyond_a_dead_zone(base):
     """Departure from the paper (design.md "Core"): R3 and R4 (`noise_like: theta` / `phi`)
     use the bearing's and the visual angle's adapted noise level, less

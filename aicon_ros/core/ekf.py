@@ -248,7 +248,8 @@ def _linearisation_noise(constraint, mean, cov, idx, sizes, z, params):
 
 def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
            innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1,
-           persistent=None, jump_gate=None, signed=False, second_order=False):
+           persistent=None, jump_gate=None, signed=False, second_order=False,
+           break_nis=None):
     """One interconnection on the joint state.
 
     `index`: (joint indices of the connected estimators' states in the constraint's order,
@@ -274,6 +275,10 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     wrong and over-confident posterior; relinearising removes most of that error.
 
     second_order=True adds the linearisation error to the noise (module docstring).
+
+    `break_nis` (static): the NIS per dimension that the inflation at a break leaves, at most
+    the gate (None: the gate, the smallest jump that passes it). 1 explains the innovation by the jump
+    (its maximum-likelihood size along the manoeuvre shape, as a GLR test's jump estimate).
 
     signed=True appends the signed normalised innovation sum_i c_i / sqrt(S_ii) / sqrt(m) (0 when
     not measured), whose correlation from tick to tick tells a sustained error (manoeuvre,
@@ -337,12 +342,14 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     if gate is not None and manoeuvre is not None:
         qm = jnp.asarray(manoeuvre) ** 2
 
+
         def inflate(ops):
             cov, u, s, s_inv = ops
             c = mm(h * qm[None, :], h.T)  # H Q_m H^T
             tc, ts = jnp.trace(c), jnp.trace(s)
-            # S + beta C has the gated NIS when C is proportional to S (exact for m = 1).
-            wanted = (nis / gate - 1.0) * ts / jnp.where(tc > 1e-300, tc, 1.0)
+            # S + beta C has the target NIS when C is proportional to S (exact for m = 1).
+            target = gate if break_nis is None else jnp.minimum(break_nis * m, gate)
+            wanted = (nis / target - 1.0) * ts / jnp.where(tc > 1e-300, tc, 1.0)
             beta = jnp.where(tc > 1e-300, jnp.clip(wanted, 0.0, inflation_max), 0.0)
             cov = cov + jnp.diag(embed(beta * qm, idx, n))
             s = s + beta * c

@@ -222,10 +222,22 @@ def spec_from_dict(raw):
             params=dict(raw.get("params", {})),
             features=tuple(raw.get("features", ())),
             iterations=int(raw.get("filter", {}).get("iterations", 1)),
+            break_nis=_break_nis(raw.get("filter", {})),
             horizon=int(act.get("horizon", 1)),
         )
     except KeyError as e:
         raise ValueError(f"model {raw.get('name', '?')!r}: missing key {e}") from e
+
+
+def _break_nis(filt):
+    """`filter: break_nis` (docs/design.md "Break size"): a positive number or absent."""
+    value = filt.get("break_nis")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ValueError(f"filter.break_nis: {value!r} must be a positive number (NIS per "
+                         "dimension) or absent (the gate)")
+    return float(value)
 
 
 def load_spec(name_or_path) -> ModelSpec:

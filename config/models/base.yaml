@@ -6,6 +6,8 @@ description: holonomic velocity-controlled robot keeping distance d_desired to a
 
 filter:
   iterations: 2             # iterated EKF updates (Gauss-Newton); docs/design.md "Core"
+  # break_nis: absent = a break's inflation leaves the NIS at the gate (the least jump passing
+  # it); 1 = the jump's maximum-likelihood size (docs/design.md "Break size"; used by no model)
 
 action:
   labels: [vx, vy, wz]
