@@ -229,9 +229,9 @@ def test_innovation_above_the_gate_adds_manoeuvre_noise_to_every_connected_state
 
 def test_a_break_nis_of_one_explains_the_innovation_by_the_jump():
     """Departure from the paper (design.md "Core", break size): `break_nis` (a model's
-    `filter: break_nis`, used by no shipped model) sets the NIS the inflation leaves. 1 gives the jump its maximum-likelihood size along the
-    manoeuvre shape, S' = r^2; the gate itself (or more) is the old rule, bit for bit; below
-    the gate nothing is inflated either way."""
+    `filter: break_nis`, used by no shipped model) sets the NIS the inflation leaves. 1 gives
+    the jump its maximum-likelihood size along the manoeuvre shape, S' = r^2; the gate itself
+    (or more) is the old rule, bit for bit; below the gate nothing is inflated either way."""
     mean = jnp.array([0.0, 10.0, 1.0])
     cov = jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2)
     man = jnp.array([0.01, 0.1, 0.05])

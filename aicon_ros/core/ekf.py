@@ -277,8 +277,9 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     second_order=True adds the linearisation error to the noise (module docstring).
 
     `break_nis` (static): the NIS per dimension that the inflation at a break leaves, at most
-    the gate (None: the gate, the smallest jump that passes it). 1 explains the innovation by the jump
-    (its maximum-likelihood size along the manoeuvre shape, as a GLR test's jump estimate).
+    the gate (None: the gate, the smallest jump that passes it). 1 explains the innovation by
+    the jump (its maximum-likelihood size along the manoeuvre shape, as a GLR test's jump
+    estimate).
 
     signed=True appends the signed normalised innovation sum_i c_i / sqrt(S_ii) / sqrt(m) (0 when
     not measured), whose correlation from tick to tick tells a sustained error (manoeuvre,
