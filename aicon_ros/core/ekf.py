@@ -343,7 +343,6 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     if gate is not None and manoeuvre is not None:
         qm = jnp.asarray(manoeuvre) ** 2
 
-
         def inflate(ops):
             cov, u, s, s_inv = ops
             c = mm(h * qm[None, :], h.T)  # H Q_m H^T
