@@ -196,20 +196,28 @@ def test_iterated_update_reaches_the_posterior_mode_of_a_nonlinear_constraint():
     assert abs(float(one[0]) - x[0]) > 10 * abs(float(it[0]) - x[0])
 
 
+# A belief on [theta, d, r] and a bearing measurement of it with noise 0.01, manoeuvre shape
+# [0.01, 0.1, 0.05]: the inflation tests' common case.
+_BEARING_PRIOR = (jnp.array([0.0, 10.0, 1.0]), jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2))
+
+
+def _bearing_break(z, **kw):
+    def bearing(states, z, params):
+        return states[0][:1] - z
+
+    mean, cov = _BEARING_PRIOR
+    return ekf.update(mean, cov, _idx(3), bearing, PARAMS, jnp.array([z]), jnp.array([0.01]),
+                      True, 0.0, manoeuvre=jnp.array([0.01, 0.1, 0.05]), inflation_max=1e6, **kw)
+
+
 def test_innovation_above_the_gate_adds_manoeuvre_noise_to_every_connected_state():
     """A bearing innovation of 40 sigma on [theta, d, r]: the update first inflates the
     belief by beta * Q_m so that the NIS equals the gate, including d and r which the bearing
     does not see; below the gate the update is the plain EKF update."""
-    mean = jnp.array([0.0, 10.0, 1.0])
-    cov = jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2)
-    man = jnp.array([0.01, 0.1, 0.05])
-
-    def bearing(states, z, params):
-        return states[0][:1] - z
+    cov = _BEARING_PRIOR[1]
 
     def run(z, gate):
-        return ekf.update(mean, cov, _idx(3), bearing, PARAMS, jnp.array([z]), jnp.array([0.01]),
-                          True, 0.0, gate=gate, manoeuvre=man, inflation_max=1e6)
+        return _bearing_break(z, gate=gate)
 
     _, c_far, _, nis, beta, _ = run(0.4, 9.0)
     s = 0.01**2 + 0.01**2
@@ -232,17 +240,9 @@ def test_a_break_nis_of_one_explains_the_innovation_by_the_jump():
     `filter: break_nis`, used by no shipped model) sets the NIS the inflation leaves. 1 gives
     the jump its maximum-likelihood size along the manoeuvre shape, S' = r^2; the gate itself
     (or more) is the old rule, bit for bit; below the gate nothing is inflated either way."""
-    mean = jnp.array([0.0, 10.0, 1.0])
-    cov = jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2)
-    man = jnp.array([0.01, 0.1, 0.05])
-
-    def bearing(states, z, params):
-        return states[0][:1] - z
 
     def run(z, break_nis):
-        return ekf.update(mean, cov, _idx(3), bearing, PARAMS, jnp.array([z]), jnp.array([0.01]),
-                          True, 0.0, gate=9.0, manoeuvre=man, inflation_max=1e6,
-                          break_nis=break_nis)
+        return _bearing_break(z, gate=9.0, break_nis=break_nis)
 
     s = 0.01**2 + 0.01**2
     m_ml, c_ml, _, nis, beta, _ = run(0.4, 1.0)
