@@ -238,3 +238,51 @@ def test_lagged_models_servo_values_are_the_robots_step_responses(scene, model):
         limit = values["actuation_accel_max" if axis == 0 else "actuation_yaw_accel_max"]
         assert steepest == pytest.approx(float(limit), rel=0.25), axis
     w.close()
+
+
+def test_truth_visual_rates_are_the_derivatives_of_the_geometrys_angles():
+    """The diagnosis `--truth` feeds the geometry's rates: they must be the time derivatives of
+    the bearing and visual angle the world's ground truth gives (central differences over one
+    physics step, the base turning and moving, the target moving)."""
+    require_mujoco(render=False)
+    from aicon_ros.mujoco.episodes import truth_visual
+    from aicon_ros.mujoco.world import MujocoWorld
+
+    sc = scenario("moving_target", target={"heading": 0.5, "speed": 2.0})
+    w = MujocoWorld(scene_config(sc), render=False)
+    w.reset(3)
+    for _ in range(8):
+        w.step([2.0, -1.5, 1.2])  # accelerating: the rates change within the tick
+    h = float(w.model.opt.timestep)
+    samples = []
+    for _ in range(3):
+        samples.append(truth_visual(w.truth()))
+        # one physics step, the target moved by its velocity as MujocoWorld.step moves it
+        w.data.mocap_pos[w.names["target_mocap"], :2] += w.target_vel * h
+        w.mj.mj_step(w.model, w.data)
+        w.mj.mj_forward(w.model, w.data)
+        w._read_body_velocity()
+    a, b, c = samples
+    assert abs(b["target/theta_dot"]) > 0.1 and abs(b["target/phi_dot"]) > 1e-3  # not trivial
+    for name in ("theta", "phi"):
+        fd = (c[f"target/{name}"] - a[f"target/{name}"]) / (2 * h)
+        assert b[f"target/{name}_dot"] == pytest.approx(fd, rel=0.01)
+    geo = truth_visual(w.truth())
+    tr = w.truth()
+    assert geo["target/theta"] == pytest.approx(tr["target_theta"], abs=1e-12)
+    assert geo["target/phi"] == pytest.approx(tr["target_phi"], abs=1e-12)
+
+
+def test_camera_chain_honesty_against_a_known_answer():
+    from aicon_ros.mujoco.episodes import chain_honesty
+
+    geo = {"target/theta": 3.1, "target/phi": 0.2, "target/theta_dot": 0.0, "target/phi_dot": 0.0}
+    samples = [({"target/theta": -3.1, "target/theta:var": 0.04,  # wraps: error 2 pi - 6.2
+                 "target/phi": 0.2 + e, "target/phi:var": 4.0}, geo) for e in (1.0, -1.0)]
+    h = chain_honesty(samples)
+    assert set(h) == {"target/theta", "target/phi"}  # channels the chain never gave: left out
+    assert h["target/phi"] == {"n": 2, "rms_error": pytest.approx(1.0),
+                               "reported_std": pytest.approx(2.0), "nees": pytest.approx(0.25)}
+    wrapped = 2 * math.pi - 6.2
+    assert h["target/theta"]["rms_error"] == pytest.approx(wrapped)
+    assert h["target/theta"]["nees"] == pytest.approx(wrapped ** 2 / 0.04)

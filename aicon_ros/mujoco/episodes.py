@@ -12,11 +12,21 @@ half opening as ``half_fov``, aicon-vision's defaults), so a seed gives what
     aicon-mujoco-batch base --seeds 20                   # holonomic base, stationary target
     aicon-mujoco-batch e2_diffdrive --seeds 20 --size 640x480
     aicon-mujoco-batch base --seeds 20 --kinematic        # diagnosis: no actuator lag
+    aicon-mujoco-batch base --seeds 20 --truth view --configured-noise   # diagnosis: no camera
 
 Per run and over the seeds: mean |d - d*| over the criterion's window (steps 100-300 by
 default) and the NEES of d, mean ((d_hat - d) / sigma_d)^2, over the same steps (the scenario
 suite's definitions, aicon_ros/experiments/scenarios.py); the timing per tick of physics,
-render, detection and the controller.
+render, detection and the controller; and how honest the camera chain is: per visual channel,
+where the detector found the target, the error of aicon-vision's value against the geometry's
+(`truth_visual`), its rms, the median std the chain reports and their NEES.
+
+Diagnoses (none is what a robot has): `--kinematic` (the base follows its commands at once);
+`--truth rates|all|view` replaces the chain's rates, or all four visual values, by the
+geometry's where the detector sees the target, or (`view`) also decides visibility by the
+geometry (the target's centre within the camera's half opening); `--configured-noise` leaves
+out the variances the chain reports, so the model's configured noise is used, as on the 2-D
+testbed.
 """
 
 from __future__ import annotations
@@ -32,6 +42,52 @@ import numpy as np
 
 START_NS = 1_000_000_000  # sim time of step 0 (as aicon-mujoco: a zero stamp is "unstamped")
 DEFAULT_MODELS = {"holonomic": "e4_fov", "diffdrive": "e2_diffdrive"}
+VISUAL = ("target/theta", "target/phi", "target/theta_dot", "target/phi_dot")
+TRUTH_MODES = ("rates", "all", "view")
+
+
+def truth_visual(tr: dict) -> dict:
+    """The four visual values the geometry gives at this instant (MujocoWorld.truth()): bearing
+    theta = atan2(p_y, p_x) and visual angle phi = 2 asin(r / d) of the target's centre p in the
+    body frame, and their time derivatives from the relative velocity in the rotating body
+    frame, p_dot = R^T (v_target - v_robot) - omega x p (a constant radius)."""
+    x, y, yaw = tr["robot_pose"]
+    c, s = math.cos(yaw), math.sin(yaw)
+    rel = np.asarray(tr["target_pos"][:2], float) - np.array([x, y])
+    p = np.array([c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]])
+    vt = np.asarray(tr["target_vel"][:2], float)
+    vx, vy, wz = tr["robot_vel_body"]
+    p_dot = np.array([c * vt[0] + s * vt[1] - vx + wz * p[1],
+                      -s * vt[0] + c * vt[1] - vy - wz * p[0]])
+    d2 = float(p @ p)
+    r = float(tr["target_radius"])
+    d_dot = float(p @ p_dot) / math.sqrt(d2)
+    return {"target/theta": math.atan2(p[1], p[0]),
+            "target/phi": 2.0 * math.asin(min(r / math.sqrt(d2), 1.0)),
+            "target/theta_dot": float(p[0] * p_dot[1] - p[1] * p_dot[0]) / d2,
+            "target/phi_dot": -2.0 * r * d_dot / (d2 * math.sqrt(max(1.0 - r * r / d2, 1e-12)))}
+
+
+def chain_honesty(samples: list[tuple[dict, dict]]) -> dict:
+    """Per visual channel over (chain result, geometry) pairs: rms error of the chain's value,
+    the median std it reports and the NEES mean(error^2 / variance); angles' errors wrapped."""
+    out = {}
+    for key in VISUAL:
+        pairs = [(seen[key], geo[key], seen.get(key + ":var", math.nan)) for seen, geo in samples
+                 if key in seen]
+        if not pairs:
+            continue
+        value, geo, var = (np.asarray(v, float) for v in zip(*pairs))
+        err = value - geo
+        if key == "target/theta":
+            err = np.remainder(err + math.pi, 2 * math.pi) - math.pi
+        good = np.isfinite(var) & (var > 0)
+        out[key] = {"n": int(err.size), "rms_error": float(np.sqrt(np.mean(err ** 2))),
+                    "reported_std": float(np.sqrt(np.median(var[good]))) if good.any()
+                    else math.nan,
+                    "nees": float(np.mean(err[good] ** 2 / var[good])) if good.any()
+                    else math.nan}
+    return out
 
 
 def default_model(robot: str) -> str:
@@ -57,7 +113,8 @@ class Episode:
     """One scenario's world, detector, vision front end and controller, reused across seeds."""
 
     def __init__(self, scenario: str, model: str | None = None, width: int = 320,
-                 height: int = 480, camera_hfov_deg: float = 120.0, kinematic: bool = False):
+                 height: int = 480, camera_hfov_deg: float = 120.0, kinematic: bool = False,
+                 truth: str | None = None, reported_noise: bool = True):
         from aicon_ros.core import load_model
         from aicon_ros.mujoco.scene import scene_config
         from aicon_ros.mujoco.world import MujocoWorld
@@ -66,6 +123,8 @@ class Episode:
         from aicon_ros.errors import reading
         from sim_node.scenario import load_scenario, resolve_scenario_path
 
+        if truth not in (None, *TRUTH_MODES):
+            raise ValueError(f"truth: one of {', '.join(TRUTH_MODES)} (got {truth!r})")
         path = resolve_scenario_path(scenario)
         with reading(path):  # a broken file: one line naming it
             self.sc = load_scenario(path)
@@ -79,6 +138,27 @@ class Episode:
             model_ref=self.model_name)
         self.runtime.warm_up()
         self.vision_cfg = {p.name: p.default for p in VISION_PARAMS}
+        self.truth, self.reported_noise = truth, reported_noise
+        self.samples = []  # (chain result, geometry) where the detector saw the target
+        self._chain_var = {}
+
+    def _visual(self, seen, tr):
+        """The visual measurement the controller gets: the chain's, or the diagnoses'."""
+        geo = truth_visual(tr)
+        chain_sees = seen is not None and seen.get("visible", False)
+        if chain_sees:
+            self.samples.append((seen, geo))
+            self._chain_var = {k: v for k, v in seen.items() if k.endswith(":var")}
+        if self.truth == "view":  # the chain's last reported variances (configured before any)
+            inview = abs(geo["target/theta"]) < self.half_fov
+            seen = ({"visible": True, **geo, **self._chain_var} if inview
+                    else {"visible": False})
+        elif self.truth is not None and chain_sees:
+            keys = VISUAL if self.truth == "all" else ("target/theta_dot", "target/phi_dot")
+            seen = {**seen, **{k: geo[k] for k in keys}}
+        if seen is not None and not self.reported_noise:
+            seen = {k: v for k, v in seen.items() if not k.endswith(":var")}
+        return seen
 
     def run(self, seed: int, steps: int | None = None) -> dict:
         """One episode of seed ``seed``: per step (0..steps) the true distance, d_hat, sigma_d,
@@ -93,6 +173,7 @@ class Episode:
         w, m = self.world, self.model
         w.reset(seed)
         self.runtime.reset()
+        self._chain_var = {}
         asm = MeasurementAssembler(m.channels, required_topics_for(m.channels))
         front = VisionFrontEnd(w.camera, self.vision_cfg)
         dt_ns = int(round(self.cfg.dt * 1e9))
@@ -112,7 +193,7 @@ class Episode:
             asm.add(msgs.VELOCITY, stamp, stamp, (*vel, tuple(var)))
             roi = None if box is None else SimpleNamespace(
                 x_offset=box[0], y_offset=box[1], width=box[2], height=box[3])
-            values, mask = measurement_channels(front.process(stamp, roi))
+            values, mask = measurement_channels(self._visual(front.process(stamp, roi), tr))
             arr = SimpleNamespace(header=None, measurements=[])
             msgs.fill_objects(arr, SimpleNamespace, msgs.VISUAL, ["target"], values, mask)
             asm.add(msgs.VISUAL, stamp, stamp, msgs.objects_from_msg(msgs.VISUAL, arr))
@@ -174,6 +255,13 @@ def build_parser():
     p.add_argument("--kinematic", action="store_true",
                    help="diagnosis: the holonomic base follows commands exactly (as the "
                         "testbed), no actuator lag")
+    p.add_argument("--truth", choices=TRUTH_MODES, default=None,
+                   help="diagnosis: the geometry's rates (rates) or all four visual values "
+                        "(all) where the detector sees the target, or also the geometry's "
+                        "visibility (view)")
+    p.add_argument("--configured-noise", action="store_true",
+                   help="diagnosis: leave out the variances the camera chain reports (the "
+                        "model's configured noise is used, as on the 2-D testbed)")
     p.add_argument("--json", default=None, help="write every run's figures to this file")
     p.add_argument("--series", action="store_true",
                    help="with --json: every run's per-step d, d_hat and sigma_d too")
@@ -201,7 +289,7 @@ def main(argv=None) -> int:
     try:
         width, height = parse_size(args.size)
         ep = Episode(args.scenario, args.model, width, height, args.camera_fov,
-                     args.kinematic)
+                     args.kinematic, args.truth, not args.configured_noise)
     except (ValueError, FileNotFoundError, InputError, SceneError, MujocoUnavailable) as exc:
         print(f"aicon-mujoco-batch: error: {summary(exc)}", file=sys.stderr)
         return 2
@@ -213,7 +301,9 @@ def main(argv=None) -> int:
     print(f"aicon-mujoco-batch: scenario {sc.name} ({ep.cfg.robot}), model {ep.model_name}, "
           f"camera {width}x{height} {math.degrees(ep.cfg.hfov):g} deg, seeds {first}.."
           f"{first + args.seeds - 1}, lock-step"
-          f"{', kinematic actuation' if args.kinematic else ''}; "
+          f"{', kinematic actuation' if args.kinematic else ''}"
+          f"{f', truth {args.truth}' if args.truth else ''}"
+          f"{', configured noise' if args.configured_noise else ''}; "
           f"window steps {window[0]}-{window[1]}")
     rows = []
     t0 = time.perf_counter()
@@ -238,12 +328,18 @@ def main(argv=None) -> int:
                "seeds": [first, first + args.seeds - 1], "window": window,
                "task_error": float(err.mean()), "worst_seed": float(err.max()),
                "nees": float(nees.mean()), "nees_median": float(np.median(nees)),
-               "tick_ms": tick, "wall_s": time.perf_counter() - t0, "runs": rows}
+               "truth": args.truth, "configured_noise": args.configured_noise,
+               "camera_chain": chain_honesty(ep.samples), "tick_ms": tick,
+               "wall_s": time.perf_counter() - t0, "runs": rows}
     print(f"aicon-mujoco-batch: {sc.name}, {len(rows)} seeds: mean |d - d*| "
           f"{summary['task_error']:.3f} m (worst seed {summary['worst_seed']:.3f} m), NEES of d "
           f"{summary['nees']:.2f} (median {summary['nees_median']:.2f}); per tick "
           + ", ".join(f"{k} {v:.2f} ms" for k, v in tick.items())
           + f"; {summary['wall_s']:.0f} s")
+    for key, h in summary["camera_chain"].items():
+        print(f"  camera chain {key}: rms error {h['rms_error']:.4g} against the geometry, "
+              f"reported std {h['reported_std']:.4g} (median), NEES {h['nees']:.3g} "
+              f"({h['n']} detections)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(summary, f, indent=2)
