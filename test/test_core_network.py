@@ -694,3 +694,36 @@ def test_e4_no_sighting_moves_the_bearing_out_of_view():
     assert float(post.mean[t0]) > h  # not seen: it is beyond the edge
     seen, *_ = model.filter(state, {**meas, "target/visible": jnp.ones(1)}, mask, params)
     assert float(seen.mean[t0]) < h
+
+
+def test_an_estimators_belief_before_the_predict_is_an_input_by_name():
+    """`inputs: [robot, robot@before]` (the lagged models' target): the target is predicted
+    from the robot's velocity after and before the tick; a name that is no estimator is refused
+    when the model loads."""
+    import dataclasses
+
+    from aicon_ros.core.regularities import r2_target_frame
+    from aicon_ros.core.spec import validate_spec
+
+    model = load_model("e4_fov_lagged")
+    assert tuple(model.spec.estimators[1].inputs) == ("robot", "robot@before")
+    params = model.default_params()
+    rs, rn = model.slices["robot"]
+    ts, tn = model.slices["target"]
+    mean = model.init_state(params).mean
+    mean = mean.at[rs:rs + rn].set(jnp.array([2.0, -1.0, 0.5])).at[ts + 1].set(8.0)
+    cov = jnp.eye(mean.shape[0]) * 1e-2
+    action = jnp.array([-5.0, 3.0, -2.0])
+    new, p = model._predict(mean, cov, action, params)
+    after = new[rs:rs + rn]
+    expected = r2_target_frame.object_in_robot_frame_tick_mean(
+        mean[ts:ts + tn], (after, mean[rs:rs + rn]), params)
+    np.testing.assert_allclose(new[ts:ts + tn], expected, rtol=1e-12)
+    # not the paper's R2 with the new velocity alone
+    paper = r2_target_frame.object_in_robot_frame(mean[ts:ts + tn], (after,), params)
+    assert float(jnp.abs(new[ts:ts + tn] - paper).max()) > 1e-3
+    assert bool(jnp.all(jnp.isfinite(p)))
+    est = list(model.spec.estimators)
+    est[1] = dataclasses.replace(est[1], inputs=("robot", "robt@before"))
+    with pytest.raises(ValueError, match="robt@before"):
+        validate_spec(dataclasses.replace(model.spec, estimators=tuple(est)))

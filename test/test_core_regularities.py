@@ -234,3 +234,30 @@ def test_condition_on_marginal_is_the_gaussian_conditional():
     # the others' conditional given x_0 is unchanged
     cond = cov[1:, 1:] - np.outer(cov[1:, 0], cov[0, 1:]) / cov[0, 0]
     assert np.allclose(np.asarray(c)[1:, 1:] - np.outer(c[1:, 0], c[0, 1:]) / c[0, 0], cond)
+
+
+def test_tick_mean_target_motion_is_the_lagged_worlds_pose_step():
+    """R2 for a lagging robot (not in the paper): the target moves in the body frame by the
+    arc of the mean of the robot's velocity before and after the tick, which is the velocity the
+    2-D world (sim_node.world, written separately) integrates a lagged servo's pose with; with
+    an unchanged velocity it is the paper's R2."""
+    from sim_node import world as W
+
+    lag = jnp.array([0.1, 0.1, 0.1])
+    wp = W.default_params("velocity")
+    wp = wp._replace(robot=wp.robot._replace(actuation_lag=lag, accel_limit=W._f(10.0),
+                                             yaw_accel_limit=W._f(22.0)))
+    before = jnp.array([2.0, -1.0, 0.8])
+    after, pose_velocity = W.actuate(before, jnp.array([-6.0, 4.0, -3.0]), wp,
+                                     jax.random.PRNGKey(0))
+    assert float(jnp.abs(after - before).max()) > 0.3  # the velocity really changes
+    x = jnp.array([0.4, 9.0, 0.3, -0.2, 1.0, 0.0])
+    params = {"dt": 0.05}
+    got = r2_target_frame.object_in_robot_frame_tick_mean(x, (after, before), params)
+    np.testing.assert_allclose(
+        got, r2_target_frame.object_in_robot_frame(x, (pose_velocity,), params), rtol=1e-12)
+    new_only = r2_target_frame.object_in_robot_frame(x, (after,), params)
+    assert abs(float(got[1] - new_only[1])) > 1e-3  # the paper's R2 moves it elsewhere
+    np.testing.assert_allclose(
+        r2_target_frame.object_in_robot_frame_tick_mean(x, (before, before), params),
+        r2_target_frame.object_in_robot_frame(x, (before,), params), rtol=1e-15)

@@ -41,7 +41,7 @@ from aicon_ros.core.gaussian import Belief, condition, condition_on_marginal, wr
 from aicon_ros.core.regularities import e4_visibility
 from aicon_ros.core.groups import roll_block, update_groups
 from aicon_ros.core.packed import Packed, layout_of
-from aicon_ros.core.spec import ACTION, ModelSpec
+from aicon_ros.core.spec import ACTION, ModelSpec, before_of
 from aicon_ros.core.state import NetworkState
 from aicon_ros.core.tracing import REVERSE_GRADIENT, Entry, jit
 
@@ -192,10 +192,15 @@ class CompiledModel:
         (None: none, as in the look-ahead, which plans for the modelled world)."""
 
         def forward(x, w):
+            def before(name):
+                s, n = self.slices[name]
+                return x[s:s + n]
+
             out, parts = {}, []
             for e in self.spec.estimators:
                 s, n = self.slices[e.name]
-                inputs = tuple(action if i == ACTION else out[i] for i in e.inputs)
+                inputs = tuple(action if i == ACTION else out[i] if before_of(i) is None
+                               else before(before_of(i)) for i in e.inputs)
                 xe = e.forward(x[s:s + n], inputs, params) + w[s:s + n]
                 out[e.name] = xe
                 parts.append(xe)

@@ -21,6 +21,12 @@ from typing import Callable
 import numpy as np
 
 ACTION = "action"
+BEFORE = "@before"  # input suffix: that estimator's belief before this tick's predict
+
+
+def before_of(name: str) -> str | None:
+    """The estimator named by an `<estimator>@before` input, else None."""
+    return name[:-len(BEFORE)] if name.endswith(BEFORE) else None
 
 
 @dataclass(frozen=True)
@@ -28,7 +34,8 @@ class EstimatorSpec:
     name: str
     labels: tuple
     forward: Callable  # f(x, inputs: tuple, params) -> x'
-    inputs: tuple  # "action" and/or names of estimators earlier in the list
+    inputs: tuple  # "action", names of estimators earlier in the list (their predicted
+    #                belief) and/or "<estimator>@before" (any one's belief before the predict)
     process_noise: str  # params key: std density per sqrt(s), shape (n,)
     prior_mean: str  # params key, shape (n,)
     prior_std: str  # params key, shape (n,)
@@ -345,7 +352,10 @@ def validate_spec(spec):
         if e.name in names or e.name == ACTION:
             raise ValueError(f"estimator name {e.name!r} duplicated or reserved")
         for i in e.inputs:
-            if i != ACTION and i not in names:
+            if before_of(i) is not None:
+                if before_of(i) not in {x.name for x in spec.estimators}:
+                    raise ValueError(f"estimator {e.name!r}: input {i!r} names no estimator")
+            elif i != ACTION and i not in names:
                 raise ValueError(f"estimator {e.name!r}: input {i!r} must be listed before it")
         for a in e.angles:
             if a not in e.labels:

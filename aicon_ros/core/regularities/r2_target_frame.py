@@ -13,6 +13,15 @@ r' = r + r_dot dt (optional sixth state r_dot; without it r is constant, as in t
 5-state estimator). The paper's testbed never changes a target's size; ours does (size_grow,
 size_shrink), and a size change is otherwise explained only as an approach (R4), see
 docs/design.md "Core".
+
+`object_in_robot_frame_tick_mean` (inputs [robot, robot@before]), for a robot whose velocity lags
+its command: the arc of the mean of its body velocity before and after the tick, the exact
+displacement when the velocity moves linearly over the tick (a lagged servo's first-order
+approach, to O(dt^2 / tau)). A robot that follows its command at once holds the new velocity the
+whole tick and keeps `object_in_robot_frame`. With the velocity after the tick a lagging robot's
+every change counts as if held the whole tick: a distance error of dt (v' - v) / 2 per tick that
+precise rate measurements (R3, R4) hide and a camera's noisy rates do not (docs/design.md
+"Lagged servo").
 """
 
 import jax.numpy as jnp
@@ -50,3 +59,10 @@ def object_in_robot_frame(x, inputs, params):
         return jnp.stack([fm.atan2(qy, qx), dist, wx, wy, r])
     r_dot = x[5]
     return jnp.stack([fm.atan2(qy, qx), dist, wx, wy, r + r_dot * dt, r_dot])
+
+
+def object_in_robot_frame_tick_mean(x, inputs, params):
+    """`object_in_robot_frame` with the mean of the robot's velocity after and before the tick
+    (module docstring)."""
+    after, before = inputs
+    return object_in_robot_frame(x, (0.5 * (after + before),), params)
