@@ -20,7 +20,7 @@ def test_plan_starts_the_camera_chain_with_the_cameras_opening():
     assert [p.name for p in plan.processes] == ["recorder", "aicon_node", "vision", "detector",
                                                 "world"]
     node = plan.process("aicon_node")
-    assert node.params["model"] == "e4_fov" and node.params["velocity_input"] == "odometry"
+    assert node.params["model"] == "e4_fov_lagged" and node.params["velocity_input"] == "odometry"
     assert node.remaps == {"velocity": "odom"} and node.params["partial_set_timeout"] == 10.0
     assert node.params["model_params.half_fov"] == pytest.approx(np.radians(50.0))
     assert plan.process("detector").remaps == {"image": "camera/image_raw",
@@ -31,7 +31,7 @@ def test_plan_starts_the_camera_chain_with_the_cameras_opening():
     assert "/camera/image_raw:sensor_msgs/msg/Image" in rec and "/odom:" in rec
     assert "/velocity:" not in rec
     diff = make_plan("e2_diffdrive", world="mujoco", out="/tmp/x")
-    assert diff.process("aicon_node").params["model"] == "e2_diffdrive"
+    assert diff.process("aicon_node").params["model"] == "e2_diffdrive_lagged"
     fov = make_plan("e4_fov", world="mujoco", out="/tmp/x")  # the scenario's 90 deg opening
     assert fov.half_fov == pytest.approx(np.radians(45.0), abs=1e-3)
 

@@ -41,7 +41,7 @@ from types import SimpleNamespace
 import numpy as np
 
 START_NS = 1_000_000_000  # sim time of step 0 (as aicon-mujoco: a zero stamp is "unstamped")
-DEFAULT_MODELS = {"holonomic": "e4_fov", "diffdrive": "e2_diffdrive"}
+DEFAULT_MODELS = {"holonomic": "e4_fov_lagged", "diffdrive": "e2_diffdrive_lagged"}
 VISUAL = ("target/theta", "target/phi", "target/theta_dot", "target/phi_dot")
 TRUTH_MODES = ("rates", "all", "view")
 
@@ -91,9 +91,9 @@ def chain_honesty(samples: list[tuple[dict, dict]]) -> dict:
 
 
 def default_model(robot: str) -> str:
-    """The model aicon-run runs on a MuJoCo robot: E4's visibility estimate for the holonomic
-    base (the camera restricts the view); e2_diffdrive for the differential drive (no shipped
-    model has both)."""
+    """The model aicon-run runs on a MuJoCo robot: the one with the robot's servo (its velocity
+    lags the command): E4's visibility estimate for the holonomic base (the camera restricts the
+    view), e2_diffdrive_lagged for the differential drive (no shipped model has both)."""
     return DEFAULT_MODELS[robot]
 
 
@@ -246,8 +246,8 @@ def build_parser():
     p.add_argument("--seeds", type=int, default=20, help="episodes (seeds first-seed ...)")
     p.add_argument("--first-seed", type=int, default=None,
                    help="seed of the first episode (default: the scenario's)")
-    p.add_argument("--model", default=None, help="AICON model (default: e4_fov on the "
-                   "holonomic base, e2_diffdrive on the differential drive)")
+    p.add_argument("--model", default=None, help="AICON model (default: e4_fov_lagged on the "
+                   "holonomic base, e2_diffdrive_lagged on the differential drive)")
     p.add_argument("--steps", type=int, default=None, help="steps (default: the scenario's)")
     p.add_argument("--size", default="320x240", help="camera image WIDTHxHEIGHT (px)")
     p.add_argument("--camera-fov", type=float, default=120.0,

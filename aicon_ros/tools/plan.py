@@ -340,8 +340,9 @@ def mujoco_plan(scenario, *, controller="aicon", model=None, steps=None, realtim
                 image_size=(320, 240)) -> Plan:
     """``--world mujoco``: the camera chain a robot would run, against the MuJoCo world.
 
-    recorder, aicon_node (``model``, else e4_fov on the holonomic base, e2_diffdrive on the
-    differential drive; ``velocity_input: odometry`` on ``odom``; half_fov = the camera's),
+    recorder, aicon_node (``model``, else e4_fov_lagged on the holonomic base,
+    e2_diffdrive_lagged on the differential drive; ``velocity_input: odometry`` on ``odom``;
+    half_fov = the camera's),
     aicon-vision (camera/camera_info + camera/detection), aicon-detect (camera/image_raw ->
     camera/detection), aicon-mujoco (the scene of the scenario: aicon_ros/mujoco/scene.py,
     which refuses what does not map). Lock-step unless ``realtime``; inputs reliable, since a
