@@ -727,3 +727,18 @@ def test_an_estimators_belief_before_the_predict_is_an_input_by_name():
     est[1] = dataclasses.replace(est[1], inputs=("robot", "robt@before"))
     with pytest.raises(ValueError, match="robt@before"):
         validate_spec(dataclasses.replace(model.spec, estimators=tuple(est)))
+
+
+def test_a_list_entry_like_a_parents_replaces_only_its_own_keys(tmp_path):
+    """`- like: target` in a child model: the parent's entry with the given keys replaced (the
+    lagged models' target); a name the parent lacks is refused, naming it."""
+    base = {e["name"]: e for e in load_raw("base")["estimators"]}["target"]
+    lagged = {e["name"]: e for e in load_raw("e4_fov_lagged")["estimators"]}["target"]
+    assert lagged["inputs"] == ["robot", "robot@before"]
+    assert lagged["forward"] == "r2_target_frame.object_in_robot_frame_tick_mean"
+    assert {k: v for k, v in lagged.items() if k not in ("inputs", "forward")} == \
+        {k: v for k, v in base.items() if k not in ("inputs", "forward")}
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("extends: base\nname: bad\nestimators:\n  - robot\n  - {like: targte}\n")
+    with pytest.raises(ValueError, match="targte"):
+        load_raw(str(bad))

@@ -4,7 +4,8 @@ YAML schema (see config/models/base.yaml, commented):
   name, description
   extends: parent model name (optional). Lists (estimators, interconnections, goals) are
     inherited unless given; in a given list a plain string takes the parent's entry of that name,
-    a mapping defines a new entry. `params` and `channel_sizes` merge (child wins).
+    a mapping defines a new entry, and a mapping with `like: <name>` is the parent's entry of
+    that name with the mapping's keys replaced. `params` and `channel_sizes` merge (child wins).
   action: {labels: [...], limits: [{indices: [...], param: name}, ...]}
   channel_sizes: {channel: size}
   estimators: [{name, labels, forward, inputs, process_noise, prior: {mean, std}, angles}]
@@ -120,10 +121,14 @@ def load_raw(name_or_path, _seen=()):
             by_name = {entry["name"]: entry for entry in parent.get(key, [])}
             items = []
             for entry in value:
+                like = entry if isinstance(entry, str) else entry.get("like")
+                if like is not None and like not in by_name:
+                    raise ValueError(f"{path}: {key} entry {like!r} not in parent model")
                 if isinstance(entry, str):
-                    if entry not in by_name:
-                        raise ValueError(f"{path}: {key} entry {entry!r} not in parent model")
                     items.append(by_name[entry])
+                elif like is not None:
+                    items.append({**by_name[like], **{k: v for k, v in entry.items()
+                                                      if k != "like"}})
                 else:
                     items.append(entry)
             merged[key] = items

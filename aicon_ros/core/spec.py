@@ -348,12 +348,13 @@ def validate_spec(spec):
     """Raise ValueError where a spec is inconsistent or lacks a required parameter default."""
     names = set()
     labels = {}
+    every = {e.name for e in spec.estimators}
     for e in spec.estimators:
         if e.name in names or e.name == ACTION:
             raise ValueError(f"estimator name {e.name!r} duplicated or reserved")
         for i in e.inputs:
             if before_of(i) is not None:
-                if before_of(i) not in {x.name for x in spec.estimators}:
+                if before_of(i) not in every:
                     raise ValueError(f"estimator {e.name!r}: input {i!r} names no estimator")
             elif i != ACTION and i not in names:
                 raise ValueError(f"estimator {e.name!r}: input {i!r} must be listed before it")

@@ -15,16 +15,9 @@ estimators:
     process_noise: q_robot
     agility: agility_robot
     prior: {mean: prior_mean_robot, std: prior_std_robot}
-  - name: target           # moves with the robot's mean velocity over the tick (it lags)
-    labels: [theta, d, vx, vy, r, r_dot]
+  - like: target           # moves with the robot's mean velocity over the tick (it lags)
     forward: r2_target_frame.object_in_robot_frame_tick_mean
     inputs: [robot, robot@before]
-    angles: [theta]
-    process_noise: q_target
-    manoeuvre: manoeuvre_target
-    manoeuvre_repeat: manoeuvre_repeat_target
-    agility: agility_target
-    prior: {mean: prior_mean_target, std: prior_std_target}
 params:
   actuation_lag: [0.085, 0.085, 0.08]  # s; first tick of a small step (chassis + wheel inertia / kv)
   actuation_accel_max: 4.2       # m/s^2; torque limit 3 N m per wheel of radius 0.1 m, 13.4 kg

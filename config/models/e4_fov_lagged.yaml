@@ -25,16 +25,9 @@ estimators:
     process_noise: q_robot
     agility: agility_robot
     prior: {mean: prior_mean_robot, std: prior_std_robot}
-  - name: target           # moves with the robot's mean velocity over the tick (it lags)
-    labels: [theta, d, vx, vy, r, r_dot]
+  - like: target           # moves with the robot's mean velocity over the tick (it lags)
     forward: r2_target_frame.object_in_robot_frame_tick_mean
     inputs: [robot, robot@before]
-    angles: [theta]
-    process_noise: q_target
-    manoeuvre: manoeuvre_target
-    manoeuvre_repeat: manoeuvre_repeat_target
-    agility: agility_target
-    prior: {mean: prior_mean_target, std: prior_std_target}
   - visibility
 params:
   actuation_lag: [0.1, 0.1, 0.1]  # s; holonomic.xml: mass 10 kg / kv 100 N s/m; yaw 0.45 kg m^2 / 4.5
