@@ -196,6 +196,29 @@ def test_iterated_update_reaches_the_posterior_mode_of_a_nonlinear_constraint():
     assert abs(float(one[0]) - x[0]) > 10 * abs(float(it[0]) - x[0])
 
 
+def test_covariance_at_prior_keeps_the_iterated_mean_and_the_one_step_covariance():
+    """Departure from the textbook IEKF (design.md "Iterated EKF with a line search"):
+    `covariance_at="prior"` moves the mean as the iterated update does, to the posterior mode,
+    but takes the covariance (and the information reported) from the linearisation at the prior
+    mean, as a one-step update does. R3's form v / d from a broad prior, where the two
+    linearisations differ."""
+    x0, p0 = jnp.array([10.0, 0.0]), jnp.diag(jnp.array([4.0, 1.5]) ** 2)
+
+    def parallax(states, zz, params):
+        return (states[0][1] / states[0][0])[None] - zz
+
+    def run(**kw):
+        return ekf.update(x0, p0, _idx(2), parallax, PARAMS, jnp.array([0.3]), jnp.array([0.05]),
+                          True, 0.0, **kw)
+
+    one, last, prior = run(), run(iterations=3), run(iterations=3, covariance_at="prior")
+    np.testing.assert_allclose(prior[0], last[0], rtol=1e-12)  # the iterated mean
+    np.testing.assert_allclose(prior[1], one[1], rtol=1e-12)  # the one-step covariance
+    np.testing.assert_allclose(prior[5], one[5], rtol=1e-12)  # and its information
+    assert not np.allclose(last[1], one[1], rtol=1e-3)  # the two linearisations differ here
+    assert not np.allclose(last[0], one[0], rtol=1e-3)
+
+
 # A belief on [theta, d, r] and a bearing measurement of it with noise 0.01, manoeuvre shape
 # [0.01, 0.1, 0.05]: the inflation tests' common case.
 _BEARING_PRIOR = (jnp.array([0.0, 10.0, 1.0]), jnp.diag(jnp.array([0.01, 0.04, 0.01]) ** 2))

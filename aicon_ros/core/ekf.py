@@ -249,7 +249,7 @@ def _linearisation_noise(constraint, mean, cov, idx, sizes, z, params):
 def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
            innovation=True, gate=None, manoeuvre=None, inflation_max=0.0, iterations=1,
            persistent=None, jump_gate=None, signed=False, second_order=False,
-           break_nis=None):
+           break_nis=None, covariance_at="last"):
     """One interconnection on the joint state.
 
     `index`: (joint indices of the connected estimators' states in the constraint's order,
@@ -270,9 +270,13 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     equals feeding the expected measurement explicitly (tested).
 
     iterations > 1: iterated EKF (Gauss-Newton on the posterior mode, relinearising the
-    constraint at each new estimate; the covariance uses the last linearisation). A broad prior
-    (the first seconds of an episode: distance known to +-10 m) linearised at its mean gives a
-    wrong and over-confident posterior; relinearising removes most of that error.
+    constraint at each new estimate). A broad prior (the first seconds of an episode: distance
+    known to +-10 m) linearised at its mean gives a wrong posterior mean; relinearising removes
+    most of that error. `covariance_at` (static): the linearisation the covariance (and the
+    reported information) uses, "last" (the last iterate's, the textbook IEKF) or "prior" (the
+    prior mean's, as a one-step update's) with the iterated mean. On a robot whose velocity
+    lags its commands the last iterate's covariance grew sure of a wrong distance (docs/design.md
+    "Iterated EKF with a line search").
 
     second_order=True adds the linearisation error to the noise (module docstring).
 
@@ -367,6 +371,7 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     else:
         new_mean = _damped_step(mean, idx, sizes, constraint, params, z, k, res, a, s_inv, b_inv,
                                 valid)
+    k0, u0, h0, b_inv0 = k, u, h, b_inv
     for _ in range(iterations - 1):
         # Constraint linearised at the current estimate x_i, evaluated at the prior mean:
         # c(x_i) + H_i (mean - x_i); Gauss-Newton step from the prior.
@@ -394,6 +399,8 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
         u = jnp.where(good, u_i, u)
         k = jnp.where(good, k_i, k)
         b_inv = jnp.where(good, b_i_inv, b_inv)
+    if covariance_at == "prior":
+        k, u, h, b_inv = k0, u0, h0, b_inv0
     h_full = embed(h, idx, n, axis=1)
     # P - K S K^T = P - K U^T with K = U S^-1 of the last linearisation: the Joseph form's
     # value for this (optimal) gain, in one product instead of four (condition symmetrises it)

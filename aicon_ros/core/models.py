@@ -228,6 +228,7 @@ def spec_from_dict(raw):
             features=tuple(raw.get("features", ())),
             iterations=int(raw.get("filter", {}).get("iterations", 1)),
             break_nis=_break_nis(raw.get("filter", {})),
+            covariance_at=_covariance_at(raw.get("filter", {})),
             horizon=int(act.get("horizon", 1)),
         )
     except KeyError as e:
@@ -243,6 +244,20 @@ def _break_nis(filt):
         raise ValueError(f"filter.break_nis: {value!r} must be a positive number (NIS per "
                          "dimension) or absent (the gate)")
     return float(value)
+
+
+COVARIANCE_AT = ("last", "prior")
+
+
+def _covariance_at(filt):
+    """`filter: covariance_at` (docs/design.md "Iterated EKF with a line search"): where the
+    iterated update linearises for its covariance, "last" (the last iterate) or "prior" (the
+    prior mean)."""
+    value = filt.get("covariance_at", "last")
+    if value not in COVARIANCE_AT:
+        raise ValueError(f"filter.covariance_at: {value!r} must be one of "
+                         f"{', '.join(COVARIANCE_AT)}")
+    return value
 
 
 def load_spec(name_or_path) -> ModelSpec:

@@ -242,6 +242,7 @@ class CompiledModel:
                 innovation=innovation, gate=gate,
                 manoeuvre=self.adaptation.jump_std(ic, params, memory) if innovation else None,
                 inflation_max=params["inflation_max"], break_nis=self.spec.break_nis,
+                covariance_at=self.spec.covariance_at,
                 iterations=self.spec.iterations if innovation else 1,
                 persistent=persistent,
                 jump_gate=chi2_gate(params["jump_gate"], z.shape[0]) if innovation else None,

@@ -108,6 +108,7 @@ class ModelSpec:
     features: tuple = ()  # world features this model covers (models.FEATURES)
     iterations: int = 1  # Gauss-Newton iterations of every real update (1: plain EKF)
     break_nis: float | None = None  # NIS per dimension a break's inflation leaves (None: the gate)
+    covariance_at: str = "last"  # iterated update's covariance: "last" iterate or the "prior" mean
     horizon: int = 1  # look-ahead steps holding the candidate action (1: the paper's one step)
 
 

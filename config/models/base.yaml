@@ -8,6 +8,8 @@ filter:
   iterations: 2             # iterated EKF updates (Gauss-Newton); docs/design.md "Core"
   # break_nis: absent = a break's inflation leaves the NIS at the gate (the least jump passing
   # it); 1 = the jump's maximum-likelihood size (docs/design.md "Break size"; used by no model)
+  # covariance_at: last (absent) = the iterated update's covariance at its last iterate; prior =
+  # at the prior mean (docs/design.md "Iterated EKF with a line search"; the lagged models)
 
 action:
   labels: [vx, vy, wz]
