@@ -404,6 +404,20 @@ def test_break_nis_is_a_static_filter_option_validated_on_load():
             spec_from_dict(dict(raw, filter=dict(raw["filter"], break_nis=bad)))
 
 
+def test_covariance_at_is_a_static_filter_option_validated_on_load():
+    """`filter: covariance_at` (design.md "Iterated EKF with a line search"): "last" unless
+    given (base); the lagged robots' models take "prior"; anything else is refused naming the
+    key and the choices."""
+    raw = load_raw("base")
+    assert spec_from_dict(raw).covariance_at == "last"
+    for name in ("e4_fov_lagged", "e2_diffdrive_lagged"):
+        lagged = spec_from_dict(load_raw(name))
+        assert (lagged.covariance_at, lagged.iterations) == ("prior", 2)
+    for bad in ("mode", 1, None):
+        with pytest.raises(ValueError, match="covariance_at.*last, prior"):
+            spec_from_dict(dict(raw, filter=dict(raw["filter"], covariance_at=bad)))
+
+
 def test_rate_channels_share_their_sensors_noise_level_beyond_a_dead_zone(base):
     """Departure from the paper (design.md "Core"): R3 and R4 (`noise_like: theta` / `phi`)
     use the bearing's and the visual angle's adapted noise level, less

@@ -7,6 +7,12 @@
 extends: e2_diffdrive
 name: e2_diffdrive_lagged
 description: differential-drive robot, wheel-speed commands through lagged, torque-limited wheels
+# The iterated update's covariance at the prior mean (docs/design.md "Iterated EKF with a line
+# search"): chosen on the 2-D stand-ins in config/mujoco/ (seeds 100-119), where the last
+# iterate's grew sure of a wrong distance once the robot lags, never on MuJoCo runs.
+filter:
+  iterations: 2
+  covariance_at: prior
 estimators:
   - name: robot
     labels: [vx, vy, wz]

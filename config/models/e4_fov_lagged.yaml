@@ -7,6 +7,12 @@
 extends: e4_fov
 name: e4_fov_lagged
 description: restricted field of view, robot velocity through a lagged, force-limited servo
+# The iterated update's covariance at the prior mean (docs/design.md "Iterated EKF with a line
+# search"): chosen on the 2-D stand-ins in config/mujoco/ (seeds 100-119), where the last
+# iterate's grew sure of a wrong distance once the robot lags, never on MuJoCo runs.
+filter:
+  iterations: 2
+  covariance_at: prior
 # A look-ahead of 4 ticks (0.2 s, two lags): chosen on the 2-D testbed with this servo
 # (config/mujoco/lag_testbed.yaml, seeds 100-119, mean |d - d*|: horizon 3 0.22 m, 4 0.068 m,
 # 5 (e4_fov's) 0.12 m, 6 0.11 m, 8 0.17 m; e4_fov without the lag 0.7 m at horizon 3), never
