@@ -271,8 +271,8 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
 
     iterations > 1: iterated EKF (Gauss-Newton on the posterior mode, relinearising the
     constraint at each new estimate). A broad prior (the first seconds of an episode: distance
-    known to +-10 m) linearised at its mean gives a wrong posterior mean; relinearising removes
-    most of that error. `covariance_at` (static): the linearisation the covariance (and the
+    known to +-10 m) linearised at its mean gives a wrong and over-confident posterior;
+    relinearising removes most of that error. `covariance_at` (static): the linearisation the covariance (and the
     reported information) uses, "last" (the last iterate's, the textbook IEKF) or "prior" (the
     prior mean's, as a one-step update's) with the iterated mean. On a robot whose velocity
     lags its commands the last iterate's covariance grew sure of a wrong distance (docs/design.md
@@ -402,7 +402,7 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     if covariance_at == "prior":
         k, u, h, b_inv = k0, u0, h0, b_inv0
     h_full = embed(h, idx, n, axis=1)
-    # P - K S K^T = P - K U^T with K = U S^-1 of the last linearisation: the Joseph form's
+    # P - K S K^T = P - K U^T with K = U S^-1 of that linearisation: the Joseph form's
     # value for this (optimal) gain, in one product instead of four (condition symmetrises it)
     p = condition(cov - mm(k, u.T), floor)
     ok = valid & jnp.all(jnp.isfinite(new_mean))
