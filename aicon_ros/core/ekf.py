@@ -272,11 +272,11 @@ def update(mean, cov, index, constraint, params, z, noise_std, valid, floor, *,
     iterations > 1: iterated EKF (Gauss-Newton on the posterior mode, relinearising the
     constraint at each new estimate). A broad prior (the first seconds of an episode: distance
     known to +-10 m) linearised at its mean gives a wrong and over-confident posterior;
-    relinearising removes most of that error. `covariance_at` (static): the linearisation the covariance (and the
-    reported information) uses, "last" (the last iterate's, the textbook IEKF) or "prior" (the
-    prior mean's, as a one-step update's) with the iterated mean. On a robot whose velocity
-    lags its commands the last iterate's covariance grew sure of a wrong distance (docs/design.md
-    "Iterated EKF with a line search").
+    relinearising removes most of that error. `covariance_at` (static): the linearisation the
+    covariance (and the reported information) uses, "last" (the last iterate's, the textbook
+    IEKF) or "prior" (the prior mean's, as a one-step update's) with the iterated mean. On a
+    robot whose velocity lags its commands the last iterate's covariance grew sure of a wrong
+    distance (docs/design.md "Iterated EKF with a line search").
 
     second_order=True adds the linearisation error to the noise (module docstring).
 
