@@ -29,27 +29,30 @@ def console_scripts() -> list[str]:
     raise AssertionError("no CONSOLE_SCRIPTS in setup.py")
 
 
+def _flow_cut(text):
+    """Just inside the first flow collection (outside a comment) past 30 % of a YAML file: a
+    truncation no YAML parser accepts, whatever the file's comments (a cut at a line end, or
+    at a fixed share of the file, can leave valid YAML)."""
+    offset = 0
+    for line in text.splitlines(keepends=True):
+        code = line.split("#")[0]
+        opening = [i for i in (code.find("["), code.find("{")) if i >= 0]
+        if offset >= len(text) * 0.3 and opening:
+            return offset + min(opening) + 1
+        offset += len(line)
+    raise AssertionError("no flow list or mapping past 30 % of the file: pick another cut")
+
+
 @pytest.fixture(scope="module")
 def bad(tmp_path_factory):
     """Bad inputs of each kind, named by what is wrong with them."""
     root = tmp_path_factory.mktemp("bad")
     files = {}
-    model = open(os.path.join(REPO, "config", "models", "base.yaml")).read()
-    files["truncated_model"] = root / "truncated_model.yaml"
-    files["truncated_model"].write_text(model[:len(model) // 2])  # cut inside a mapping
-    scenario = open(os.path.join(REPO, "config", "scenarios", "base.yaml")).read()
-    files["truncated_scenario"] = root / "truncated_scenario.yaml"
-    # cut inside the first flow list (outside a comment) past 30 % of the file: a truncation
-    # that no YAML parser accepts (a cut at a line end can leave valid YAML)
-    offset, cut = 0, None
-    for line in scenario.splitlines(keepends=True):
-        code = line.split("#")[0]
-        if offset >= len(scenario) * 0.3 and "[" in code:
-            cut = offset + code.index("[") + 1
-            break
-        offset += len(line)
-    assert cut is not None, "base.yaml has no flow list past 30 %: pick another cut"
-    files["truncated_scenario"].write_text(scenario[:cut])
+    for name, path in (("truncated_model", ("models", "base.yaml")),
+                       ("truncated_scenario", ("scenarios", "base.yaml"))):
+        text = open(os.path.join(REPO, "config", *path)).read()
+        files[name] = root / f"{name}.yaml"
+        files[name].write_text(text[:_flow_cut(text)])
     files["malformed_params"] = root / "malformed_params.yaml"
     files["malformed_params"].write_text("/**:\n  ros__parameters:\n    rate: [1, 2\n")
     files["flat_params"] = root / "flat_params.yaml"
