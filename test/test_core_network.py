@@ -570,6 +570,22 @@ def test_second_order_option_reaches_the_update(base):
     assert sd[1][d] > 1.05 * sd[0][d]
 
 
+def test_covariance_at_prior_reaches_the_update(base):
+    """`filter: covariance_at: prior` in a model file: a phi update from the broad prior keeps
+    base's iterated mean and takes the covariance a one-step model (`iterations: 1`) gives."""
+    raw = load_raw("base")
+    prior, one = (CompiledModel(spec_from_dict(dict(raw, filter=f)))
+                  for f in ({"iterations": 2, "covariance_at": "prior"}, {"iterations": 1}))
+    params = base.default_params()
+    meas = geometry_measurements(0.0, 10.0, [0.0, 0.0, 0.0])
+    only_phi = {k: jnp.asarray(k == "target/phi") for k in CHANNELS}
+    post = [m.filter_fn(m.init_state(params), meas, only_phi, params)[0]
+            for m in (base, prior, one)]
+    np.testing.assert_allclose(post[1].mean, post[0].mean, rtol=1e-12)
+    np.testing.assert_allclose(post[1].cov, post[2].cov, rtol=1e-9, atol=1e-15)
+    assert not np.allclose(post[0].cov, post[2].cov, rtol=1e-3)
+
+
 def test_a_jump_soon_after_another_also_inflates_what_the_first_left_out():
     """Departure from the paper (design.md "Core", jump memory): a first broken assumption
     inflates the estimator by `manoeuvre`; one within about `jump_memory` s of the last uses
